@@ -1,0 +1,15 @@
+"""pp3rss: kinematics and Gibbs-Appell dynamics of the PP-(3RSS-PS) hybrid robot.
+
+>>> from pp3rss import Robot
+>>> robot = Robot.paper()
+>>> q = robot.inverse_kinematics(robot.home)
+"""
+from .errors import (ConvergenceError, DataFileError, MissingExtraError, Pp3rssError,
+                     RobotFileError, SingularityError, UnreachableError)
+from .params import RobotParams
+from .robot import Robot
+
+__version__ = "0.1.0"
+
+__all__ = ["Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError",
+           "UnreachableError", "SingularityError", "ConvergenceError", "MissingExtraError"]

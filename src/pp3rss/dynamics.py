@@ -1,0 +1,130 @@
+"""Inverse and forward dynamics by the Gibbs-Appell method (eq. 16), and energies.
+
+    Q_i = sum over bodies of dS_body / d qddot_i   (gravity included, see :mod:`pp3rss.bodies`)
+
+Q = [F_x, F_y, F_z, tau_1, tau_2, tau_3] [N, N, N, N m, N m, N m] is what the actuators apply:
+Q . qdot = d(T + V)/dt.  The joint-space form Q = M(q) qddot + h(q, qdot) is built from the same
+body functions: column j of M is Q at qddot = e_j with no velocity and no gravity (as
+ModernRobotics builds MassMatrix from InverseDynamics), h is Q at qddot = 0.
+"""
+import numpy as np
+
+from . import bodies
+from .kinematics import State, _dot, state_from_joint, state_from_task
+
+_ZERO_G = np.zeros(3)
+
+
+def generalized_forces(p, s: State, gravity=None, which=None):
+    """Q (..., 6) of a state: the sum over bodies of eq. 16 (``which``: subset of body names)."""
+    g = p.gravity if gravity is None else np.asarray(gravity, dtype=float)
+    Fv = np.zeros(s.Omega.shape)
+    FO = np.zeros(s.Omega.shape)
+    Fth = np.zeros(s.Omega.shape)
+    for name, body in bodies.BODIES.items():
+        if which is not None and name not in which:
+            continue
+        a, b, c = body(p, s, g)
+        Fv = Fv + a
+        FO = FO + b
+        Fth = Fth + c
+    return bodies.joint_partials(s, Fv, FO, Fth)
+
+
+def body_partials(p, s: State, gravity=None):
+    """dS/d qddot (..., 6) of each body type, as a dict name -> array (gravity off by default)."""
+    g = _ZERO_G if gravity is None else np.asarray(gravity, dtype=float)
+    return {name: bodies.joint_partials(s, *body(p, s, g)) for name, body in bodies.BODIES.items()}
+
+
+def inverse_dynamics(p, pose, pose_dot, pose_ddot, q=None):
+    """Q (..., 6) to follow a platform motion given in task space (Euler-angle rates)."""
+    return generalized_forces(p, state_from_task(p, pose, pose_dot, pose_ddot, q=q))
+
+
+def inverse_dynamics_joint(p, pose, qdot, qddot, q=None, gravity=None):
+    """Q (..., 6) from the configuration (as pose (..., 6)) and joint rates qdot, qddot (..., 6)."""
+    return generalized_forces(p, state_from_joint(p, pose, qdot, qddot, q=q), gravity=gravity)
+
+
+def mass_matrix(p, pose, q=None):
+    """M(q) (..., 6, 6): column j is Q at qddot = e_j, qdot = 0, g = 0."""
+    pose = np.asarray(pose, dtype=float)
+    eye = np.eye(6)
+    pose6 = pose[..., None, :]
+    q6 = None if q is None else np.asarray(q)[..., None, :]
+    cols = inverse_dynamics_joint(p, np.broadcast_to(pose6, pose.shape[:-1] + (6, 6)),
+                                  np.zeros(6), eye, q=None if q6 is None else
+                                  np.broadcast_to(q6, pose.shape[:-1] + (6, 6)),
+                                  gravity=_ZERO_G)
+    return np.swapaxes(cols, -1, -2)
+
+
+def bias_forces(p, pose, qdot, q=None):
+    """h(q, qdot) (..., 6): Coriolis, centrifugal and gravity forces, Q at qddot = 0."""
+    return inverse_dynamics_joint(p, pose, qdot, np.zeros(6), q=q)
+
+
+def gravity_forces(p, pose, q=None):
+    """Generalized force of gravity that the actuators must hold (..., 6): Q at rest."""
+    return inverse_dynamics_joint(p, pose, np.zeros(6), np.zeros(6), q=q)
+
+
+def forward_dynamics(p, pose, qdot, Q, q=None):
+    """qddot (..., 6) = M^-1 (Q - h): joint accelerations under actuator forces Q (..., 6)."""
+    M = mass_matrix(p, pose, q=q)
+    h = bias_forces(p, pose, qdot, q=q)
+    Q = np.asarray(Q, dtype=float)
+    return np.linalg.solve(M, (Q - h)[..., None])[..., 0]
+
+
+# --- energies -------------------------------------------------------------------------------------
+
+def body_velocities(p, s: State):
+    """Velocities of the points of each leg: v_A (..., 3, 3), v_B (..., 3, 3) (eq. 12)."""
+    v_base = np.zeros(s.Omega.shape)
+    v_base[..., 0:2] = s.qd[..., 0:2]
+    v_A = v_base[..., None, :] + p.a * s.qd[..., 3:6, None] * s.t
+    v_B = s.qd[..., None, 0:3] + np.cross(s.Omega[..., None, :], s.P)
+    return v_A, v_B
+
+
+def kinetic_energy(p, s: State):
+    """T (...) [J] of all bodies."""
+    xd, yd, zd = s.qd[..., 0], s.qd[..., 1], s.qd[..., 2]
+    thd = s.qd[..., 3:6]
+    T = 0.5 * p.m_x * xd ** 2 + 0.5 * p.m_y * (xd ** 2 + yd ** 2)
+    T = T + 0.5 * p.m_z * (xd ** 2 + yd ** 2 + zd ** 2)
+    # rotary links: v_G = v_base + c_a theta-dot t_i, omega = theta-dot e3
+    v_base = np.zeros(s.Omega.shape)
+    v_base[..., 0:2] = s.qd[..., 0:2]
+    vG = v_base[..., None, :] + p.c_a * thd[..., None] * s.t
+    T = T + 0.5 * p.m_a * _dot(vG, vG).sum(-1) + 0.5 * (p.I_a - p.m_a * p.c_a ** 2) * (
+        thd ** 2).sum(-1)
+    v_A, v_B = body_velocities(p, s)
+    lam = p.c_l / p.l
+    vG = (1 - lam) * v_A + lam * v_B
+    I = bodies.middle_link_inertia(p, s.n)
+    T = T + 0.5 * p.m_l * _dot(vG, vG).sum(-1) + 0.5 * np.einsum(
+        "...i,...ij,...j->...", s.omega_l, I, s.omega_l).sum(-1)
+    c = np.einsum("...ij,j->...i", s.R, p.c_p)
+    vG = s.qd[..., 0:3] + np.cross(s.Omega, c)
+    Ip = np.einsum("...ij,jk,...lk->...il", s.R, p.I_p, s.R)
+    T = T + 0.5 * p.m_p * _dot(vG, vG) + 0.5 * np.einsum("...i,...ij,...j->...", s.Omega, Ip,
+                                                         s.Omega)
+    return T
+
+
+def potential_energy(p, s: State):
+    """V (...) [J] = -sum m g . r_G, with r_G relative to {F} (constant offsets dropped)."""
+    g = p.gravity
+    x, y, z = s.q[..., 0], s.q[..., 1], s.q[..., 2]
+    base = np.stack([x, y, np.zeros_like(x)], axis=-1)
+    M = np.stack([x, y, z], axis=-1)
+    V = -p.m_x * g[0] * x - p.m_y * (g[0] * x + g[1] * y) - p.m_z * _dot(g, M)
+    V = V - p.m_a * _dot(base[..., None, :] + p.c_a * s.u, g).sum(-1)
+    A = base[..., None, :] + p.a * s.u
+    V = V - p.m_l * _dot(A + p.c_l * s.n, g).sum(-1)
+    c = np.einsum("...ij,j->...i", s.R, p.c_p)
+    V = V - p.m_p * _dot(M + c, g)
+    return V

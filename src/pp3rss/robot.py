@@ -1,0 +1,143 @@
+"""The :class:`Robot`: parameters plus every analysis, as methods with SI inputs and outputs."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import dynamics, kinematics
+from .kinematics import SINGULARITY_TOL
+from .params import RobotParams, load_toml, paper_params
+
+
+class Robot:
+    """A PP-(3RSS-PS) robot.
+
+    Build with :meth:`paper` (Table 2 of the paper), :meth:`from_toml` or from
+    :class:`~pp3rss.params.RobotParams`.  Poses are (..., 6) arrays ``x, y, z, roll, pitch, yaw``
+    [m, rad] (ZYX Euler angles, eq. 2); joint coordinates are (..., 6) arrays
+    ``q_x, q_y, q_z, theta_1, theta_2, theta_3`` [m, rad]; generalized forces are (..., 6) arrays
+    ``F_x, F_y, F_z, tau_1, tau_2, tau_3`` [N, N m].  Every method broadcasts over leading batch
+    dimensions.
+    """
+
+    def __init__(self, params: RobotParams, singularity_tol: float = SINGULARITY_TOL):
+        self.params = params
+        self.singularity_tol = float(singularity_tol)
+
+    @classmethod
+    def paper(cls, **kw) -> "Robot":
+        """The paper's robot (Table 2; piston mass 1 kg and g = 9.81 m/s^2 assumed)."""
+        return cls(paper_params(), **kw)
+
+    @classmethod
+    def from_toml(cls, path, **kw) -> "Robot":
+        """Load a robot file (robot-model.md format); errors name the file and the key."""
+        return cls(load_toml(path), **kw)
+
+    def __repr__(self):
+        return f"Robot({self.params.source!r})"
+
+    # --- kinematics ---------------------------------------------------------------------------
+
+    @property
+    def home(self):
+        """Home pose (6,) [m, rad]."""
+        return self.params.home
+
+    def inverse_kinematics(self, pose, branches=None, theta_ref=None, continuous=False,
+                           time=None):
+        """Joint coordinates (..., 6) of poses (..., 6), eqs. 4-8; see
+        :func:`pp3rss.kinematics.inverse_kinematics`."""
+        return kinematics.inverse_kinematics(self.params, pose, branches=branches,
+                                             theta_ref=theta_ref, continuous=continuous,
+                                             time=time)
+
+    def forward_kinematics(self, q, guess=None, branches=None):
+        """Pose (..., 6) from joint coordinates (..., 6), Newton from ``guess`` (default home)."""
+        return kinematics.forward_kinematics(self.params, q,
+                                             self.home if guess is None else guess,
+                                             branches=branches)
+
+    def forward_kinematics_trajectory(self, q, guess=None, branches=None):
+        """Forward kinematics along a motion q (N, ..., 6), each sample from the previous one."""
+        return kinematics.forward_kinematics_trajectory(self.params, q, guess, branches=branches)
+
+    def reach_margin(self, pose):
+        """sqrt(E1^2 + E2^2) - |E3| per leg (..., 3) [m^2]; negative where unreachable."""
+        return kinematics.reach_margin(self.params, pose)
+
+    def jacobian(self, pose):
+        """J (..., 6, 6) with [x-dot, y-dot, z-dot, Omega] = J q-dot (eqs. 9-11)."""
+        return kinematics.jacobian(self.params, pose)[0]
+
+    def singularity_measures(self, pose):
+        """dict of type1 (..., 3), type2 (...), cond (...), euler (...); see kinematics."""
+        return kinematics.singularity_measures(self.params, pose)
+
+    def joint_rates(self, pose, pose_dot, pose_ddot):
+        """(q, qdot, qddot), each (..., 6), of a platform motion (eqs. 9-13)."""
+        s = kinematics.state_from_task(self.params, pose, pose_dot, pose_ddot)
+        return s.q, s.qd, s.qdd
+
+    def task_rates(self, pose, qdot, qddot):
+        """(pose_dot, pose_ddot) (..., 6) in Euler-angle rates from joint rates at a pose."""
+        return kinematics.task_rates(kinematics.state_from_joint(self.params, pose, qdot, qddot))
+
+    def state(self, pose, pose_dot, pose_ddot):
+        """Motion of every body (:class:`pp3rss.kinematics.State`) from a platform motion."""
+        return kinematics.state_from_task(self.params, pose, pose_dot, pose_ddot)
+
+    def joint_state(self, pose, qdot, qddot):
+        """Motion of every body from the configuration (pose) and joint rates."""
+        return kinematics.state_from_joint(self.params, pose, qdot, qddot)
+
+    def check_singularity(self, pose, q=None, time=None, tol=None):
+        """Raise :class:`~pp3rss.errors.SingularityError` for states too close to singular."""
+        return kinematics.check_singularity(self.params, pose, q=q, time=time,
+                                            tol=self.singularity_tol if tol is None else tol)
+
+    # --- dynamics -----------------------------------------------------------------------------
+
+    def inverse_dynamics(self, pose, pose_dot, pose_ddot, check=True, time=None):
+        """Actuator forces Q (..., 6) [N, N m] to follow a platform motion (eq. 16).
+
+        pose, pose_dot, pose_ddot : (..., 6) [m, rad], [m/s, rad/s], [m/s^2, rad/s^2]
+        (Euler-angle rates).  With ``check``, states within ``singularity_tol`` of a
+        singularity raise :class:`~pp3rss.errors.SingularityError` naming the sample.
+        """
+        q = self.inverse_kinematics(pose, time=time)
+        if check:
+            self.check_singularity(pose, q=q, time=time)
+        return dynamics.inverse_dynamics(self.params, pose, pose_dot, pose_ddot, q=q)
+
+    def inverse_dynamics_joint(self, pose, qdot, qddot, check=True):
+        """Q (..., 6) from the configuration (pose (..., 6)) and joint rates (..., 6)."""
+        q = self.inverse_kinematics(pose)
+        if check:
+            self.check_singularity(pose, q=q)
+        return dynamics.inverse_dynamics_joint(self.params, pose, qdot, qddot, q=q)
+
+    def mass_matrix(self, pose):
+        """Joint-space mass matrix M(q) (..., 6, 6), configuration given by the pose."""
+        return dynamics.mass_matrix(self.params, pose)
+
+    def bias_forces(self, pose, qdot):
+        """h(q, qdot) (..., 6) with Q = M qddot + h (velocity terms and gravity)."""
+        return dynamics.bias_forces(self.params, pose, qdot)
+
+    def gravity_forces(self, pose):
+        """Actuator forces (..., 6) that hold the robot at rest at a pose."""
+        return dynamics.gravity_forces(self.params, pose)
+
+    def forward_dynamics(self, q, qdot, Q, guess=None):
+        """Joint accelerations qddot (..., 6) under actuator forces Q (..., 6) at state (q, qdot).
+
+        The pose of q is found by forward kinematics from ``guess`` (a pose, default home).
+        """
+        pose = self.forward_kinematics(q, guess=guess)
+        return dynamics.forward_dynamics(self.params, pose, qdot, Q, q=np.asarray(q, float))
+
+    def energy(self, pose, pose_dot):
+        """(T, V) (...) [J]: kinetic and potential energy of a moving robot."""
+        pose = np.asarray(pose, dtype=float)
+        s = kinematics.state_from_task(self.params, pose, pose_dot, np.zeros(pose.shape))
+        return dynamics.kinetic_energy(self.params, s), dynamics.potential_energy(self.params, s)
