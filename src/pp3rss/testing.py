@@ -1,0 +1,87 @@
+"""Random seeded robots and motions for tests, validation and benchmarks.
+
+``random_params(seed)`` gives a robot with random geometry and working mode, anisotropic platform
+inertia with random principal axes, a platform centre of mass away from M, middle links with
+different transverse and axial inertia, and gravity on; its home pose is reachable and at least
+``margin`` away from the singularities.  ``smooth_motion`` gives a smooth 6-DOF motion about home
+with exact rates.
+"""
+import numpy as np
+
+from .kinematics import singularity_measures
+from .params import RobotParams, validate
+from .rotation import rotation_matrix
+
+
+def random_inertia(rng, low=0.05, high=2.0):
+    """Symmetric positive-definite inertia (3, 3) with random principal axes and moments that
+    satisfy the triangle inequality strictly."""
+    while True:
+        lam = rng.uniform(low, high, 3)
+        lam.sort()
+        if lam[2] < 0.95 * (lam[0] + lam[1]):
+            break
+    Rm = rotation_matrix(rng.uniform(-np.pi, np.pi, 3))
+    return Rm @ np.diag(lam) @ Rm.T
+
+
+def random_params(seed, margin=0.1, gravity=True, isotropic=False) -> RobotParams:
+    """A random valid robot (see module doc); ``seed`` int or numpy Generator."""
+    rng = np.random.default_rng(seed)
+    for _ in range(1000):
+        a = rng.uniform(0.25, 0.5)
+        b = rng.uniform(0.18, 0.35)
+        l = rng.uniform(0.55, 0.9)
+        beta = np.radians(np.array([0.0, 120.0, 240.0]) + rng.uniform(-15, 15, 3))
+        zmin = np.sqrt(max(0.0, l ** 2 - (a + b) ** 2))
+        zmax = np.sqrt(max(0.0, l ** 2 - (a - b) ** 2))
+        if zmax - zmin < 0.05:
+            continue
+        z = rng.uniform(zmin + 0.3 * (zmax - zmin), zmin + 0.7 * (zmax - zmin))
+        home = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), z,
+                         *rng.uniform(-0.05, 0.05, 2), rng.uniform(-np.pi, np.pi)])
+        branches = rng.choice([-1.0, 1.0], 3)
+        m_a = rng.uniform(0.5, 3.0)
+        c_a = rng.uniform(0.2, 0.8) * a
+        I_lt = rng.uniform(0.01, 1.0)
+        I_p = np.diag([1.0, 1.0, 1.0]) * rng.uniform(0.2, 3) if isotropic else random_inertia(
+            rng, 0.05, 3.0)
+        params = RobotParams(
+            a=a, l=l, b=b, beta=beta,
+            m_x=rng.uniform(0.5, 5), m_y=rng.uniform(0.5, 5), m_z=rng.uniform(0.2, 2),
+            m_a=m_a, c_a=c_a, I_a=m_a * c_a ** 2 + rng.uniform(0.005, 0.3),
+            m_l=rng.uniform(0.3, 3), c_l=rng.uniform(0.2, 0.8) * l,
+            I_lt=I_lt, I_la=rng.uniform(0.05, 1.9) * I_lt,
+            m_p=rng.uniform(2, 15),
+            c_p=np.zeros(3) if isotropic else rng.uniform(-0.08, 0.08, 3),
+            I_p=I_p,
+            gravity=np.array([0.0, 0.0, -9.81]) if gravity else np.zeros(3),
+            branches=branches, home=home, source=f"random robot (seed {seed})")
+        try:
+            validate(params)
+        except Exception:
+            continue
+        m = singularity_measures(params, home)
+        if np.all(np.abs(m["type1"]) > margin) and abs(m["type2"]) > margin:
+            return params
+    raise RuntimeError("no valid random robot found")  # pragma: no cover
+
+
+def smooth_motion(params, t, amplitude=(0.03, 0.03, 0.02, 0.05, 0.05, 0.3), seed=0):
+    """A smooth 6-DOF motion about home: sums of sines with random phases and frequencies.
+
+    t : (N,) [s]  ->  pose, pose_dot, pose_ddot : (N, 6), exact derivatives.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.asarray(t, dtype=float)[:, None]
+    amp = np.asarray(amplitude, dtype=float)
+    pose = np.broadcast_to(params.home, (t.shape[0], 6)).copy()
+    pd = np.zeros_like(pose)
+    pdd = np.zeros_like(pose)
+    for _ in range(2):
+        w = rng.uniform(1.0, 4.0, 6)
+        ph = rng.uniform(0, 2 * np.pi, 6)
+        pose += 0.5 * amp * np.sin(w * t + ph)
+        pd += 0.5 * amp * w * np.cos(w * t + ph)
+        pdd -= 0.5 * amp * w ** 2 * np.sin(w * t + ph)
+    return pose, pd, pdd
