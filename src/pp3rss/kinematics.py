@@ -142,8 +142,8 @@ def inverse_kinematics(p, pose, branches=None, theta_ref=None, continuous=False,
     theta = np.arctan2(E1, E2) + s * np.arccos(c)
     if continuous and theta.ndim >= 2:
         theta = np.unwrap(theta, axis=0)
-        if theta_ref is not None:
-            theta = theta + (wrap_near(theta[:1], np.asarray(theta_ref)) - theta[:1])
+        ref = 0.0 if theta_ref is None else np.asarray(theta_ref, dtype=float)
+        theta = theta + (wrap_near(theta[:1], ref) - theta[:1])
     elif theta_ref is not None:
         theta = wrap_near(theta, np.asarray(theta_ref, dtype=float))
     else:

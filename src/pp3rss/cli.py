@@ -1,0 +1,251 @@
+"""Command line: ``pp3rss COMMAND ...``.  The CLI only parses arguments and calls the library."""
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+
+import numpy as np
+
+from .errors import Pp3rssError
+
+CONVENTIONS = """\
+conventions (robot-model.md):
+  pose    x y z roll pitch yaw: M in the world frame {F} [m], ZYX Euler angles
+          R = Rz(yaw) Ry(pitch) Rx(roll) [rad]; rates are Euler-angle rates
+  joints  q_x q_y q_z theta1 theta2 theta3 [m, rad]: XY table, piston, coaxial rotary links
+  forces  F_x F_y F_z [N], tau1 tau2 tau3 [N m]: what each actuator applies
+  files   CSV with a header row, SI units, radians; robot files are TOML (SI)
+  --robot defaults to the paper's robot (Table 2) everywhere
+"""
+
+
+def _robot(args):
+    from .robot import Robot
+    kw = {}
+    if getattr(args, "singularity_tol", None) is not None:
+        kw["singularity_tol"] = args.singularity_tol
+    return Robot.from_toml(args.robot, **kw) if args.robot else Robot.paper(**kw)
+
+
+def _add_robot(p, singular=False):
+    p.add_argument("--robot", metavar="R.toml", help="robot file (default: the paper robot)")
+    if singular:
+        p.add_argument("--singularity-tol", type=float, default=None, metavar="TOL",
+                       help="refuse states with |n_i.(e3 x u_i)| or |det W|/b^3 below TOL "
+                            "(dimensionless, default 1e-3)")
+
+
+def _info(msg):
+    print(msg, file=sys.stderr)
+
+
+# --- commands -----------------------------------------------------------------------------------
+
+def cmd_motion(args):
+    from .io import write_motion
+    from .motions import test_motion
+    robot = _robot(args)
+    j = args.jerk
+    m = test_motion(args.name, robot.home, rate=args.rate, profile=args.profile, j_max=j)
+    robot.inverse_kinematics(m.pose, time=m.t)      # refuse a motion the robot cannot reach
+    write_motion(args.out, m)
+    _info(f"wrote {m.t.size} samples ({m.t[-1]:.4g} s) of '{m.name}' to {args.out}")
+
+
+def cmd_dynamics(args):
+    from .analysis import actuator_motion
+    from .io import read_motion, write_actuators
+    robot = _robot(args)
+    m = read_motion(args.motion)
+    act = actuator_motion(robot, m)
+    write_actuators(args.out, act.t, act.q, act.qdot, act.qddot, act.Q)
+    _info(f"wrote {act.t.size} samples of actuator motion and forces to {args.out}")
+
+
+def _parse_vector(values, deg, what):
+    v = np.array(values, dtype=float)
+    if deg:
+        v[3:6] = np.radians(v[3:6])
+    if not np.all(np.isfinite(v)):
+        raise Pp3rssError(f"{what}: values must be finite")
+    return v
+
+
+def cmd_ik(args):
+    robot = _robot(args)
+    branches = args.branches
+    if args.pose is not None:
+        pose = _parse_vector(args.pose, args.deg, "--pose")
+        q = robot.inverse_kinematics(pose, branches=branches)
+        m = robot.singularity_measures(pose)
+        th = np.degrees(q[3:]) if args.deg else q[3:]
+        unit = "deg" if args.deg else "rad"
+        print(f"q_x q_y q_z [m]        : {q[0]:.9g} {q[1]:.9g} {q[2]:.9g}")
+        print(f"theta1 theta2 theta3 [{unit}]: {th[0]:.9g} {th[1]:.9g} {th[2]:.9g}")
+        print(f"type I  n_i.(e3 x u_i) : {' '.join(f'{x:.4g}' for x in m['type1'])}")
+        print(f"type II det(W)/b^3     : {float(m['type2']):.4g}")
+        print(f"condition number       : {float(m['cond']):.4g}")
+        return
+    if args.motion is None or args.out is None:
+        raise Pp3rssError("ik needs either --pose X Y Z ROLL PITCH YAW, or MOTION.csv --out FILE")
+    from . import kinematics
+    from .io import read_motion, write_joints
+    m = read_motion(args.motion)
+    q = robot.inverse_kinematics(m.pose, branches=branches, continuous=True, time=m.t)
+    robot.check_singularity(m.pose, q=q, time=m.t)
+    s = kinematics.state_from_task(robot.params, m.pose, m.pose_dot, m.pose_ddot, q=q)
+    write_joints(args.out, m.t, q, s.qd, s.qdd)
+    _info(f"wrote {m.t.size} samples of joint coordinates to {args.out}")
+
+
+def cmd_fk(args):
+    robot = _robot(args)
+    guess = robot.home if args.guess is None else _parse_vector(args.guess, args.deg, "--guess")
+    if args.q is not None:
+        q = np.array(args.q, dtype=float)
+        if args.deg:
+            q[3:] = np.radians(q[3:])
+        pose = robot.forward_kinematics(q, guess=guess, branches=args.branches)
+        ang = np.degrees(pose[3:]) if args.deg else pose[3:]
+        unit = "deg" if args.deg else "rad"
+        print(f"x y z [m]              : {pose[0]:.9g} {pose[1]:.9g} {pose[2]:.9g}")
+        print(f"roll pitch yaw [{unit}]   : {ang[0]:.9g} {ang[1]:.9g} {ang[2]:.9g}")
+        return
+    if args.joints is None or args.out is None:
+        raise Pp3rssError("fk needs either --q QX QY QZ TH1 TH2 TH3, or JOINTS.csv --out FILE")
+    from .io import read_joints, write_motion
+    from .motions import Motion
+    d = read_joints(args.joints)
+    pose = robot.forward_kinematics_trajectory(d["q"], guess=guess, branches=args.branches)
+    n = d["t"].size
+    if d["qdot"] is not None:
+        qdd = d["qddot"] if d["qddot"] is not None else np.zeros((n, 6))
+        pd, pdd = robot.task_rates(pose, d["qdot"], qdd)
+        if d["qddot"] is None:
+            from .io import differentiate
+            pdd = differentiate(d["t"], pd)
+    else:
+        from .io import differentiate
+        smooth = pose.copy()
+        pd = differentiate(d["t"], smooth)
+        pdd = differentiate(d["t"], pd)
+        warnings.warn(f"{args.joints}: no rate columns; pose rates computed by finite "
+                      "differences", stacklevel=1)
+    write_motion(args.out, Motion(d["t"], pose, pd, pdd))
+    _info(f"wrote {n} poses to {args.out}")
+
+
+def cmd_peaks(args):
+    from .analysis import actuator_motion, sizing
+    from .motions import TABLE1, test_motion
+    robot = _robot(args)
+    names = ["F_x [N]", "F_y [N]", "F_z [N]", "tau1 [Nm]", "tau2 [Nm]", "tau3 [Nm]"]
+    print(f"peak |actuator force/torque| per Table 1 motion, robot: {robot.params.source}")
+    print(f"{'motion':8s}" + "".join(f"{n:>12s}" for n in names))
+    for name in TABLE1:
+        act = actuator_motion(robot, test_motion(name, robot.home, rate=args.rate))
+        pk = sizing(act)["peak"]
+        print(f"{name:8s}" + "".join(f"{v:12.4f}" for v in pk))
+
+
+# --- parser -------------------------------------------------------------------------------------
+
+def build_parser():
+    top = argparse.ArgumentParser(
+        prog="pp3rss",
+        description="Kinematics and Gibbs-Appell dynamics of the PP-(3RSS-PS) hybrid robot "
+                    "(Nabavi & Enferadi 2023).",
+        epilog=CONVENTIONS, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = top.add_subparsers(dest="command", metavar="COMMAND")
+    fmt = argparse.RawDescriptionHelpFormatter
+
+    p = sub.add_parser("motion", help="write a Table 1 test motion (motion file)",
+                       description="Write one of the paper's Table 1 test motions about the "
+                                   "robot's home pose: home -> +A -> home -> -A -> home, "
+                                   "rest-to-rest moves, exact rates and accelerations.",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("name", help="surge, sway, heave, roll, pitch or yaw")
+    _add_robot(p)
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate [Hz] (default 1000)")
+    p.add_argument("--profile", choices=["trapezoid", "scurve"], default="trapezoid",
+                   help="velocity profile: the paper's trapezoid (default) or jerk-limited")
+    p.add_argument("--jerk", type=float, default=None, metavar="J",
+                   help="jerk limit for --profile scurve [m/s^3 or rad/s^3]")
+    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.set_defaults(func=cmd_motion)
+
+    p = sub.add_parser("dynamics", help="inverse dynamics of a motion file -> actuator file",
+                       description="Actuator positions, rates, accelerations and the forces and "
+                                   "torques (Gibbs-Appell, eq. 16) that make the platform follow "
+                                   "a motion.  Motion files without rate columns are "
+                                   "differentiated numerically (a warning says so).",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("motion", metavar="motion.csv")
+    _add_robot(p, singular=True)
+    p.add_argument("--out", required=True, metavar="actuators.csv")
+    p.set_defaults(func=cmd_dynamics)
+
+    p = sub.add_parser("ik", help="inverse kinematics of a pose or a motion file",
+                       description="Joint coordinates of one pose (--pose) or of every sample "
+                                   "of a motion file (continuous theta_i).",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("motion", nargs="?", metavar="motion.csv")
+    p.add_argument("--pose", nargs=6, type=float, metavar="V",
+                   help="x y z [m] roll pitch yaw [rad, or deg with --deg]")
+    p.add_argument("--deg", action="store_true", help="angles typed and printed in degrees")
+    p.add_argument("--branches", nargs=3, type=int, choices=[-1, 1], metavar="S",
+                   help="working mode s_1 s_2 s_3 (default: the robot's)")
+    _add_robot(p, singular=True)
+    p.add_argument("--out", metavar="joints.csv")
+    p.set_defaults(func=cmd_ik)
+
+    p = sub.add_parser("fk", help="forward kinematics of joint values or a joint file",
+                       description="Platform pose from actuator coordinates, by Newton's method "
+                                   "from --guess (default home) or, along a file, from the "
+                                   "previous sample.",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("joints", nargs="?", metavar="joints.csv",
+                   help="CSV with t, q_x ... theta3 (and optionally the rate columns)")
+    p.add_argument("--q", nargs=6, type=float, metavar="V",
+                   help="q_x q_y q_z [m] theta1 theta2 theta3 [rad, or deg with --deg]")
+    p.add_argument("--guess", nargs=6, type=float, metavar="V", help="starting pose")
+    p.add_argument("--deg", action="store_true", help="angles typed and printed in degrees")
+    p.add_argument("--branches", nargs=3, type=int, choices=[-1, 1], metavar="S")
+    _add_robot(p)
+    p.add_argument("--out", metavar="motion.csv")
+    p.set_defaults(func=cmd_fk)
+
+    p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    _add_robot(p, singular=True)
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.set_defaults(func=cmd_peaks)
+    return top
+
+
+def _warning_printer(message, category, filename, lineno, file=None, line=None):
+    print(f"pp3rss: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    warnings.showwarning = _warning_printer
+    try:
+        args.func(args)
+    except Pp3rssError as exc:
+        print(f"pp3rss: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("pp3rss: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
