@@ -96,7 +96,7 @@ def read_table(path, groups, optional=()):
         if bad.size:
             k = bad[0] + 1
             raise DataFileError(f"{path}: line {body[k][0]}, column 't': time must strictly "
-                                f"increase (t = {t[k]!r} s after t = {t[k - 1]!r} s)")
+                                f"increase (t = {float(t[k])!r} s after t = {float(t[k - 1])!r} s)")
     return cols
 
 

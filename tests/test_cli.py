@@ -1,0 +1,152 @@
+"""Command line: the pipelines work, and bad input gives one clean line and a non-zero exit."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot
+from pp3rss.cli import main
+from pp3rss.io import read_actuators, read_motion, write_motion, write_table, POSE_COLUMNS
+from pp3rss.motions import test_motion
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_motion_then_dynamics(tmp_path, capsys):
+    m, a = tmp_path / "surge.csv", tmp_path / "act.csv"
+    assert run(capsys, "motion", "surge", "--rate", 500, "--out", m)[0] == 0
+    code, out, err = run(capsys, "dynamics", m, "--out", a)
+    assert code == 0, err
+    d = read_actuators(a)
+    robot = Robot.paper()
+    assert np.abs(d["Q"][:, 0]).max() == pytest.approx(robot.params.total_mass * 1.0, rel=1e-12)
+    assert np.abs(d["Q"][:, 1]).max() < 1e-9
+    mo = read_motion(m)
+    np.testing.assert_allclose(d["Q"], robot.inverse_dynamics(mo.pose, mo.pose_dot, mo.pose_ddot),
+                               rtol=0, atol=1e-12 * np.abs(d["Q"]).max())
+
+
+def test_yaw_angles_continuous_in_files(tmp_path, capsys):
+    """Unlimited yaw: theta_i follow yaw without 2 pi jumps through the whole pipeline."""
+    t = np.linspace(0, 4, 801)
+    pose = np.tile([0, 0, 0.5, 0, 0, 0.0], (t.size, 1))
+    pose[:, 5] = 2.5 * t              # 10 rad: more than one and a half turns
+    pd = np.zeros_like(pose)
+    pd[:, 5] = 2.5
+    m = tmp_path / "spin.csv"
+    from pp3rss.motions import Motion
+    write_motion(m, Motion(t, pose, pd, np.zeros_like(pose)))
+    assert run(capsys, "dynamics", m, "--out", tmp_path / "a.csv")[0] == 0
+    th = read_actuators(tmp_path / "a.csv")["q"][:, 3:]
+    np.testing.assert_allclose(th - th[0], np.tile(pose[:, 5:6], 3), atol=1e-12)
+
+
+def test_motion_file_without_rates_warns(tmp_path, capsys):
+    m = test_motion("heave", [0, 0, 0.5, 0, 0, 0], rate=200)
+    f = tmp_path / "pos.csv"
+    write_table(f, ["t"] + POSE_COLUMNS, np.column_stack([m.t, m.pose]))
+    code, _, err = run(capsys, "dynamics", f, "--out", tmp_path / "a.csv")
+    assert code == 0
+    assert "warning" in err and "finite differences" in err
+
+
+def test_ik_fk_single_pose(capsys):
+    code, out, _ = run(capsys, "ik", "--pose", 0.01, 0, 0.5, 2, 1, 30, "--deg")
+    assert code == 0 and "theta1" in out
+    q = Robot.paper().inverse_kinematics(np.array([0.01, 0, 0.5, *np.radians([2, 1, 30])]))
+    th = [float(v) for v in out.splitlines()[1].split(":")[1].split()]
+    np.testing.assert_allclose(np.radians(th), q[3:], atol=1e-8)
+    code, out, _ = run(capsys, "fk", "--q", *q[:3], *np.degrees(q[3:]), "--deg", "--guess",
+                       0, 0, 0.5, 0, 0, 25)
+    assert code == 0
+    ang = [float(v) for v in out.splitlines()[1].split(":")[1].split()]
+    np.testing.assert_allclose(ang, [2, 1, 30], atol=1e-6)
+
+
+def test_ik_fk_files_round_trip(tmp_path, capsys):
+    m = tmp_path / "m.csv"
+    assert run(capsys, "motion", "pitch", "--rate", 200, "--out", m)[0] == 0
+    assert run(capsys, "ik", m, "--out", tmp_path / "j.csv")[0] == 0
+    assert run(capsys, "fk", tmp_path / "j.csv", "--out", tmp_path / "back.csv")[0] == 0
+    a, b = read_motion(m), read_motion(tmp_path / "back.csv")
+    np.testing.assert_allclose(b.pose, a.pose, atol=1e-11)
+    np.testing.assert_allclose(b.pose_dot, a.pose_dot, atol=1e-9)
+    np.testing.assert_allclose(b.pose_ddot, a.pose_ddot, atol=1e-8)
+
+
+def _motion_file(tmp_path, pose_edit):
+    m = test_motion("surge", [0, 0, 0.5, 0, 0, 0], rate=100)
+    pose_edit(m)
+    f = tmp_path / "m.csv"
+    write_motion(f, m)
+    return f
+
+
+def test_unreachable_sample_named(tmp_path, capsys):
+    def edit(m):
+        m.pose[7, 2] = 2.0
+    f = _motion_file(tmp_path, edit)
+    out = tmp_path / "a.csv"
+    out.write_text("keep me\n")
+    code, _, err = run(capsys, "dynamics", f, "--out", out)
+    assert code == 1
+    assert err.startswith("pp3rss: error: unreachable pose: sample 7 (t = 0.07 s) (leg 1, 2, 3)")
+    assert err.count("\n") == 1
+    assert out.read_text() == "keep me\n"
+
+
+def test_singular_sample_named(tmp_path, capsys):
+    # the height at which legs 1-3 are stretched to the border of reachability (type I)
+    robot = Robot.paper()
+    from scipy.optimize import brentq
+    z = brentq(lambda z: robot.reach_margin([0, 0, z, 0, 0, 0])[0], 0.5, 0.9)
+
+    def edit(m):
+        m.pose[5, 2] = z - 1e-12
+    f = _motion_file(tmp_path, edit)
+    code, _, err = run(capsys, "dynamics", f, "--out", tmp_path / "a.csv")
+    assert code == 1
+    assert "too close to a singularity at sample 5 (t = 0.05 s): type I" in err
+    assert not (tmp_path / "a.csv").exists()
+
+
+def test_bad_robot_file(tmp_path, capsys):
+    r = tmp_path / "r.toml"
+    r.write_text(Robot.paper().params.to_toml().replace("mass = 10.0", "mass = -1.0"))
+    code, _, err = run(capsys, "motion", "yaw", "--robot", r, "--out", tmp_path / "m.csv")
+    assert code == 1 and "r.toml: key 'inertia.platform.mass': must be > 0" in err
+
+
+def test_unknown_motion(tmp_path, capsys):
+    code, _, err = run(capsys, "motion", "spin", "--out", tmp_path / "m.csv")
+    assert code == 1 and "unknown motion 'spin'" in err
+
+
+def test_no_traceback_from_a_real_process(tmp_path):
+    """The installed entry point: one line on stderr, exit status 1, no traceback."""
+    f = tmp_path / "m.csv"
+    f.write_text("t,x,y,z,roll,pitch,yaw\n0,0,0,0.5,0,0,0\n0.1,0,0,0.5,0,0,x\n")
+    r = subprocess.run([sys.executable, "-m", "pp3rss", "dynamics", str(f), "--out",
+                        str(tmp_path / "a.csv")], capture_output=True, text=True)
+    assert r.returncode == 1
+    assert "Traceback" not in r.stderr
+    assert r.stderr.strip() == (f"pp3rss: error: {f}: line 3 (t = 0.1 s), column 'yaw': "
+                                "not a number: 'x'")
+
+
+def test_help_explains_units(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--help"])
+    out = capsys.readouterr().out
+    assert e.value.code == 0
+    for word in ("ZYX", "[m]", "[rad]", "[N m]", "radians", "motion", "dynamics"):
+        assert word in out
+    for cmd in ("motion", "dynamics", "ik", "fk"):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        assert "Euler" in capsys.readouterr().out
