@@ -1,0 +1,320 @@
+"""Independent check of the Gibbs-Appell model against Pinocchio (tree + loop closures).
+
+Hard requirement: our ``Robot.inverse_dynamics`` and ``pinocchio_engine.actuator_forces`` agree
+to 1e-9 of each actuator's peak, for the paper robot and for random anisotropic robots (CoM
+offsets, gravity on).  Measured: ~1e-14.
+"""
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+import pp3rss  # noqa: E402
+from pp3rss import dynamics, kinematics  # noqa: E402
+from pp3rss.errors import MissingExtraError  # noqa: E402
+from pp3rss.rotation import rotation_matrix  # noqa: E402
+from pp3rss.testing import random_inertia, random_params, smooth_motion  # noqa: E402
+from pp3rss.validate import pinocchio_engine as pe  # noqa: E402
+
+#: agreement of the two inverse dynamics, relative to each actuator's peak (project requirement)
+REL_TOL = 1e-9
+#: forward_check: constraintDynamics (exact KKT Cholesky, mu = 0) vs prescribed accelerations,
+#: relative to the largest prescribed tree acceleration.  Round-off is ~1e-16 times the KKT
+#: condition number; measured at most 2e-14 (30 robots x 200 states with type I/II measures
+#: >= 0.05).  A 1e-6 relative error in Q already gives ~1e-6 (see
+#: test_forward_check_detects_wrong_forces), so 1e-9 separates round-off from a wrong model
+#: with margin on both sides.
+FWD_TOL = 1e-9
+
+SEEDS = [1, 2, 3, 5, 8]
+
+
+def _robots():
+    return [("paper", pp3rss.Robot.paper().params)] + [
+        (f"random{s}", random_params(s)) for s in SEEDS]
+
+
+ROBOTS = _robots()
+IDS = [name for name, _ in ROBOTS]
+PARAMS = [p for _, p in ROBOTS]
+
+
+def random_states(p, n, seed, tilt=0.3, rate=3.0, margin=0.05):
+    """n random reachable states away from singularities: pose, pose_dot, pose_ddot (n, 6)."""
+    rng = np.random.default_rng(seed)
+    pose = p.home + rng.uniform(-1, 1, (6 * n, 6)) * np.array([0.1, 0.1, 0.05, tilt, tilt,
+                                                                np.pi])
+    pose = pose[np.all(kinematics.reach_margin(p, pose) > 0.01, axis=-1)]
+    m = kinematics.singularity_measures(p, pose)
+    ok = np.all(np.abs(m["type1"]) > margin, axis=-1) & (np.abs(m["type2"]) > margin)
+    pose = pose[ok][:n]
+    assert len(pose) == n
+    pd = rng.normal(size=pose.shape) * np.array([0.3, 0.3, 0.2, rate, rate, rate])
+    pdd = rng.normal(size=pose.shape) * np.array([2.0, 2.0, 2.0, 10.0, 10.0, 10.0])
+    return pose, pd, pdd
+
+
+def rel_err(Q_pin, Q_ours):
+    """max |difference| / peak |Q_ours| per actuator (6,)."""
+    peak = np.abs(Q_ours).reshape(-1, 6).max(axis=0)
+    return np.abs(Q_pin - Q_ours).reshape(-1, 6).max(axis=0) / peak
+
+
+# --- plumbing ---------------------------------------------------------------------------------
+
+def test_available_and_version():
+    assert pe.available()
+    assert pe.version().count(".") >= 1
+
+
+def test_missing_pinocchio_raises(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pinocchio", None)   # makes `import pinocchio` fail
+    assert not pe.available()
+    with pytest.raises(MissingExtraError, match="pip install 'pp3rss\\[validate\\]'"):
+        pe.build_model(PARAMS[0])
+
+
+def test_model_structure_from_params():
+    p = PARAMS[1]
+    rob = pe.build_model(p)
+    assert (rob.model.nq, rob.model.nv) == (22, 18)
+    np.testing.assert_array_equal(rob.model.gravity.linear, p.gravity)
+    masses = sum(I.mass for I in rob.model.inertias)
+    assert masses == pytest.approx(p.total_mass, rel=1e-14)
+    I_plat = rob.model.inertias[rob.joint_platform]
+    np.testing.assert_allclose(I_plat.lever, p.c_p)
+    np.testing.assert_allclose(I_plat.inertia, p.I_p)
+
+
+def test_shapes():
+    p = PARAMS[0]
+    pose, pd, pdd = random_states(p, 6, seed=0)
+    Q = pe.actuator_forces(p, pose, pd, pdd)
+    assert Q.shape == (6, 6)
+    Q1 = pe.actuator_forces(p, pose[2], pd[2], pdd[2])
+    assert Q1.shape == (6,)
+    np.testing.assert_array_equal(Q1, Q[2])
+    Q3 = pe.actuator_forces(p, pose.reshape(2, 3, 6), pd.reshape(2, 3, 6), pdd.reshape(2, 3, 6))
+    np.testing.assert_array_equal(Q3.reshape(6, 6), Q)
+    qdd = pe.forward_dynamics(p, pose[0], np.zeros(6), Q[0])
+    assert qdd.shape == (6,)
+    with pytest.raises(ValueError):
+        pe.actuator_forces(p, pose[:, :5], pd[:, :5], pdd[:, :5])
+
+
+# --- kinematics of the tree -------------------------------------------------------------------
+
+@pytest.mark.parametrize("p", PARAMS, ids=IDS)
+def test_configuration_closes_the_loops(p):
+    pose, _, _ = random_states(p, 20, seed=1)
+    rob = pe.build_model(p)
+    q, R, n = rob.configuration(pose)
+    np.testing.assert_allclose(np.linalg.norm(q[:, 3:7], axis=-1), 1.0, atol=1e-14)
+    for k in range(len(q)):
+        assert rob.closure_error(q[k]) < 1e-13 * p.l
+    np.testing.assert_allclose(R, kinematics.platform_vectors(p, pose)[0], atol=1e-14)
+
+
+@pytest.mark.parametrize("p", PARAMS[:3], ids=IDS[:3])
+def test_tree_motion_matches_our_kinematics(p):
+    """Pinocchio's loop-closure solve gives our theta-dot, theta-ddot (eqs. 9-13), and the
+    middle links' omega_i = n_i x (v_B - v_A)/l, alpha_i = n_i x (a_B - a_A)/l (eqs. 12, 14)."""
+    pin = pytest.importorskip("pinocchio")
+    pose, pd, pdd = random_states(p, 10, seed=2)
+    rob = pe.build_model(p)
+    q, V, A = pe.tree_states(rob, pose, pd, pdd)
+    s = kinematics.state_from_task(p, pose, pd, pdd)
+    np.testing.assert_allclose(V[:, pe.ACTUATED_V], s.qd, atol=1e-12 * np.abs(s.qd).max())
+    np.testing.assert_allclose(A[:, pe.ACTUATED_V], s.qdd, atol=1e-12 * np.abs(s.qdd).max())
+    for k in range(len(q)):
+        pin.forwardKinematics(rob.model, rob.data, q[k], V[k], A[k])
+        Rp = rob.data.oMi[rob.joint_platform].rotation
+        np.testing.assert_allclose(Rp @ rob.data.v[rob.joint_platform].angular, s.Omega[k],
+                                   atol=1e-12)
+        np.testing.assert_allclose(Rp @ rob.data.a[rob.joint_platform].angular, s.Omega_dot[k],
+                                   atol=1e-11)
+        for i, jm in enumerate(rob.joint_middle):
+            Rm = rob.data.oMi[jm].rotation
+            np.testing.assert_allclose(Rm[:, 2], s.n[k, i], atol=1e-14)
+            w = Rm @ rob.data.v[jm].angular
+            al = Rm @ rob.data.a[jm].angular
+            np.testing.assert_allclose(w, s.omega_l[k, i], atol=1e-12)
+            np.testing.assert_allclose(al, s.alpha_l[k, i], atol=1e-11)
+
+
+def test_constraint_jacobian_is_pinocchios():
+    """Our Jc (world frame, from frame Jacobians) is Pinocchio's own RigidConstraintModel
+    Jacobian (CONTACT_3D, LOCAL) rotated to {F}."""
+    pin = pytest.importorskip("pinocchio")
+    p = PARAMS[2]
+    rob = pe.build_model(p)
+    q, _, _ = rob.configuration(random_states(p, 3, seed=3)[0])
+    for qk in q:
+        rob._jacobians(qk)
+        for cm, cd in zip(rob.constraint_models, rob.constraint_datas):
+            cm.calc(rob.model, rob.data, cd)
+        Jpin = pin.getConstraintsJacobian(rob.model, rob.data, rob.constraint_models,
+                                          rob.constraint_datas)
+        for i, cd in enumerate(rob.constraint_datas):
+            np.testing.assert_allclose(cd.oMc1.rotation @ Jpin[3 * i:3 * i + 3],
+                                       rob.K[3 * i:3 * i + 3], atol=1e-14)
+
+
+def test_inlined_loop_matches_step_by_step_path():
+    """actuator_forces' inlined loop = tree_motion + rnea + project, sample by sample."""
+    pin = pytest.importorskip("pinocchio")
+    p = PARAMS[4]
+    pose, pd, pdd = random_states(p, 5, seed=14)
+    rob = pe.build_model(p)
+    Q = pe.actuator_forces(rob, pose, pd, pdd)
+    q, V, A = pe.tree_states(rob, pose, pd, pdd)
+    for k in range(len(q)):
+        v, a = rob.tree_motion(q[k], V[k, pe.ACTUATED_V], A[k, pe.ACTUATED_V], pe.ACTUATED_V)
+        np.testing.assert_allclose(v, V[k], atol=1e-12 * np.abs(V[k]).max())
+        np.testing.assert_allclose(a, A[k], atol=1e-12 * np.abs(A[k]).max())
+        y = rob.project(pin.rnea(rob.model, rob.data, q[k], v, a))
+        np.testing.assert_allclose(y[12:], Q[k], atol=1e-12 * np.abs(Q).max())
+
+
+# --- inverse dynamics: the hard requirement ---------------------------------------------------
+
+@pytest.mark.parametrize("p", PARAMS, ids=IDS)
+def test_inverse_dynamics_random_states(p):
+    pose, pd, pdd = random_states(p, 100, seed=4)
+    Q_ours = pp3rss.Robot(p).inverse_dynamics(pose, pd, pdd)
+    Q_pin, lam, mu = pe.actuator_forces(p, pose, pd, pdd, return_multipliers=True)
+    err = rel_err(Q_pin, Q_ours)
+    assert np.all(err < REL_TOL), err
+    # the zero-spin rows carry no torque (axisymmetric middle links, module docstring)
+    assert np.abs(mu).max() < 1e-9 * np.abs(Q_ours[:, 3:]).max()
+
+
+@pytest.mark.parametrize("p", PARAMS, ids=IDS)
+def test_inverse_dynamics_smooth_motion(p):
+    t = np.linspace(0.0, 2.0, 81)
+    pose, pd, pdd = smooth_motion(p, t, seed=7)
+    Q_ours = pp3rss.Robot(p).inverse_dynamics(pose, pd, pdd, time=t)
+    Q_pin = pe.actuator_forces(p, pose, pd, pdd)
+    err = rel_err(Q_pin, Q_ours)
+    assert np.all(err < REL_TOL), err
+
+
+def test_inverse_dynamics_without_gravity():
+    p = random_params(11, gravity=False)
+    pose, pd, pdd = random_states(p, 50, seed=5)
+    Q_ours = dynamics.inverse_dynamics(p, pose, pd, pdd)
+    assert np.all(rel_err(pe.actuator_forces(p, pose, pd, pdd), Q_ours) < REL_TOL)
+    # and at rest nothing at all is needed
+    Q0 = pe.actuator_forces(p, pose, np.zeros_like(pd), np.zeros_like(pdd))
+    assert np.abs(Q0).max() < 1e-12 * np.abs(Q_ours).max()
+
+
+# --- forward dynamics -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("p", PARAMS[:4], ids=IDS[:4])
+def test_forward_check(p):
+    pose, pd, pdd = random_states(p, 40, seed=6)
+    Q = pp3rss.Robot(p).inverse_dynamics(pose, pd, pdd)
+    _, _, A = pe.tree_states(p, pose, pd, pdd)
+    assert pe.forward_check(p, pose, pd, pdd, Q) < FWD_TOL * np.abs(A).max()
+
+
+def test_forward_check_detects_wrong_forces():
+    p = PARAMS[1]
+    pose, pd, pdd = random_states(p, 10, seed=7)
+    Q = pp3rss.Robot(p).inverse_dynamics(pose, pd, pdd)
+    _, _, A = pe.tree_states(p, pose, pd, pdd)
+    assert pe.forward_check(p, pose, pd, pdd, Q * (1 + 1e-6)) > 1e2 * FWD_TOL * np.abs(A).max()
+
+
+@pytest.mark.parametrize("p", PARAMS, ids=IDS)
+def test_forward_dynamics_matches_ours(p):
+    rng = np.random.default_rng(8)
+    pose, _, _ = random_states(p, 30, seed=8)
+    qdot = rng.normal(size=pose.shape) * np.array([0.3, 0.3, 0.2, 2.0, 2.0, 2.0])
+    Q = rng.normal(size=pose.shape) * np.array([50.0, 50.0, 200.0, 20.0, 20.0, 20.0])
+    qdd_ours = dynamics.forward_dynamics(p, pose, qdot, Q)
+    qdd_pin = pe.forward_dynamics(p, pose, qdot, Q)
+    err = rel_err(qdd_pin, qdd_ours)
+    assert np.all(err < REL_TOL), err
+
+
+def test_forward_dynamics_inverts_inverse_dynamics():
+    p = PARAMS[3]
+    pose, pd, pdd = random_states(p, 20, seed=9)
+    s = kinematics.state_from_task(p, pose, pd, pdd)
+    Q = pe.actuator_forces(p, pose, pd, pdd)
+    qdd = pe.forward_dynamics(p, pose, s.qd, Q)
+    np.testing.assert_allclose(qdd, s.qdd, rtol=0, atol=1e-9 * np.abs(s.qdd).max())
+
+
+# --- sensitivity to the parameters --------------------------------------------------------------
+
+def _changes(p, rng):
+    Rm = rotation_matrix(np.array([0.4, -0.3, 1.1]))
+    return {
+        # (rotating the paper's isotropic inertia changes nothing: use a new one there)
+        "I_p rotated": dict(I_p=Rm @ p.I_p @ Rm.T if np.ptp(np.linalg.eigvalsh(p.I_p)) > 0
+                            else np.diag([1.0, 1.5, 2.0]) * p.I_p),
+        "I_p new": dict(I_p=random_inertia(rng, 0.05, 3.0)),
+        "c_p": dict(c_p=np.asarray(p.c_p) + np.array([0.03, -0.02, 0.05])),
+        "I_lt": dict(I_lt=1.7 * p.I_lt, I_la=1.7 * p.I_la),
+        "m_l, c_l": dict(m_l=1.3 * p.m_l, c_l=0.9 * p.c_l),
+        "m_a, c_a": dict(m_a=1.2 * p.m_a, c_a=0.9 * p.c_a),
+    }
+
+
+@pytest.mark.parametrize("p", [PARAMS[0], PARAMS[1]], ids=IDS[:2])
+def test_parameter_change_moves_both_models_alike(p):
+    rng = np.random.default_rng(10)
+    pose, pd, pdd = random_states(p, 30, seed=10)
+    Q0 = dynamics.inverse_dynamics(p, pose, pd, pdd)
+    for name, change in _changes(p, rng).items():
+        p2 = p.replace(**change)
+        Q_ours = dynamics.inverse_dynamics(p2, pose, pd, pdd)
+        Q_pin = pe.actuator_forces(p2, pose, pd, pdd)
+        assert np.all(rel_err(Q_pin, Q_ours) < REL_TOL), name
+        assert rel_err(Q_ours, Q0).max() > 1e-3, name
+
+
+def test_middle_link_axial_inertia_does_not_matter():
+    """With zero spin (omega_i and alpha_i perpendicular to n_i) I_la never enters: both models
+    agree on that too."""
+    p = PARAMS[1]
+    pose, pd, pdd = random_states(p, 20, seed=11)
+    Q0 = pe.actuator_forces(p, pose, pd, pdd)
+    p2 = p.replace(I_la=0.3 * p.I_la)
+    Q_pin = pe.actuator_forces(p2, pose, pd, pdd)
+    Q_ours = dynamics.inverse_dynamics(p2, pose, pd, pdd)
+    assert np.all(rel_err(Q_pin, Q0) < REL_TOL)
+    assert np.all(rel_err(Q_ours, Q0) < REL_TOL)
+
+
+def test_rotary_link_transverse_inertia_does_not_matter():
+    p = PARAMS[2]
+    pose, pd, pdd = random_states(p, 20, seed=12)
+    Q0 = pe.actuator_forces(p, pose, pd, pdd)
+    rob = pe.build_model(p, rotary_transverse_inertia=3.0)
+    assert np.all(rel_err(pe.actuator_forces(rob, pose, pd, pdd), Q0) < REL_TOL)
+
+
+def test_check_catches_the_papers_gyroscopic_erratum(monkeypatch):
+    """With the paper's factor 3/2 on the platform's omega x I omega (eqs. 18-20) our model
+    would disagree with Pinocchio by far more than the tolerance on an anisotropic robot."""
+    from pp3rss import bodies
+    p = PARAMS[1]
+    pose, pd, pdd = random_states(p, 30, seed=13)
+    Q_pin = pe.actuator_forces(p, pose, pd, pdd)
+    right = bodies.platform
+
+    def platform_3_2(p_, s, g):
+        Fv, FO, Fth = right(p_, s, g)
+        I = np.einsum("...ij,jk,...lk->...il", s.R, p_.I_p, s.R)
+        gyro = np.cross(s.Omega, np.einsum("...ij,...j->...i", I, s.Omega))
+        return Fv, FO + 0.5 * gyro, Fth
+
+    monkeypatch.setitem(bodies.BODIES, "platform", platform_3_2)
+    Q_wrong = dynamics.inverse_dynamics(p, pose, pd, pdd)
+    assert rel_err(Q_pin, Q_wrong).max() > 1e3 * REL_TOL
