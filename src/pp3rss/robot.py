@@ -8,6 +8,21 @@ from .kinematics import SINGULARITY_TOL
 from .params import RobotParams, load_toml, paper_params
 
 
+_fast = None   # pp3rss.fast once imported, False if numba is unavailable
+
+
+def _fast_module():
+    """The compiled backend :mod:`pp3rss.fast`, imported on first use; None without numba."""
+    global _fast
+    if _fast is None:
+        try:
+            from . import fast
+            _fast = fast if fast.available() else False
+        except ImportError:
+            _fast = False
+    return _fast or None
+
+
 class Robot:
     """A PP-(3RSS-PS) robot.
 
@@ -97,13 +112,34 @@ class Robot:
 
     # --- dynamics -----------------------------------------------------------------------------
 
-    def inverse_dynamics(self, pose, pose_dot, pose_ddot, check=True, time=None):
+    #: Inverse-dynamics backend: "auto" (compiled :mod:`pp3rss.fast` if numba imports, else
+    #: numpy), "numba" (compiled, error if numba is missing) or "numpy" (the reference model).
+    backend = "auto"
+
+    def inverse_dynamics(self, pose, pose_dot, pose_ddot, check=True, time=None, backend=None):
         """Actuator forces Q (..., 6) [N, N m] to follow a platform motion (eq. 16).
 
         pose, pose_dot, pose_ddot : (..., 6) [m, rad], [m/s, rad/s], [m/s^2, rad/s^2]
         (Euler-angle rates).  With ``check``, states within ``singularity_tol`` of a
         singularity raise :class:`~pp3rss.errors.SingularityError` naming the sample.
+        ``backend`` : None (``self.backend``), "auto", "numba" or "numpy"; the compiled path
+        agrees with the numpy reference to round-off, and any unreachable or too-singular
+        sample goes through the reference, which raises the located error.
         """
+        backend = self.backend if backend is None else backend
+        if backend != "numpy":
+            fast = _fast_module()
+            if fast is not None and backend in ("auto", "numba"):
+                Q = fast.inverse_dynamics(self.params, pose, pose_dot, pose_ddot,
+                                          tol=self.singularity_tol, check=check)
+                if Q is not None:
+                    return Q
+                # a flagged sample (or bad input): the reference below raises the exact error
+            elif backend not in ("auto", "numba"):
+                raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
+            elif backend == "numba":
+                from .errors import MissingExtraError
+                raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
         q = self.inverse_kinematics(pose, time=time)
         if check:
             self.check_singularity(pose, q=q, time=time)

@@ -1,0 +1,498 @@
+"""Compiled inverse dynamics (numba): IK, singularity measures and Q fused in one loop per sample.
+
+This is the same model as the readable numpy reference (:mod:`pp3rss.kinematics`,
+:mod:`pp3rss.bodies`, :mod:`pp3rss.dynamics`), written out scalar by scalar so that one pass over
+each sample computes
+
+1. the platform frame: R (eq. 2), Omega = E(eta) eta-dot and Omega-dot = E eta-ddot + E-dot eta-dot;
+2. for each leg i: the IK (eqs. 4-8, the robot's branches s_i), u_i, t_i = e3 x u_i, n_i,
+   k_i = a n_i . t_i, w_i = p_i x n_i (eqs. 9-11), theta_i-dot and theta_i-ddot (eq. 13), and the
+   Gibbs-Appell partials of the rotary link and the middle link (eqs. 24-40);
+3. the carriages, piston and platform partials (eqs. 18-23, 45-53), det(W), the chain rule
+   mu = W^-T dS/dOmega-dot and Q (eq. 16 with gravity);
+4. the singularity measures n_i . (e3 x u_i) = k_i / a, det(W) / b^3, cos(pitch) and a status.
+
+It is compiled with ``fastmath=False`` (IEEE semantics, no reassociation), so results agree with
+the reference to round-off; the differences come only from algebraically equal rewrites
+(cos theta_i and sin theta_i from E1, E2, E3 directly instead of cos(atan2(E1, E2) + s acos(..)),
+multiplication by 1/l instead of division by l, the platform inertia applied in {M}).
+
+Numba is optional: :func:`available` says whether it imports.  :mod:`pp3rss.robot` imports this
+module only on the first call of ``Robot.inverse_dynamics`` and uses the numpy reference when
+numba is missing.  Compiled code is cached on disk (``cache=True``), so only the very first call
+on a machine pays the JIT compilation.
+
+Errors: the kernels do not raise.  Each sample gets a status (bit 0: some leg unreachable,
+|E3| > sqrt(E1^2 + E2^2) or NaN; bit 1: within ``tol`` of a type I, type II or Euler-angle
+singularity, only with ``check``).  :func:`inverse_dynamics` returns ``None`` if any sample is
+flagged; the caller then runs the reference path, which raises the exact located error
+(:class:`~pp3rss.errors.UnreachableError` / :class:`~pp3rss.errors.SingularityError`).
+"""
+from __future__ import annotations
+
+from math import atan2, cos, sin, sqrt
+
+import numpy as np
+
+from .kinematics import SINGULARITY_TOL
+
+try:  # optional dependency (extra "fast")
+    import numba
+except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
+    numba = None
+
+#: status bits of a sample
+UNREACHABLE = 1
+SINGULAR = 2
+
+
+def available() -> bool:
+    """True if numba imports, so that the compiled kernels can be used."""
+    return numba is not None
+
+
+def _jit(**kw):
+    """numba.njit(cache=True, fastmath=False, error_model='numpy') or identity without numba.
+
+    error_model='numpy': a division by zero gives inf/nan as in numpy (no ZeroDivisionError).
+    """
+    if numba is None:
+        return lambda f: f
+    return numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True, **kw)
+
+
+# --- constants -------------------------------------------------------------------------------
+
+# layout of the constants vector ``cst`` (float64), built once per RobotParams by _constants()
+_A, _L, _B = 0, 1, 2            # a, l, b [m]
+_PVX, _PVY, _S = 3, 6, 9        # b v'_i x, y components (3 each) [m]; branches s_i
+_MX, _MY, _MZ = 12, 13, 14      # carriage and piston masses [kg]
+_MA, _CA, _IAG = 15, 16, 17     # rotary link m_a, c_a, I_a - m_a c_a^2 (about its CoM)
+_ML, _LAM, _ILT, _IDL = 18, 19, 20, 21   # middle link m_l, c_l / l, I_lt, I_la - I_lt
+_MP, _CP, _IP = 22, 23, 26      # platform m_P, c_P (3, in {M}), I_P (9, row-major, in {M})
+_G = 35                         # gravity (3) [m/s^2]
+_INVL, _TWOA, _A2L2, _INVB3 = 38, 39, 40, 41   # 1/l, 2a, a^2 - l^2, 1/b^3
+_NCST = 42
+
+_CST_CACHE: dict = {}
+
+
+def _constants(p) -> np.ndarray:
+    """The constants vector (42,) of a RobotParams, cached by identity (params are frozen)."""
+    hit = _CST_CACHE.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1]
+    c = np.zeros(_NCST)
+    c[_A], c[_L], c[_B] = p.a, p.l, p.b
+    pv = p.b * p.v_prime
+    c[_PVX:_PVX + 3] = pv[:, 0]
+    c[_PVY:_PVY + 3] = pv[:, 1]
+    c[_S:_S + 3] = p.branches
+    c[_MX], c[_MY], c[_MZ] = p.m_x, p.m_y, p.m_z
+    c[_MA], c[_CA], c[_IAG] = p.m_a, p.c_a, p.I_a - p.m_a * p.c_a ** 2
+    c[_ML], c[_LAM], c[_ILT], c[_IDL] = p.m_l, p.c_l / p.l, p.I_lt, p.I_la - p.I_lt
+    c[_MP] = p.m_p
+    c[_CP:_CP + 3] = p.c_p
+    c[_IP:_IP + 9] = np.asarray(p.I_p, dtype=float).ravel()
+    c[_G:_G + 3] = p.gravity
+    c[_INVL], c[_TWOA], c[_A2L2], c[_INVB3] = 1.0 / p.l, 2.0 * p.a, p.a ** 2 - p.l ** 2, \
+        1.0 / p.b ** 3
+    c.setflags(write=False)
+    if len(_CST_CACHE) > 64:
+        _CST_CACHE.clear()
+    _CST_CACHE[id(p)] = (p, c)
+    return c
+
+
+# --- one leg (rotary link i + middle link i) ----------------------------------------------------
+
+@_jit(inline="always")
+def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
+         Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
+    """Everything of leg i that does not need the other legs.
+
+    Inputs: rotation matrix entries (first two columns of R), z [m], Omega, Omega-dot in {F},
+    platform accelerations x-, y-, z-ddot and z-dot.
+    Returns (bad, cos theta_i, sin theta_i, k_i, n_iz, w_i (3), dS/d a_M (3), dS/d Omega-dot (3),
+    dS/d theta_i-ddot), the last three for the rotary and middle link of this leg, gravity in.
+    """
+    a = cst[_A]
+    invl = cst[_INVL]
+    g0, g1, g2 = cst[_G], cst[_G + 1], cst[_G + 2]
+    # p_i = R b v'_i (v'_i has no z component)
+    pvx, pvy = cst[_PVX + i], cst[_PVY + i]
+    Px = R00 * pvx + R01 * pvy
+    Py = R10 * pvx + R11 * pvy
+    Pz = R20 * pvx + R21 * pvy
+    # eqs. 5-7: E1 sin(theta) + E2 cos(theta) = E3
+    E1 = cst[_TWOA] * Py
+    E2 = cst[_TWOA] * Px
+    Pzz = Pz + z
+    E3 = Px * Px + Py * Py + Pzz * Pzz + cst[_A2L2]
+    rho = sqrt(E1 * E1 + E2 * E2)
+    cc = E3 / rho
+    bad = not (abs(cc) <= 1.0)         # also NaN (NaN pose, rho = 0)
+    # eq. 8: theta = phi + s gamma, phi = atan2(E1, E2), gamma = acos(cc), so with
+    # cos(phi) = E2/rho, sin(phi) = E1/rho, cos(gamma) = cc, sin(gamma) = sqrt(1 - cc^2):
+    s = cst[_S + i]
+    sg = sqrt(max((1.0 - cc) * (1.0 + cc), 0.0))
+    irho = 1.0 / rho
+    cph = E2 * irho
+    sph = E1 * irho
+    cth = cph * cc - s * (sph * sg)
+    sth = sph * cc + s * (cph * sg)
+    # u_i = [cth, sth, 0], t_i = e3 x u_i = [-sth, cth, 0];  n_i = (z e3 + p_i - a u_i) / l
+    nx = (Px - a * cth) * invl
+    ny = (Py - a * sth) * invl
+    nz = Pzz * invl
+    nt = ny * cth - nx * sth            # n_i . t_i  (type I measure)
+    k = a * nt                          # k_i (eq. 10)
+    # w_i = p_i x n_i (row i of W, eq. 11)
+    wx = Py * nz - Pz * ny
+    wy = Pz * nx - Px * nz
+    wz = Px * ny - Py * nx
+    ik = 1.0 / k
+    # eq. 9-11 row i: k_i theta_i-dot = n_iz z-dot + w_i . Omega
+    thd = (nz * zd + (wx * Ox + wy * Oy + wz * Oz)) * ik
+    # Omega x p_i, and dv = B_i-dot - A_i-dot = z-dot e3 + Omega x p_i - a theta-dot t_i
+    OPx = Oy * Pz - Oz * Py
+    OPy = Oz * Px - Ox * Pz
+    OPz = Ox * Py - Oy * Px
+    athd = a * thd
+    dvx = OPx + athd * sth
+    dvy = OPy - athd * cth
+    dvz = OPz + zd
+    # Omega x (Omega x p_i)
+    OOPx = Oy * OPz - Oz * OPy
+    OOPy = Oz * OPx - Ox * OPz
+    OOPz = Ox * OPy - Oy * OPx
+    athd2 = athd * thd                  # a theta-dot^2
+    # eq. 13: k_i theta-ddot = n_iz z-ddot + w_i . Omega-dot + n_i . cen + |dv|^2 / l,
+    # cen = Omega x (Omega x p_i) + a theta-dot^2 u_i
+    cen_n = nx * (OOPx + athd2 * cth) + ny * (OOPy + athd2 * sth) + nz * OOPz
+    cval = cen_n + (dvx * dvx + dvy * dvy + dvz * dvz) * invl
+    thdd = (nz * zdd + (wx * Odx + wy * Ody + wz * Odz) + cval) * ik
+    # accelerations of B_i (with the platform) and A_i (with the base and rotary link, eq. 14)
+    aBx = (Ody * Pz - Odz * Py) + OOPx + xdd
+    aBy = (Odz * Px - Odx * Pz) + OOPy + ydd
+    aBz = (Odx * Py - Ody * Px) + OOPz + zdd
+    athdd = a * thdd
+    aAx = xdd - athdd * sth - athd2 * cth
+    aAy = ydd + athdd * cth - athd2 * sth
+    # aAz = 0
+    # rotary link (eqs. 32-40): a_G = a_base + c_a theta-ddot t_i - c_a theta-dot^2 u_i
+    ca = cst[_CA]
+    ma = cst[_MA]
+    cthdd = ca * thdd
+    cthd2 = ca * thd * thd
+    fax = ma * ((xdd - cthdd * sth - cthd2 * cth) - g0)
+    fay = ma * ((ydd + cthdd * cth - cthd2 * sth) - g1)
+    Fth = ca * (cth * fay - sth * fax) + cst[_IAG] * thdd
+    # middle link (eqs. 24-31): omega_l = n x dv / l, alpha_l = n x (a_B - a_A) / l
+    wlx = (ny * dvz - nz * dvy) * invl
+    wly = (nz * dvx - nx * dvz) * invl
+    wlz = (nx * dvy - ny * dvx) * invl
+    rx, ry, rz = aBx - aAx, aBy - aAy, aBz
+    alx = (ny * rz - nz * ry) * invl
+    aly = (nz * rx - nx * rz) * invl
+    alz = (nx * ry - ny * rx) * invl
+    # I_G v = I_lt v + (I_la - I_lt) n (n . v)
+    ilt = cst[_ILT]
+    idl = cst[_IDL]
+    nw = idl * (nx * wlx + ny * wly + nz * wlz)
+    Iwx = ilt * wlx + nw * nx
+    Iwy = ilt * wly + nw * ny
+    Iwz = ilt * wlz + nw * nz
+    na = idl * (nx * alx + ny * aly + nz * alz)
+    # tau = I alpha + omega x I omega
+    tx = (ilt * alx + na * nx) + (wly * Iwz - wlz * Iwy)
+    ty = (ilt * aly + na * ny) + (wlz * Iwx - wlx * Iwz)
+    tz = (ilt * alz + na * nz) + (wlx * Iwy - wly * Iwx)
+    # f = m_l (a_G - g), a_G = (1 - lambda) a_A + lambda a_B
+    lam = cst[_LAM]
+    ml = cst[_ML]
+    oml = 1.0 - lam
+    flx = ml * ((oml * aAx + lam * aBx) - g0)
+    fly = ml * ((oml * aAy + lam * aBy) - g1)
+    flz = ml * (lam * aBz - g2)
+    # point forces F_B = lambda f + tau x n / l at B_i, F_A = (1 - lambda) f - tau x n / l at A_i
+    txnx = (ty * nz - tz * ny) * invl
+    txny = (tz * nx - tx * nz) * invl
+    txnz = (tx * ny - ty * nx) * invl
+    FBx = lam * flx + txnx
+    FBy = lam * fly + txny
+    FBz = lam * flz + txnz
+    FAx = oml * flx - txnx
+    FAy = oml * fly - txny
+    # B_i moves with the platform (v_M + Omega x p_i); A_i with the base and a theta-dot t_i
+    Fvx = FBx + FAx + fax
+    Fvy = FBy + FAy + fay
+    Fvz = FBz
+    FOx = Py * FBz - Pz * FBy
+    FOy = Pz * FBx - Px * FBz
+    FOz = Px * FBy - Py * FBx
+    Fth = Fth + a * (cth * FAy - sth * FAx)
+    return (bad, cth, sth, nt, k, nz, wx, wy, wz, Fvx, Fvy, Fvz, FOx, FOy, FOz, Fth)
+
+
+# --- one sample ----------------------------------------------------------------------------------
+
+@_jit(inline="always")
+def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
+            xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
+    """Q and the singularity measures of one state (pose, Euler-angle rates and accelerations).
+
+    Returns (status, Q (6), type1 (3), type2, euler, cos theta_i, sin theta_i (3 + 3)).
+    """
+    cf, sf = cos(roll), sin(roll)
+    ct, st = cos(pitch), sin(pitch)
+    cp, sp = cos(yaw), sin(yaw)
+    # R = Rz(yaw) Ry(pitch) Rx(roll) (eq. 2)
+    R00 = cp * ct
+    R01 = cp * st * sf - sp * cf
+    R02 = cp * st * cf + sp * sf
+    R10 = sp * ct
+    R11 = sp * st * sf + cp * cf
+    R12 = sp * st * cf - cp * sf
+    R20 = -st
+    R21 = ct * sf
+    R22 = ct * cf
+    # Omega = E eta-dot, columns of E: Rz Ry e1, Rz e2, e3
+    Ox = cp * ct * rolld - sp * pitchd
+    Oy = sp * ct * rolld + cp * pitchd
+    Oz = yawd - st * rolld
+    # Omega-dot = E eta-ddot + E-dot eta-dot
+    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
+                                               - cp * yawd * pitchd)
+    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
+                                               - sp * yawd * pitchd)
+    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+
+    L1 = _leg(cst, 0, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+    L2 = _leg(cst, 1, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+    L3 = _leg(cst, 2, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+
+    g0, g1, g2 = cst[_G], cst[_G + 1], cst[_G + 2]
+    # X carriage, Y carriage, piston (eqs. 45-53)
+    mz = cst[_MZ]
+    Fvx = cst[_MX] * (xdd - g0) + cst[_MY] * (xdd - g0) + mz * (xdd - g0)
+    Fvy = cst[_MY] * (ydd - g1) + mz * (ydd - g1)
+    Fvz = mz * (zdd - g2)
+    # platform (eqs. 18-23): c = R c_P, a_G = a_M + Omega-dot x c + Omega x (Omega x c)
+    cpx, cpy, cpz = cst[_CP], cst[_CP + 1], cst[_CP + 2]
+    cx = R00 * cpx + R01 * cpy + R02 * cpz
+    cy = R10 * cpx + R11 * cpy + R12 * cpz
+    cz = R20 * cpx + R21 * cpy + R22 * cpz
+    Ocx = Oy * cz - Oz * cy
+    Ocy = Oz * cx - Ox * cz
+    Ocz = Ox * cy - Oy * cx
+    mp = cst[_MP]
+    fx = mp * ((xdd + (Ody * cz - Odz * cy) + (Oy * Ocz - Oz * Ocy)) - g0)
+    fy = mp * ((ydd + (Odz * cx - Odx * cz) + (Oz * Ocx - Ox * Ocz)) - g1)
+    fz = mp * ((zdd + (Odx * cy - Ody * cx) + (Ox * Ocy - Oy * Ocx)) - g2)
+    # tau = I Omega-dot + Omega x I Omega with I = R I_P R^T, evaluated in {M}:
+    # tau = R (I_P wd + w x I_P w), w = R^T Omega, wd = R^T Omega-dot
+    wx = R00 * Ox + R10 * Oy + R20 * Oz
+    wy = R01 * Ox + R11 * Oy + R21 * Oz
+    wz = R02 * Ox + R12 * Oy + R22 * Oz
+    wdx = R00 * Odx + R10 * Ody + R20 * Odz
+    wdy = R01 * Odx + R11 * Ody + R21 * Odz
+    wdz = R02 * Odx + R12 * Ody + R22 * Odz
+    I00, I01, I02 = cst[_IP], cst[_IP + 1], cst[_IP + 2]
+    I10, I11, I12 = cst[_IP + 3], cst[_IP + 4], cst[_IP + 5]
+    I20, I21, I22 = cst[_IP + 6], cst[_IP + 7], cst[_IP + 8]
+    Iwx = I00 * wx + I01 * wy + I02 * wz
+    Iwy = I10 * wx + I11 * wy + I12 * wz
+    Iwz = I20 * wx + I21 * wy + I22 * wz
+    tbx = (I00 * wdx + I01 * wdy + I02 * wdz) + (wy * Iwz - wz * Iwy)
+    tby = (I10 * wdx + I11 * wdy + I12 * wdz) + (wz * Iwx - wx * Iwz)
+    tbz = (I20 * wdx + I21 * wdy + I22 * wdz) + (wx * Iwy - wy * Iwx)
+    # dS/d Omega-dot of the platform: c x f + tau
+    FOx = (cy * fz - cz * fy) + (R00 * tbx + R01 * tby + R02 * tbz)
+    FOy = (cz * fx - cx * fz) + (R10 * tbx + R11 * tby + R12 * tbz)
+    FOz = (cx * fy - cy * fx) + (R20 * tbx + R21 * tby + R22 * tbz)
+    # sum over bodies (eq. 16)
+    Fvx = Fvx + fx + L1[9] + L2[9] + L3[9]
+    Fvy = Fvy + fy + L1[10] + L2[10] + L3[10]
+    Fvz = Fvz + fz + L1[11] + L2[11] + L3[11]
+    FOx = FOx + L1[12] + L2[12] + L3[12]
+    FOy = FOy + L1[13] + L2[13] + L3[13]
+    FOz = FOz + L1[14] + L2[14] + L3[14]
+    # chain rule through W Omega-dot = K theta-ddot - n_z z-ddot + ...: mu = W^-T dS/dOmega-dot
+    w1x, w1y, w1z = L1[6], L1[7], L1[8]
+    w2x, w2y, w2z = L2[6], L2[7], L2[8]
+    w3x, w3y, w3z = L3[6], L3[7], L3[8]
+    c12x = w2y * w3z - w2z * w3y
+    c12y = w2z * w3x - w2x * w3z
+    c12z = w2x * w3y - w2y * w3x
+    c20x = w3y * w1z - w3z * w1y
+    c20y = w3z * w1x - w3x * w1z
+    c20z = w3x * w1y - w3y * w1x
+    c01x = w1y * w2z - w1z * w2y
+    c01y = w1z * w2x - w1x * w2z
+    c01z = w1x * w2y - w1y * w2x
+    det = w1x * c12x + w1y * c12y + w1z * c12z
+    idet = 1.0 / det
+    mu1 = (c12x * FOx + c12y * FOy + c12z * FOz) * idet
+    mu2 = (c20x * FOx + c20y * FOy + c20z * FOz) * idet
+    mu3 = (c01x * FOx + c01y * FOy + c01z * FOz) * idet
+    Q2 = Fvz - (L1[5] * mu1 + L2[5] * mu2 + L3[5] * mu3)
+    Q3 = L1[15] + L1[4] * mu1
+    Q4 = L2[15] + L2[4] * mu2
+    Q5 = L3[15] + L3[4] * mu3
+    # singularity measures: type I n_i . (e3 x u_i), type II det(W) / b^3, cos(pitch)
+    t1, t2, t3 = L1[3], L2[3], L3[3]
+    type2 = det * cst[_INVB3]
+    status = 0
+    if L1[0] or L2[0] or L3[0]:
+        status = UNREACHABLE
+    if check and (abs(t1) < tol or abs(t2) < tol or abs(t3) < tol or abs(type2) < tol
+                  or abs(ct) < tol):
+        status |= SINGULAR
+    return (status, Fvx, Fvy, Q2, Q3, Q4, Q5, t1, t2, t3, type2, ct,
+            L1[1], L1[2], L2[1], L2[2], L3[1], L3[2])
+
+
+# --- kernels -------------------------------------------------------------------------------------
+
+@_jit()
+def _batch(cst, pose, pd, pdd, tol, check, Q, status):
+    """Q (N, 6) and status (N,) of N states; pose, pd, pdd (N, 6) C-contiguous.
+
+    Returns the number of flagged samples.
+    """
+    nbad = 0
+    for j in range(pose.shape[0]):
+        r = _sample(cst, pose[j, 0], pose[j, 1], pose[j, 2], pose[j, 3], pose[j, 4], pose[j, 5],
+                    pd[j, 0], pd[j, 1], pd[j, 2], pd[j, 3], pd[j, 4], pd[j, 5],
+                    pdd[j, 0], pdd[j, 1], pdd[j, 2], pdd[j, 3], pdd[j, 4], pdd[j, 5],
+                    tol, check)
+        status[j] = r[0]
+        if r[0] != 0:
+            nbad += 1
+        Q[j, 0] = r[1]
+        Q[j, 1] = r[2]
+        Q[j, 2] = r[3]
+        Q[j, 3] = r[4]
+        Q[j, 4] = r[5]
+        Q[j, 5] = r[6]
+    return nbad
+
+
+@_jit()
+def _batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, meas):
+    """As :func:`_batch`, also q (N, 6) [theta_i in (-pi, pi]] and meas (N, 5) =
+    type1 (3), type2, euler."""
+    nbad = 0
+    for j in range(pose.shape[0]):
+        r = _sample(cst, pose[j, 0], pose[j, 1], pose[j, 2], pose[j, 3], pose[j, 4], pose[j, 5],
+                    pd[j, 0], pd[j, 1], pd[j, 2], pd[j, 3], pd[j, 4], pd[j, 5],
+                    pdd[j, 0], pdd[j, 1], pdd[j, 2], pdd[j, 3], pdd[j, 4], pdd[j, 5],
+                    tol, check)
+        status[j] = r[0]
+        if r[0] != 0:
+            nbad += 1
+        Q[j, 0] = r[1]
+        Q[j, 1] = r[2]
+        Q[j, 2] = r[3]
+        Q[j, 3] = r[4]
+        Q[j, 4] = r[5]
+        Q[j, 5] = r[6]
+        meas[j, 0] = r[7]
+        meas[j, 1] = r[8]
+        meas[j, 2] = r[9]
+        meas[j, 3] = r[10]
+        meas[j, 4] = r[11]
+        q[j, 0] = pose[j, 0]
+        q[j, 1] = pose[j, 1]
+        q[j, 2] = pose[j, 2]
+        q[j, 3] = atan2(r[13], r[12])
+        q[j, 4] = atan2(r[15], r[14])
+        q[j, 5] = atan2(r[17], r[16])
+    return nbad
+
+
+@_jit()
+def _single(cst, pose, pd, pdd, tol, check, out):
+    """Q (6,) of one state into ``out``; pose, pd, pdd (6,).  Returns the status."""
+    r = _sample(cst, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5],
+                pd[0], pd[1], pd[2], pd[3], pd[4], pd[5],
+                pdd[0], pdd[1], pdd[2], pdd[3], pdd[4], pdd[5], tol, check)
+    out[0] = r[1]
+    out[1] = r[2]
+    out[2] = r[3]
+    out[3] = r[4]
+    out[4] = r[5]
+    out[5] = r[6]
+    return r[0]
+
+
+# --- Python entry points -------------------------------------------------------------------------
+
+def _as_batch(pose, pose_dot, pose_ddot):
+    """Broadcast to a common shape (..., 6); returns the shape and three C-contiguous (N, 6)."""
+    shape = np.broadcast_shapes(pose.shape, pose_dot.shape, pose_ddot.shape)
+    if len(shape) == 0 or shape[-1] != 6:
+        raise ValueError(f"pose, pose_dot, pose_ddot must broadcast to (..., 6), got {shape}")
+    out = []
+    for x in (pose, pose_dot, pose_ddot):
+        if x.shape != shape:
+            x = np.broadcast_to(x, shape)
+        out.append(np.ascontiguousarray(x).reshape(-1, 6))
+    return shape, out
+
+
+def inverse_dynamics(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
+    """Actuator forces Q (..., 6) [N, N m] of a platform motion, compiled (eq. 16).
+
+    p : RobotParams; pose, pose_dot, pose_ddot : arrays broadcasting to (..., 6)
+    [m, rad; m/s, rad/s; m/s^2, rad/s^2] (Euler-angle rates); tol : singularity tolerance
+    (dimensionless, as :func:`pp3rss.kinematics.check_singularity`); check : flag singular states.
+
+    Returns Q with the broadcast shape, or ``None`` if some sample is unreachable or (with
+    ``check``) within ``tol`` of a singularity, or the inputs are not (..., 6) floats: the caller
+    then uses the reference path, which raises the located error.  Requires numba (:func:`available`).
+    """
+    cst = _constants(p)
+    try:
+        pose = np.asarray(pose, dtype=np.float64)
+        pose_dot = np.asarray(pose_dot, dtype=np.float64)
+        pose_ddot = np.asarray(pose_ddot, dtype=np.float64)
+        if pose.shape == (6,) and pose_dot.shape == (6,) and pose_ddot.shape == (6,):
+            out = np.empty(6)
+            if _single(cst, pose, pose_dot, pose_ddot, tol, check, out):
+                return None
+            return out
+        shape, (X, Xd, Xdd) = _as_batch(pose, pose_dot, pose_ddot)
+    except (ValueError, TypeError):
+        return None      # not (..., 6) floats: let the reference path report it
+    Q = np.empty(X.shape)
+    status = np.empty(X.shape[0], dtype=np.int8)
+    if _batch(cst, X, Xd, Xdd, tol, check, Q, status):
+        return None
+    return Q.reshape(shape)
+
+
+def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
+    """Everything the fused kernel computes, for inspection and tests (never raises).
+
+    Returns a dict of arrays with the broadcast batch shape (...):
+      Q (..., 6) [N, N m]; q (..., 6) joint coordinates (theta_i in (-pi, pi]) [m, rad];
+      type1 (..., 3), type2 (...), euler (...) as :func:`pp3rss.kinematics.singularity_measures`;
+      status (...) int8, bit 0 unreachable, bit 1 singular (with ``check``).
+    """
+    cst = _constants(p)
+    arrs = [np.asarray(x, dtype=np.float64) for x in (pose, pose_dot, pose_ddot)]
+    shape, (X, Xd, Xdd) = _as_batch(*arrs)
+    n = X.shape[0]
+    Q, q = np.empty((n, 6)), np.empty((n, 6))
+    meas = np.empty((n, 5))
+    status = np.empty(n, dtype=np.int8)
+    _batch_full(cst, X, Xd, Xdd, tol, check, Q, status, q, meas)
+    b = shape[:-1]
+    return {"Q": Q.reshape(shape), "q": q.reshape(shape), "type1": meas[:, 0:3].reshape(b + (3,)),
+            "type2": meas[:, 3].reshape(b), "euler": meas[:, 4].reshape(b),
+            "status": status.reshape(b)}

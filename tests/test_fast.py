@@ -1,0 +1,300 @@
+"""The compiled inverse dynamics (pp3rss.fast) against the numpy reference model.
+
+Tolerance.  Both paths evaluate the same closed-form model in IEEE double precision (the kernel
+is compiled with fastmath=False); they differ only by algebraically equal rewrites (cos/sin
+theta_i from E1, E2, E3 directly, 1/l multiplications, platform inertia applied in {M}).  Each
+path's rounding error is a few eps times the amplification of the two solves in the model,
+1/k_i (type I) and W^-T (type II), i.e. about eps / (|n_i . (e3 x u_i)| |det W / b^3|); the
+states below stay at least ~0.05 from both singularities, so the expected difference is
+<~ 1e2 eps ~ 2e-14 of the peak force of each actuator (observed: <= 4e-15).  The tests allow
+RTOL = 1e-12 of each column's peak |Q| (50x margin, and still 1e-12 of anything physical).
+No timing assertions here: see benchmarks/bench.py.
+"""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pp3rss
+from pp3rss import Robot, SingularityError, UnreachableError, kinematics
+from pp3rss import robot as robot_module
+from pp3rss.errors import MissingExtraError
+from pp3rss.testing import random_params, smooth_motion
+
+fast = pytest.importorskip("pp3rss.fast")
+if not fast.available():  # pragma: no cover
+    pytest.skip("numba is not installed", allow_module_level=True)
+
+RTOL = 1e-12
+
+ROBOTS = {"paper": Robot.paper().params,
+          **{f"random{s}": random_params(s) for s in (0, 1, 2, 3, 4, 5, 6, 7)}}
+
+
+def states(p, shape, seed=0, speed=1.0):
+    """Poses near home (smooth motion) with random Euler-angle rates and accelerations,
+    shape (..., 6) each."""
+    rng = np.random.default_rng(seed)
+    n = int(np.prod(shape[:-1], dtype=int)) if len(shape) > 1 else 1
+    t = rng.uniform(0.0, 20.0, max(n, 1))
+    pose, _, _ = smooth_motion(p, t, seed=seed)
+    scale = np.array([0.2, 0.2, 0.1, 0.5, 0.5, 1.5]) * speed
+    pd = rng.normal(size=(n, 6)) * scale
+    pdd = rng.normal(size=(n, 6)) * 5.0 * scale
+    return tuple(x.reshape(shape) for x in (pose, pd, pdd))
+
+
+def assert_round_off(Q, Qref):
+    """|Q - Qref| <= RTOL * peak |Qref| of each actuator (last axis)."""
+    assert Q.shape == Qref.shape
+    peak = np.abs(Qref).reshape(-1, 6).max(axis=0)
+    err = np.abs(Q - Qref).reshape(-1, 6).max(axis=0)
+    assert np.all(err <= RTOL * peak + 1e-300), (err / peak)
+
+
+@pytest.mark.parametrize("name", list(ROBOTS))
+@pytest.mark.parametrize("shape", [(200, 6), (7, 11, 6), (6,)])
+def test_compiled_matches_reference(name, shape):
+    p = ROBOTS[name]
+    r = Robot(p)
+    X = states(p, shape, seed=len(name) + len(shape))
+    Q = r.inverse_dynamics(*X, backend="numba")
+    Qref = r.inverse_dynamics(*X, backend="numpy")
+    assert isinstance(Q, np.ndarray) and Q.dtype == np.float64
+    assert_round_off(Q, Qref)
+
+
+@pytest.mark.parametrize("name", ["paper", "random1", "random4"])
+def test_fast_motion_and_default_backend(name):
+    """Fast rates (centripetal and gyroscopic terms dominate) through the default backend."""
+    p = ROBOTS[name]
+    r = Robot(p)
+    X = states(p, (500, 6), seed=3, speed=6.0)
+    assert r.backend == "auto" and robot_module._fast_module() is fast
+    assert_round_off(r.inverse_dynamics(*X), r.inverse_dynamics(*X, backend="numpy"))
+
+
+def test_zero_gravity_and_isotropic():
+    for p in (random_params(11, gravity=False), random_params(12, isotropic=True)):
+        r = Robot(p)
+        X = states(p, (100, 6), seed=1)
+        assert_round_off(r.inverse_dynamics(*X), r.inverse_dynamics(*X, backend="numpy"))
+
+
+def test_broadcasting_and_inputs():
+    p = ROBOTS["random2"]
+    r = Robot(p)
+    pose, pd, pdd = states(p, (5, 6), seed=4)
+    # one pose, many rates; lists; integer arrays
+    for args in [(pose[0], pd, pdd), (pose, pd[0], pdd[0]), (pose[:, None], pd[None], pdd[0]),
+                 (pose[0].tolist(), pd[0].tolist(), [0, 0, 0, 0, 0, 0]),
+                 (pose[0], np.zeros(6, dtype=int), np.zeros(6, dtype=int))]:
+        Q = r.inverse_dynamics(*args)
+        Qref = r.inverse_dynamics(*args, backend="numpy")
+        assert Q.shape == np.broadcast_shapes(*(np.shape(a) for a in args))
+        assert_round_off(Q, Qref)
+    # non-contiguous views
+    big = np.stack([pose, pd, pdd], axis=-1)          # (5, 6, 3)
+    Q = r.inverse_dynamics(big[..., 0], big[..., 1], big[..., 2])
+    assert_round_off(Q, r.inverse_dynamics(pose, pd, pdd, backend="numpy"))
+    assert_round_off(r.inverse_dynamics(big[0, :, 0], big[0, :, 1], big[0, :, 2]),
+                     r.inverse_dynamics(pose[0], pd[0], pdd[0], backend="numpy"))
+
+
+def test_empty_batch():
+    r = Robot.paper()
+    assert r.inverse_dynamics(np.zeros((0, 6)), np.zeros((0, 6)), np.zeros((0, 6))).shape == (0, 6)
+
+
+@pytest.mark.parametrize("name", ["paper", "random0", "random3", "random5"])
+def test_kernel_ik_and_measures(name):
+    """The fused kernel's IK (robot's branches) and singularity measures are the reference's."""
+    p = ROBOTS[name]
+    pose, pd, pdd = states(p, (300, 6), seed=9)
+    ev = fast.evaluate(p, pose, pd, pdd)
+    q = kinematics.inverse_kinematics(p, pose)
+    m = kinematics.singularity_measures(p, pose, q)
+    np.testing.assert_allclose(ev["q"], q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ev["type1"], m["type1"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ev["type2"], m["type2"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(ev["euler"], m["euler"], rtol=0, atol=1e-15)
+    assert np.all(ev["status"] == 0)
+    assert_round_off(ev["Q"], Robot(p).inverse_dynamics(pose, pd, pdd, backend="numpy"))
+
+
+def test_other_branches():
+    """Every working mode (8 branch choices) of one robot."""
+    base = ROBOTS["random6"]
+    pose, pd, pdd = states(base, (50, 6), seed=2)
+    for k in range(8):
+        s = [1.0 if (k >> i) & 1 else -1.0 for i in range(3)]
+        p = base.replace(branches=s) if _valid(base, s) else None
+        if p is None:
+            continue
+        r = Robot(p)
+        try:
+            Qref = r.inverse_dynamics(pose, pd, pdd, backend="numpy", check=False)
+        except UnreachableError:  # pragma: no cover - same reachability for every branch
+            continue
+        assert_round_off(r.inverse_dynamics(pose, pd, pdd, check=False), Qref)
+
+
+def _valid(p, s):
+    try:
+        p.replace(branches=s)
+        return True
+    except pp3rss.RobotFileError:
+        return False
+
+
+# --- errors: the same exception, message and samples as the reference ---------------------------
+
+def _both(r, *args, **kw):
+    """The exception of each backend (the compiled path must fall back and raise the same)."""
+    out = []
+    for backend in ("numba", "numpy"):
+        with pytest.raises(pp3rss.Pp3rssError) as info:
+            r.inverse_dynamics(*args, backend=backend, **kw)
+        out.append(info.value)
+    a, b = out
+    assert type(a) is type(b)
+    assert str(a) == str(b)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    return a
+
+
+def test_unreachable_same_error():
+    p = ROBOTS["random1"]
+    r = Robot(p)
+    pose, pd, pdd = states(p, (40, 6), seed=5)
+    pose[17, 2] += 5.0                      # far above the workspace: no leg closes
+    pose[23, 2] = np.nan
+    t = np.linspace(0.0, 3.9, 40)
+    exc = _both(r, pose, pd, pdd, time=t)
+    assert isinstance(exc, UnreachableError)
+    assert "sample 17 (t = 1.7 s)" in str(exc) and exc.legs[0] == [1, 2, 3]
+    exc = _both(r, pose, pd, pdd, check=False)
+    assert isinstance(exc, UnreachableError)
+    exc = _both(r, pose[17], pd[17], pdd[17])
+    assert isinstance(exc, UnreachableError) and "the pose" in str(exc)
+    # (N, M, 6): the index tuple is named
+    exc = _both(r, pose.reshape(8, 5, 6), pd.reshape(8, 5, 6), pdd.reshape(8, 5, 6))
+    assert "sample (3, 2)" in str(exc)
+
+
+def _near_type1(p, target=5e-4):
+    """A pose at the home orientation where leg 1 is at |n_1 . (e3 x u_1)| = target, close to
+    its type I singularity (where |E3| = sqrt(E1^2 + E2^2) and the IK branches meet): bisection
+    on z between home and the edge of the workspace."""
+    home = np.array(p.home, dtype=float)
+
+    def at(z):
+        pose = home.copy()
+        pose[2] = z
+        return pose
+
+    lo, hi = home[2], home[2]
+    while kinematics.reach_margin(p, at(hi))[0] > 0:
+        hi += 0.01
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if (kinematics.reach_margin(p, at(mid))[0] > 0
+                and abs(kinematics.singularity_measures(p, at(mid))["type1"][0]) > target):
+            lo = mid
+        else:
+            hi = mid
+    return at(lo)
+
+
+def test_singular_same_error():
+    p = ROBOTS["paper"]
+    r = Robot(p)
+    pose, pd, pdd = states(p, (30, 6), seed=6)
+    ps = _near_type1(p)
+    m = kinematics.singularity_measures(p, ps)
+    assert 0 < abs(m["type1"][0]) < 1e-3
+    pose[11] = ps
+    t = np.arange(30) * 0.01
+    exc = _both(r, pose, pd, pdd, time=t)
+    assert isinstance(exc, SingularityError) and "sample 11" in str(exc) and "leg 1" in str(exc)
+    exc = _both(r, ps, pd[0], pdd[0])
+    assert isinstance(exc, SingularityError) and "the state" in str(exc)
+    # without the check both paths return (large but finite) forces that agree
+    Q = r.inverse_dynamics(pose, pd, pdd, check=False)
+    Qref = r.inverse_dynamics(pose, pd, pdd, check=False, backend="numpy")
+    assert np.all(np.isfinite(Q))
+    # near the singularity theta-ddot carries 1/k_1^2 ~ 1e7: compare with that conditioning
+    np.testing.assert_allclose(Q, Qref, rtol=0, atol=1e7 * 1e-14 * np.abs(Qref).max())
+
+
+@pytest.mark.parametrize("tol", [0.3, 0.6])
+def test_tolerance_trips_same_error(tol):
+    """A large singularity_tol makes ordinary states 'singular': type I, type II or Euler."""
+    p = ROBOTS["random2"]
+    r = Robot(p, singularity_tol=tol)
+    pose, pd, pdd = states(p, (50, 6), seed=7)
+    m = kinematics.singularity_measures(p, pose)
+    flagged = (np.abs(m["type1"]) < tol).any(-1) | (np.abs(m["type2"]) < tol)
+    assert flagged.any()
+    exc = _both(r, pose, pd, pdd)
+    assert isinstance(exc, SingularityError)
+    ev = fast.evaluate(p, pose, pd, pdd, tol=tol)
+    np.testing.assert_array_equal(ev["status"] != 0, flagged)
+    assert_round_off(r.inverse_dynamics(pose, pd, pdd, check=False),
+                     r.inverse_dynamics(pose, pd, pdd, check=False, backend="numpy"))
+
+
+def test_euler_singularity_flagged():
+    p = ROBOTS["paper"]
+    pose = np.array(p.home, dtype=float)
+    pose[4] = np.pi / 2                    # cos(pitch) = 6e-17
+    ev = fast.evaluate(p, pose, np.zeros(6), np.zeros(6))
+    assert abs(ev["euler"]) < 1e-15
+    assert ev["status"] != 0               # unreachable or singular: the reference decides
+    with pytest.raises((SingularityError, UnreachableError)):
+        Robot(p).inverse_dynamics(pose, np.zeros(6), np.zeros(6))
+
+
+def test_bad_backend_and_bad_shape():
+    r = Robot.paper()
+    with pytest.raises(ValueError):
+        r.inverse_dynamics(r.home, np.zeros(6), np.zeros(6), backend="fortran")
+    # shapes that are not (..., 6): the reference path reports them (same error either way)
+    for backend in ("numba", "numpy"):
+        with pytest.raises(Exception):
+            r.inverse_dynamics(np.zeros(5), np.zeros(5), np.zeros(5), backend=backend)
+
+
+# --- numba is optional ---------------------------------------------------------------------------
+
+def test_fallback_without_numba(monkeypatch):
+    """With numba unimportable, the default backend is the numpy reference."""
+    p = ROBOTS["random3"]
+    X = states(p, (20, 6), seed=8)
+    Qref = Robot(p).inverse_dynamics(*X, backend="numpy")
+    monkeypatch.setitem(sys.modules, "numba", None)          # import numba -> ImportError
+    monkeypatch.delitem(sys.modules, "pp3rss.fast")
+    monkeypatch.delattr(pp3rss, "fast")                       # restored after the test
+    monkeypatch.setattr(robot_module, "_fast", None)          # forget the imported backend
+    assert robot_module._fast_module() is None
+    nofast = sys.modules["pp3rss.fast"]
+    assert nofast is not fast and not nofast.available()
+    r = Robot(p)
+    np.testing.assert_array_equal(r.inverse_dynamics(*X), Qref)
+    with pytest.raises(MissingExtraError):
+        r.inverse_dynamics(*X, backend="numba")
+    # the kernels run as plain Python too (slow): same numbers
+    assert_round_off(nofast.inverse_dynamics(p, *(x[:3] for x in X)), Qref[:3])
+    with pytest.raises(UnreachableError):
+        bad = X[0].copy()
+        bad[0, 2] += 5.0
+        r.inverse_dynamics(bad, X[1], X[2])
+
+
+def test_import_is_lazy():
+    """import pp3rss does not import numba (it is imported on the first inverse dynamics)."""
+    code = ("import sys, pp3rss; assert 'numba' not in sys.modules; "
+            "r = pp3rss.Robot.paper(); r.inverse_dynamics(r.home, [0] * 6, [0] * 6); "
+            "assert 'numba' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
