@@ -10,7 +10,7 @@ ModernRobotics builds MassMatrix from InverseDynamics), h is Q at qddot = 0.
 import numpy as np
 
 from . import bodies
-from .kinematics import State, _dot, state_from_joint, state_from_task
+from .kinematics import State, _dot, inverse_kinematics, state_from_joint, state_from_task
 
 _ZERO_G = np.zeros(3)
 
@@ -52,10 +52,13 @@ def mass_matrix(p, pose, q=None):
     pose = np.asarray(pose, dtype=float)
     eye = np.eye(6)
     pose6 = pose[..., None, :]
-    q6 = None if q is None else np.asarray(q)[..., None, :]
+    if q is None:
+        # IK before the 6 columns are stacked, so errors name the caller's samples
+        q = inverse_kinematics(p, pose)
+    q6 = np.asarray(q)[..., None, :]
     cols = inverse_dynamics_joint(p, np.broadcast_to(pose6, pose.shape[:-1] + (6, 6)),
-                                  np.zeros(6), eye, q=None if q6 is None else
-                                  np.broadcast_to(q6, pose.shape[:-1] + (6, 6)),
+                                  np.zeros(6), eye,
+                                  q=np.broadcast_to(q6, pose.shape[:-1] + (6, 6)),
                                   gravity=_ZERO_G)
     return np.swapaxes(cols, -1, -2)
 
