@@ -22,7 +22,7 @@ dS/d qddot = dS/d a_M . I + G^T dS/d Omega-dot + dS/d theta-ddot, with Omega-dot
 With ``g`` the gravity vector, each function includes the body's gravity as m (a_G - g) (the
 generalized force of gravity, which the paper's equations leave out); ``g = 0`` gives the pure
 Gibbs-Appell partials.  All functions share the signature ``(p, s, g)``: robot parameters, a
-:class:`pp3rss.kinematics.State`, gravity (3,).
+:class:`pp3rss.kinematics.State`, gravity (3,) or per sample (..., 3) [m/s^2].
 """
 import numpy as np
 
@@ -36,15 +36,15 @@ def _zeros(s):
 def x_carriage(p, s, g):
     """X carriage, pure translation along e1 (eq. 49 with j = 1): a = [x-ddot, 0, 0]."""
     Fv = np.zeros(s.Omega.shape)
-    Fv[..., 0] = p.m_x * (s.qdd[..., 0] - g[0])
+    Fv[..., 0] = p.m_x * (s.qdd[..., 0] - g[..., 0])
     return Fv, _zeros(s), _zeros(s)
 
 
 def y_carriage(p, s, g):
     """Y carriage = base of the parallel robot (eqs. 49-53): a = [x-ddot, y-ddot, 0]."""
     Fv = np.zeros(s.Omega.shape)
-    Fv[..., 0] = p.m_y * (s.qdd[..., 0] - g[0])
-    Fv[..., 1] = p.m_y * (s.qdd[..., 1] - g[1])
+    Fv[..., 0] = p.m_y * (s.qdd[..., 0] - g[..., 0])
+    Fv[..., 1] = p.m_y * (s.qdd[..., 1] - g[..., 1])
     return Fv, _zeros(s), _zeros(s)
 
 
@@ -65,7 +65,7 @@ def rotary_links(p, s, g):
     a_base[..., 0:2] = s.qdd[..., 0:2]
     a_G = (a_base[..., None, :] + p.c_a * thdd[..., None] * s.t
            - p.c_a * (thd ** 2)[..., None] * s.u)
-    f = p.m_a * (a_G - g)                                   # (..., 3 legs, 3)
+    f = p.m_a * (a_G - g[..., None, :])                     # (..., 3 legs, 3)
     Fv = np.zeros(s.Omega.shape)
     Fv[..., 0:2] = f[..., 0:2].sum(axis=-2)
     Fth = p.c_a * _dot(s.t, f) + (p.I_a - p.m_a * p.c_a ** 2) * thdd
@@ -89,7 +89,7 @@ def middle_links(p, s, g):
     """
     lam = p.c_l / p.l
     a_G = (1.0 - lam) * s.a_A + lam * s.a_B
-    f = p.m_l * (a_G - g)
+    f = p.m_l * (a_G - g[..., None, :])
     I = middle_link_inertia(p, s.n)
     Iw = np.einsum("...ij,...j->...i", I, s.omega_l)
     tau = np.einsum("...ij,...j->...i", I, s.alpha_l) + np.cross(s.omega_l, Iw)

@@ -136,6 +136,20 @@ def cmd_fk(args):
     _info(f"wrote {n} poses to {args.out}")
 
 
+def cmd_simulate(args):
+    from .io import read_actuators, write_motion
+    from .simulate import simulate
+    robot = _robot(args)
+    d = read_actuators(args.forces)
+    guess = None if args.guess is None else _parse_vector(args.guess, args.deg, "--guess")
+    sim = simulate(robot, d["t"], d["Q"], d["q"][0], d["qdot"][0], rtol=args.rtol,
+                   atol=args.atol, method=args.method, guess=guess)
+    write_motion(args.out, sim.motion)
+    st = sim.stats
+    _info(f"simulated {st['simulated_time']:.4g} s in {st['wall_time']:.3g} s "
+          f"({st['steps']} steps, {st['rhs_evaluations']} evaluations); wrote {args.out}")
+
+
 def cmd_peaks(args):
     from .analysis import actuator_motion, sizing
     from .motions import TABLE1, test_motion
@@ -216,6 +230,33 @@ def build_parser():
     _add_robot(p)
     p.add_argument("--out", metavar="motion.csv")
     p.set_defaults(func=cmd_fk)
+
+    p = sub.add_parser("simulate", help="forward dynamics: platform motion under actuator forces",
+                       description="Integrate the robot's motion under the actuator forces of an "
+                                   "actuator file (e.g. the output of `pp3rss dynamics`).  The "
+                                   "initial state is the first row's q and q_dot; forces are "
+                                   "interpolated LINEARLY between samples (a force that jumps "
+                                   "between two samples is smeared over that interval); the "
+                                   "output is a motion file (pose, Euler-angle rates and "
+                                   "accelerations) at the input's sample times.  Use - for "
+                                   "standard input/output: pp3rss dynamics m.csv --out - | "
+                                   "pp3rss simulate --forces - --out sim.csv",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("--forces", required=True, metavar="actuators.csv",
+                   help="actuator file: t, q, q_dot (first row used), F_x ... tau3")
+    _add_robot(p, singular=True)
+    p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance (default 1e-9)")
+    p.add_argument("--atol", type=float, default=1e-12,
+                   help="absolute tolerance [m, rad, m/s, rad/s] (default 1e-12)")
+    p.add_argument("--method", default="RK45",
+                   choices=["RK45", "DOP853", "RK23", "Radau", "BDF", "LSODA"],
+                   help="scipy.integrate.solve_ivp method (default RK45)")
+    p.add_argument("--guess", nargs=6, type=float, metavar="V",
+                   help="pose near the initial configuration (default home); picks the "
+                        "assembly mode")
+    p.add_argument("--deg", action="store_true", help="--guess angles in degrees")
+    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",
                        epilog=CONVENTIONS, formatter_class=fmt)

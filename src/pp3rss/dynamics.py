@@ -74,9 +74,26 @@ def gravity_forces(p, pose, q=None):
 
 
 def forward_dynamics(p, pose, qdot, Q, q=None):
-    """qddot (..., 6) = M^-1 (Q - h): joint accelerations under actuator forces Q (..., 6)."""
-    M = mass_matrix(p, pose, q=q)
-    h = bias_forces(p, pose, qdot, q=q)
+    """qddot (..., 6) = M^-1 (Q - h): joint accelerations under actuator forces Q (..., 6).
+
+    M and h come from one batched evaluation of the body functions: h at qddot = 0, and the
+    columns of M at the unit accelerations with no velocity and no gravity.
+    """
+    pose = np.asarray(pose, dtype=float)
+    if q is None:
+        q = inverse_kinematics(p, pose)
+    shape = np.broadcast_shapes(pose.shape, np.shape(qdot), np.shape(Q), np.shape(q))[:-1]
+    stack = lambda x: np.broadcast_to(np.asarray(x, dtype=float)[..., None, :],  # noqa: E731
+                                      shape + (7, 6))
+    qd7 = np.array(stack(qdot))
+    qd7[..., 1:, :] = 0.0
+    g7 = np.zeros((7, 3))
+    g7[0] = p.gravity
+    cols = inverse_dynamics_joint(p, stack(pose), qd7, np.concatenate([np.zeros((1, 6)),
+                                                                        np.eye(6)]),
+                                  q=stack(q), gravity=g7)
+    M = np.swapaxes(cols[..., 1:, :], -1, -2)
+    h = cols[..., 0, :]
     Q = np.asarray(Q, dtype=float)
     return np.linalg.solve(M, (Q - h)[..., None])[..., 0]
 

@@ -48,11 +48,15 @@ def read_table(path, groups, optional=()):
     non-numeric or non-finite cell, fewer than one data row, or a time column ``t`` that does
     not strictly increase, raises :class:`DataFileError`.
     """
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise DataFileError(f"{path}: cannot read file ({exc.strerror})") from None
+    if str(path) == "-":                       # standard input, for pipes
+        import sys
+        raw, path = sys.stdin.buffer.read(), Path("<stdin>")
+    else:
+        path = Path(path)
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise DataFileError(f"{path}: cannot read file ({exc.strerror})") from None
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -173,7 +177,7 @@ def read_motion(path) -> Motion:
                           "by second-order finite differences", DerivedRatesWarning,
                           stacklevel=2)
         pdd = differentiate(t, pd)
-    return Motion(t, pose, pd, pdd, name=Path(path).stem)
+    return Motion(t, pose, pd, pdd, name="stdin" if str(path) == "-" else Path(path).stem)
 
 
 def _check_rows(path, t):
@@ -204,7 +208,14 @@ def read_actuators(path, need_rates=True):
 
 @contextlib.contextmanager
 def atomic_write(path):
-    """Open a temporary file next to ``path``; it replaces ``path`` only if the block succeeds."""
+    """Open a temporary file next to ``path``; it replaces ``path`` only if the block succeeds.
+
+    ``path`` "-" is standard output (for pipes)."""
+    if str(path) == "-":
+        import sys
+        yield sys.stdout
+        sys.stdout.flush()
+        return
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():

@@ -1,0 +1,142 @@
+"""Forward dynamics in time (issue 4): round trips, energy, equilibrium, singular stops, CLI."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot, SingularityError
+from pp3rss.analysis import actuator_motion
+from pp3rss.cli import main
+from pp3rss.io import read_motion, write_actuators, write_motion
+from pp3rss.motions import Motion
+from pp3rss.simulate import simulate
+from pp3rss.testing import random_params, smooth_motion
+
+
+def _round_trip(robot, t, seed):
+    pose, pd, pdd = smooth_motion(robot.params, t, seed=seed)
+    act = actuator_motion(robot, Motion(t, pose, pd, pdd))
+    sim = simulate(robot, t, act.Q, act.q[0], act.qdot[0], rtol=1e-9, atol=1e-12)
+    return pose, pd, sim
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+def test_round_trip_of_a_smooth_random_motion(seed):
+    """Inverse dynamics, then simulation with those forces, follows the motion.
+
+    The forces are sampled at 1 kHz and interpolated linearly; for this motion that smears
+    them by |Q''| dt^2 / 8 and leaves a pose error near 2e-8 (the integrator's own error at
+    rtol 1e-9 is far below it).  The issue's bound is 1e-6 m / 1e-6 rad.
+    """
+    robot = Robot(random_params(seed))
+    t = np.arange(0, 0.25 + 1e-12, 1e-3)
+    pose, pd, sim = _round_trip(robot, t, seed)
+    assert np.abs(sim.motion.pose - pose).max() < 1e-6
+    assert np.abs(sim.motion.pose_dot - pd).max() < 1e-5
+    # and the result is not trivially the input: halving the sample rate makes it worse
+    t2 = t[::2]
+    _, _, sim2 = _round_trip(robot, t2, seed)
+    err1 = np.abs(sim.motion.pose[::2] - sim2.motion.pose).max()
+    assert err1 > 1e-9
+
+
+def test_energy_conserved_without_forces_and_gravity():
+    p = random_params(4, gravity=False)
+    robot = Robot(p)
+    rng = np.random.default_rng(0)
+    q0 = robot.inverse_kinematics(p.home)
+    qd0 = rng.normal(0, 0.1, 6)
+    t = np.linspace(0, 0.4, 21)
+    sim = simulate(robot, t, np.zeros((t.size, 6)), q0, qd0, rtol=1e-11, atol=1e-13,
+                   method="DOP853")
+    T, V = robot.energy(sim.motion.pose, sim.motion.pose_dot)
+    E = T + V
+    assert np.ptp(V) == 0.0                           # no gravity: no potential energy
+    assert np.abs(sim.q[-1] - q0).max() > 1e-2          # the robot really moves
+    # energy is conserved to the integrator's tolerance: rtol 1e-11 per step over ~40 steps
+    # bounds the state's relative error by ~4e-10, the energy's by twice that
+    assert np.abs(E - E[0]).max() < 1e-9 * E[0]
+
+
+def test_locked_actuators_hold_a_static_pose():
+    p = random_params(5)
+    robot = Robot(p)
+    q0 = robot.inverse_kinematics(p.home)
+    Qg = robot.gravity_forces(p.home)
+    t = np.linspace(0, 1.0, 11)
+    sim = simulate(robot, t, np.tile(Qg, (t.size, 1)), q0, np.zeros(6))
+    np.testing.assert_allclose(sim.q, np.tile(q0, (t.size, 1)), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(sim.motion.pose, np.tile(p.home, (t.size, 1)), rtol=0, atol=1e-10)
+    # without the gravity forces it falls: the test can fail
+    fall = simulate(robot, t[:3], np.zeros((3, 6)), q0, np.zeros(6))
+    assert np.abs(fall.q[-1] - q0).max() > 1e-3
+
+
+def test_running_into_a_singularity_stops_with_its_time():
+    robot = Robot.paper()
+    q0 = robot.inverse_kinematics(robot.home)
+    Q = robot.gravity_forces(robot.home) + np.array([0, 0, 600.0, 0, 0, 0])  # piston pushes up
+    t = np.linspace(0, 2.0, 201)
+    with pytest.raises(SingularityError, match=r"simulation stopped at t = [0-9.]+ s: .*"
+                                               r"singularity"):
+        simulate(robot, t, np.tile(Q, (t.size, 1)), q0, np.zeros(6))
+
+
+def _forces_file(tmp_path, robot, t, seed=2):
+    pose, pd, pdd = smooth_motion(robot.params, t, seed=seed)
+    act = actuator_motion(robot, Motion(t, pose, pd, pdd))
+    f = tmp_path / "act.csv"
+    write_actuators(f, act.t, act.q, act.qdot, act.qddot, act.Q)
+    return f, pose
+
+
+def test_cli_simulate(tmp_path, capsys):
+    robot = Robot.paper()
+    t = np.arange(0, 0.05 + 1e-12, 1e-3)
+    f, pose = _forces_file(tmp_path, robot, t)
+    assert main(["simulate", "--forces", str(f), "--out", str(tmp_path / "sim.csv")]) == 0
+    assert "simulated" in capsys.readouterr().err
+    m = read_motion(tmp_path / "sim.csv")
+    np.testing.assert_array_equal(m.t, t)
+    assert np.abs(m.pose - pose).max() < 1e-6
+
+
+def test_cli_bad_forces_file_leaves_no_output(tmp_path, capsys):
+    f = tmp_path / "act.csv"
+    f.write_text("t,q_x,q_y,q_z,theta1,theta2,theta3,F_x\n0,0,0,0.5,0,0,0,1\n")
+    out = tmp_path / "sim.csv"
+    assert main(["simulate", "--forces", str(f), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "act.csv: line 1: missing column 'q_x_dot'" in err
+    assert not out.exists()
+
+
+def test_cli_singular_run_leaves_existing_output_untouched(tmp_path, capsys):
+    robot = Robot.paper()
+    t = np.linspace(0, 2.0, 101)
+    q0 = robot.inverse_kinematics(robot.home)
+    Q = robot.gravity_forces(robot.home) + np.array([0, 0, 600.0, 0, 0, 0])
+    f = tmp_path / "act.csv"
+    write_actuators(f, t, np.tile(q0, (t.size, 1)), np.zeros((t.size, 6)), np.zeros((t.size, 6)),
+                    np.tile(Q, (t.size, 1)))
+    out = tmp_path / "sim.csv"
+    out.write_text("old\n")
+    assert main(["simulate", "--forces", str(f), "--out", str(out)]) == 1
+    assert "singularity" in capsys.readouterr().err
+    assert out.read_text() == "old\n"
+
+
+def test_pipe_of_two_commands(tmp_path):
+    """pp3rss dynamics m.csv --out - | pp3rss simulate --forces - --out sim.csv"""
+    robot = Robot.paper()
+    t = np.arange(0, 0.04 + 1e-12, 1e-3)
+    pose, pd, pdd = smooth_motion(robot.params, t, seed=5)
+    m = tmp_path / "m.csv"
+    write_motion(m, Motion(t, pose, pd, pdd))
+    cmd = (f"{sys.executable} -m pp3rss dynamics {m} --out - | "
+           f"{sys.executable} -m pp3rss simulate --forces - --out {tmp_path / 'sim.csv'}")
+    r = subprocess.run(cmd, shell=True, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    back = read_motion(tmp_path / "sim.csv")
+    assert np.abs(back.pose - pose).max() < 1e-6
