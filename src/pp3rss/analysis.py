@@ -53,3 +53,27 @@ def sizing(act: ActuatorMotion):
     return {"peak": np.abs(act.Q).max(axis=0), "rms": rms,
             "peak_speed": np.abs(act.qdot).max(axis=0),
             "peak_power": np.abs(act.power).max(axis=0)}
+
+
+def power_balance(robot, motion: Motion, act: ActuatorMotion = None, delta=1e-6):
+    """Q . q-dot against d(T + V)/dt along a motion.
+
+    dE/dt by a central difference of the energy over t +- delta, with the pose and rates at
+    t +- delta from the sample's own rates and accelerations (exact for the piecewise-quadratic
+    Table 1 motions, O(delta^2) otherwise).  Returns power (N,), dEdt (N,) [W], peak_power and
+    relative = max |power - dEdt| / max |power|.
+    """
+    if act is None:
+        act = actuator_motion(robot, motion)
+    power = np.einsum("ij,ij->i", act.Q, act.qdot)
+
+    def energy(sign):
+        d = sign * delta
+        pose = motion.pose + d * motion.pose_dot + 0.5 * d * d * motion.pose_ddot
+        pd = motion.pose_dot + d * motion.pose_ddot
+        T, V = robot.energy(pose, pd)
+        return T + V
+    dEdt = (energy(1.0) - energy(-1.0)) / (2 * delta)
+    peak = float(np.abs(power).max())
+    return {"power": power, "dEdt": dEdt, "peak_power": peak,
+            "relative": float(np.abs(power - dEdt).max() / peak) if peak > 0 else 0.0}

@@ -150,6 +150,62 @@ def cmd_simulate(args):
           f"({st['steps']} steps, {st['rhs_evaluations']} evaluations); wrote {args.out}")
 
 
+def _motions_for(args, robot):
+    """The motions named by --motion (a file or a Table 1 name), default all six."""
+    from .io import read_motion
+    from .motions import TABLE1, test_motion
+    if not args.motion:
+        return [test_motion(n, robot.home, rate=args.rate) for n in TABLE1]
+    out = []
+    for m in args.motion:
+        if m.lower() in TABLE1:
+            out.append(test_motion(m, robot.home, rate=args.rate))
+        else:
+            out.append(read_motion(m))
+    return out
+
+
+def cmd_validate(args):
+    import json
+    from pathlib import Path
+    from .analysis import actuator_motion
+    from .io import write_actuators
+    from .validation import engine_names, format_comparison, run_engine
+    robot = _robot(args)
+    engines = engine_names(args.engine)
+    motions = _motions_for(args, robot)
+    summary = {"robot": robot.params.source, "results": []}
+    for m in motions:
+        act = actuator_motion(robot, m)
+        for e in engines:
+            _info(f"running {e} on '{m.name}' ({m.t.size} samples) ...")
+            c = run_engine(e, robot.params, m, act.Q, step=args.step)
+            print(format_comparison(c, m.name))
+            print()
+            if args.out:
+                out = Path(args.out)
+                if len(motions) * len(engines) > 1:
+                    out = out.with_name(f"{out.stem}-{m.name}-{e}{out.suffix}")
+                write_actuators(out, act.t, act.q, act.qdot, act.qddot, c.Q_engine)
+            summary["results"].append({"motion": m.name, "engine": e, "peak": c.peak.tolist(),
+                                       "mse": c.mse.tolist(), "max_abs": c.max_abs.tolist(),
+                                       "rel": [None if not np.isfinite(x) else float(x) for x in c.rel],
+                                       **c.info})
+    if args.json:
+        from .io import atomic_write
+        with atomic_write(args.json) as fh:
+            json.dump(summary, fh, indent=1)
+
+
+def cmd_report(args):
+    from .report import build_report
+    from .validation import engine_names
+    robot = _robot(args)
+    engines = () if args.engine == "none" else engine_names(args.engine)
+    build_report(robot, out=args.out, engines=engines, rate=args.rate, step=args.step,
+                 log=_info)
+
+
 def cmd_peaks(args):
     from .analysis import actuator_motion, sizing
     from .motions import TABLE1, test_motion
@@ -257,6 +313,43 @@ def build_parser():
     p.add_argument("--deg", action="store_true", help="--guess angles in degrees")
     p.add_argument("--out", required=True, metavar="motion.csv")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("validate", help="compare our forces with Exudyn and/or Pinocchio",
+                       description="Run an independent multibody engine on motions and compare "
+                                   "its actuator forces with our Gibbs-Appell result: per "
+                                   "actuator the peak, MSE, max absolute error and max error "
+                                   "relative to the peak.  Default: all six Table 1 motions with "
+                                   "the paper robot, both engines.",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    p.add_argument("--engine", default="all", help="exudyn, pinocchio or all (default)")
+    _add_robot(p, singular=True)
+    p.add_argument("--motion", action="append", metavar="M",
+                   help="a motion file or a Table 1 name (repeatable; default all six)")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate of Table 1 motions [Hz]")
+    p.add_argument("--step", type=float, default=None, metavar="H",
+                   help="Exudyn integrator step [s] (default 1e-4, fitted to the samples)")
+    p.add_argument("--out", metavar="engine.csv",
+                   help="the engine's actuator file (with several motions/engines, one file "
+                        "each: engine-MOTION-ENGINE.csv)")
+    p.add_argument("--json", metavar="summary.json", help="write the metrics as JSON")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("report", help="the analysis report: six motions, engines, figures",
+                       description="Run the six Table 1 motions for a robot through our model "
+                                   "and the engines and write DIR/report.md with figures (PNG), "
+                                   "the Table 3 analogue, a sizing table, the power balance, "
+                                   "the parameters and software versions, and the CSVs behind "
+                                   "them.",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    _add_robot(p, singular=True)
+    p.add_argument("--out", default="report", metavar="DIR", help="output folder (report/)")
+    p.add_argument("--engine", default="all",
+                   help="exudyn, pinocchio, all (default) or none")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--step", type=float, default=None, metavar="H",
+                   help="Exudyn integrator step [s]")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",
                        epilog=CONVENTIONS, formatter_class=fmt)

@@ -1,0 +1,223 @@
+"""The analysis report (``pp3rss report``): the six Table 1 motions of a robot through our
+Gibbs-Appell model and the independent engines, with figures, tables and the CSVs behind them."""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .analysis import actuator_motion, power_balance, sizing
+from .io import write_actuators, write_motion, write_table
+from .motions import TABLE1, test_motion
+from .validation import ACTUATORS, UNITS, engine_module, run_engine
+
+LABELS = ("F_x [N]", "F_y [N]", "F_z [N]", "tau_1 [N m]", "tau_2 [N m]", "tau_3 [N m]")
+
+
+def _versions(engines):
+    import matplotlib
+    import scipy
+    from . import __version__
+    v = {"pp3rss": __version__, "python": platform.python_version(), "numpy": np.__version__,
+         "scipy": scipy.__version__, "matplotlib": matplotlib.__version__,
+         "platform": platform.platform()}
+    try:
+        import numba
+        v["numba"] = numba.__version__
+    except ImportError:
+        pass
+    for e in engines:
+        v[e] = engine_module(e).version()
+    return v
+
+
+def _plot_forces(path, act, comps, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True)
+    styles = {"pinocchio": dict(ls="none", marker="o", ms=3, mfc="none", color="tab:orange"),
+              "exudyn": dict(ls="--", lw=1.2, color="tab:green")}
+    n = act.t.size
+    every = max(1, n // 60)
+    for j, ax in enumerate(axes.T.ravel()):
+        ax.plot(act.t, act.Q[:, j], lw=2.0, color="tab:blue", label="Gibbs-Appell (ours)")
+        for c in comps:
+            kw = dict(styles.get(c.engine, {}))
+            if kw.get("marker"):
+                ax.plot(act.t[::every], c.Q_engine[::every, j], label=c.engine, **kw)
+            else:
+                ax.plot(act.t, c.Q_engine[:, j], label=c.engine, **kw)
+        ax.set_ylabel(LABELS[j])
+        ax.grid(True, alpha=0.3)
+        span = np.ptp(act.Q[:, j])
+        if span < 1e-9 * max(1.0, np.abs(act.Q[:, j]).max()):
+            mid = act.Q[0, j]
+            ax.set_ylim(mid - 1, mid + 1)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    axes[0, 0].legend(loc="best", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_positions(path, act, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for j, name in enumerate(("q_x", "q_y", "q_z")):
+        a1.plot(act.t, act.q[:, j], label=name)
+    a1.set_ylabel("prismatic actuators [m]")
+    a1.legend(loc="best", fontsize=8)
+    a1.grid(True, alpha=0.3)
+    for j in range(3):
+        a2.plot(act.t, np.degrees(act.q[:, 3 + j] - act.q[0, 3 + j]),
+                label=f"theta_{j + 1} - theta_{j + 1}(0)")
+    a2.set_ylabel("rotary actuators, change [deg]")
+    a2.set_xlabel("time t [s]")
+    a2.legend(loc="best", fontsize=8)
+    a2.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fmt(x):
+    return f"{x:.3e}"
+
+
+def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000.0,
+                 motions=None, step=None, log=print):
+    """Run the Table 1 motions through our model and the engines; write ``out``/report.md,
+    figures (PNG) and CSVs.  Returns a summary dict (also written as summary.json)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "data").mkdir(exist_ok=True)
+    names = list(TABLE1) if motions is None else list(motions)
+    for e in engines:
+        engine_module(e)
+    summary = {"robot": robot.params.source, "motions": {}, "engines": list(engines)}
+    t_start = time.perf_counter()
+    results = {}
+    nsteps = len(names) * (1 + len(engines))
+    k = 0
+    for name in names:
+        m = test_motion(name, robot.home, rate=rate)
+        k += 1
+        log(f"[{k}/{nsteps}] {name}: Gibbs-Appell inverse dynamics ({m.t.size} samples)")
+        act = actuator_motion(robot, m)
+        write_motion(out / "data" / f"{name}_motion.csv", m)
+        write_actuators(out / "data" / f"{name}_ours.csv", act.t, act.q, act.qdot, act.qddot,
+                        act.Q)
+        comps = []
+        for e in engines:
+            k += 1
+            log(f"[{k}/{nsteps}] {name}: {e}")
+            c = run_engine(e, robot.params, m, act.Q, step=step)
+            comps.append(c)
+            write_actuators(out / "data" / f"{name}_{e}.csv", act.t, act.q, act.qdot,
+                            act.qddot, c.Q_engine)
+        pb = power_balance(robot, m, act)
+        results[name] = (m, act, comps, pb)
+        fig = f"forces_{name}.png"
+        _plot_forces(out / fig, act, comps,
+                     f"{name}: actuator forces and torques, ours vs "
+                     f"{' and '.join(engines) if engines else 'no engine'}")
+        summary["motions"][name] = {
+            "samples": int(m.t.size), "duration": float(m.t[-1]),
+            "sizing": {k2: v.tolist() for k2, v in sizing(act).items()},
+            "power_balance": pb["relative"],
+            "engines": {c.engine: {"mse": c.mse.tolist(), "max_abs": c.max_abs.tolist(),
+                                   "rel": [None if not np.isfinite(x) else float(x) for x in c.rel], "peak": c.peak.tolist(),
+                                   **{kk: vv for kk, vv in c.info.items()}}
+                        for c in comps}}
+    if "heave" in results:
+        _plot_positions(out / "positions_heave.png", results["heave"][1],
+                        "heave: actuator positions (the paper's Fig. 12)")
+    versions = _versions(engines)
+    summary["versions"] = versions
+    summary["wall_time"] = time.perf_counter() - t_start
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    (out / "robot.toml").write_text(robot.params.to_toml())
+    _write_markdown(out, robot, results, engines, versions, rate, summary)
+    log(f"wrote {out / 'report.md'} ({summary['wall_time']:.1f} s)")
+    return summary
+
+
+def _write_markdown(out, robot, results, engines, versions, rate, summary):
+    p = robot.params
+    L = []
+    L.append("# PP-(3RSS-PS) analysis report\n")
+    L.append(f"Robot: **{p.source}**; the six test motions of the paper's Table 1 about the "
+             f"home pose, trapezoidal velocity profiles sampled at {rate:g} Hz. "
+             "Forces are what each actuator applies (Q . q-dot = d(T + V)/dt); "
+             "SI units, angles in rad unless marked.\n")
+    L.append("## Validation against independent engines (the paper's Table 3, for every motion)\n")
+    if not engines:
+        L.append("No engine was run.\n")
+    for e in engines:
+        first = next(c for (_, _, comps, _) in results.values() for c in comps if c.engine == e)
+        desc = {"pinocchio": "tree RNEA projected through the loop-closure Jacobian (exact, "
+                             "no time integration)",
+                "exudyn": "closed-loop mechanism, hard index-3 constraints, generalized-alpha "
+                          "time integration, forces as Lagrange multipliers"}[e]
+        step = f", integrator step {first.info['step']:.3g} s" if "step" in first.info else ""
+        L.append(f"### {e} {first.info['version']}: {desc}{step}\n")
+        L.append("| motion | quantity | " + " | ".join(f"{a} [{u}]" for a, u in
+                                                       zip(ACTUATORS, UNITS)) + " |")
+        L.append("|---|---|" + "---|" * 6)
+        for name, (_, _, comps, _) in results.items():
+            c = next(c for c in comps if c.engine == e)
+            L.append(f"| {name} | MSE | " + " | ".join(_fmt(x) for x in c.mse) + " |")
+            L.append(f"| | max abs error | " + " | ".join(_fmt(x) for x in c.max_abs) + " |")
+            L.append("| | max error / peak | " + " | ".join(
+                "-" if not np.isfinite(x) else _fmt(x) for x in c.rel) + " |")
+        L.append("")
+    L.append("'-': the motion does not load this actuator (peak below 1e-9 of the largest "
+             "force, resp. torque), so no relative error is defined; the absolute error "
+             "stands.\n")
+    L.append("Paper, yaw motion, analytical vs MSC-ADAMS (Table 3), MSE: F_x 4.13e-11, "
+             "F_y 3.22e-11, F_z 5.31e-11 N^2; tau_1 3.62e-5, tau_2 3.67e-5, "
+             "tau_3 3.46e-5 (N m)^2.\n")
+    L.append("## Actuator forces and torques\n")
+    for name in results:
+        L.append(f"### {name}\n")
+        L.append(f"![{name}](forces_{name}.png)\n")
+    if "heave" in results:
+        L.append("### Actuator positions, heave (the paper's Fig. 12)\n")
+        L.append("![heave positions](positions_heave.png)\n")
+    L.append("## Sizing: peak and RMS force/torque, peak speed and peak power per actuator\n")
+    L.append("| motion | quantity | " + " | ".join(ACTUATORS) + " |")
+    L.append("|---|---|" + "---|" * 6)
+    units = {"peak": "N, N m", "rms": "N, N m", "peak_speed": "m/s, rad/s", "peak_power": "W"}
+    for name, (_, act, _, _) in results.items():
+        sz = sizing(act)
+        for key, lab in (("peak", "peak |Q|"), ("rms", "RMS Q"), ("peak_speed", "peak |q-dot|"),
+                         ("peak_power", "peak |Q q-dot|")):
+            L.append(f"| {name if key == 'peak' else ''} | {lab} [{units[key]}] | "
+                     + " | ".join(f"{x:.4g}" for x in sz[key]) + " |")
+    L.append("")
+    L.append("## Power balance: Q . q-dot against d(T + V)/dt\n")
+    L.append("d(T + V)/dt by central differences of the energy along the motion (step 1e-6 s, "
+             "Taylor-extended from each sample); the number is max |Q . q-dot - dE/dt| / "
+             "max |Q . q-dot|.\n")
+    L.append("| motion | max |Q . q-dot| [W] | relative residual |")
+    L.append("|---|---|---|")
+    for name, (_, _, _, pb) in results.items():
+        L.append(f"| {name} | {pb['peak_power']:.4g} | {pb['relative']:.2e} |")
+    L.append("")
+    L.append("## Robot parameters\n")
+    L.append("```toml\n" + p.to_toml() + "```\n")
+    L.append("## Software\n")
+    L.append(" | ".join(f"{k} {v}" for k, v in versions.items()) + "\n")
+    L.append(f"Data behind every figure: `data/` (motion, ours and each engine's actuator "
+             f"files); all numbers: `summary.json`. Run time {summary['wall_time']:.1f} s.\n")
+    (out / "report.md").write_text("\n".join(L))

@@ -1,0 +1,104 @@
+"""Our Gibbs-Appell forces against independent engines: runs and error metrics (Table 3).
+
+Engines (optional extra ``validate``): ``pinocchio`` (tree RNEA + loop-closure projection,
+exact) and ``exudyn`` (closed-loop index-3 time integration, forces as Lagrange multipliers).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import MissingExtraError, Pp3rssError
+
+ENGINES = ("pinocchio", "exudyn")
+
+
+def engine_module(name):
+    """The engine module by name; a clear error if unknown or not installed."""
+    if name == "pinocchio":
+        from .validate import pinocchio_engine as mod
+    elif name == "exudyn":
+        from .validate import exudyn_engine as mod
+    else:
+        raise Pp3rssError(f"unknown engine '{name}' (expected {', '.join(ENGINES)} or all)")
+    if not mod.available():
+        raise MissingExtraError(f"engine '{name}' is not installed: "
+                                "pip install 'pp3rss[validate]'")
+    return mod
+
+
+def engine_names(choice):
+    """``all`` -> both engines; otherwise the one named (checked)."""
+    names = ENGINES if choice == "all" else (choice,)
+    for n in names:
+        engine_module(n)
+    return names
+
+
+@dataclass
+class Comparison:
+    """One engine on one motion: Q_engine (N, 6) and the metrics per actuator (each (6,)).
+
+    peak: max |Q_ours|; mse: mean (Q_ours - Q_engine)^2 [N^2, (N m)^2] (the paper's eq. 54);
+    max_abs: max |Q_ours - Q_engine|; rel: max_abs / peak (NaN for an actuator the motion does
+    not load: peak below 1e-9 of the largest force, resp. torque); info: engine details.
+    """
+
+    engine: str
+    Q_engine: np.ndarray
+    peak: np.ndarray
+    mse: np.ndarray
+    max_abs: np.ndarray
+    rel: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+def metrics(Q_ours, Q_engine):
+    """peak, mse, max_abs, rel (each (6,)) of an engine's forces against ours ((N, 6) each)."""
+    diff = np.asarray(Q_engine) - np.asarray(Q_ours)
+    peak = np.abs(Q_ours).max(axis=0)
+    max_abs = np.abs(diff).max(axis=0)
+    # an actuator that this motion does not load (peak at round-off of the others of its kind,
+    # e.g. F_y in surge) has no meaningful relative error: NaN, shown as "-"
+    scale = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
+    loaded = peak > 1e-9 * scale
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(loaded, max_abs / np.where(loaded, peak, 1.0), np.nan)
+    return peak, (diff ** 2).mean(axis=0), max_abs, rel
+
+
+def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
+    """Run one engine on a motion and compare with our forces Q_ours (N, 6)."""
+    mod = engine_module(name)
+    tic = time.perf_counter()
+    info = {"version": mod.version()}
+    if name == "pinocchio":
+        Q = mod.actuator_forces(params, motion.pose, motion.pose_dot, motion.pose_ddot)
+    else:
+        res = mod.simulate(params, motion.t, motion.pose, motion.pose_dot, motion.pose_ddot,
+                           step=step)
+        Q = res.Q
+        info.update(step=res.step, steps=res.n_steps, spin_max=res.spin_max)
+    info["wall_time"] = time.perf_counter() - tic
+    return Comparison(name, Q, *metrics(Q_ours, Q), info=info)
+
+
+ACTUATORS = ("F_x", "F_y", "F_z", "tau1", "tau2", "tau3")
+UNITS = ("N", "N", "N", "N m", "N m", "N m")
+
+
+def _rel(x):
+    return "-" if not np.isfinite(x) else f"{x:.2e}"
+
+
+def format_comparison(c: Comparison, motion_name=""):
+    """A small text table of one comparison (for the terminal)."""
+    lines = [f"{motion_name} vs {c.engine} {c.info.get('version', '')}"
+             + (f" (step {c.info['step']:.3g} s)" if "step" in c.info else "")]
+    lines.append(f"{'actuator':10s}{'peak':>14s}{'MSE':>12s}{'max |err|':>12s}{'max rel':>11s}")
+    for j, a in enumerate(ACTUATORS):
+        lines.append(f"{a + ' [' + UNITS[j] + ']':10s}{c.peak[j]:14.6g}{c.mse[j]:12.3e}"
+                     f"{c.max_abs[j]:12.3e}{_rel(c.rel[j]):>11s}")
+    return "\n".join(lines)

@@ -1,0 +1,107 @@
+"""validate / report commands: outputs, and clean errors for bad requests."""
+import json
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot
+from pp3rss.analysis import actuator_motion, power_balance
+from pp3rss.cli import main
+from pp3rss.io import read_actuators, write_motion
+from pp3rss.motions import test_motion
+from pp3rss.testing import random_params
+from pp3rss.validation import metrics
+
+pytest.importorskip("pinocchio")
+
+
+def test_metrics_definitions():
+    Q = np.zeros((4, 6))
+    Q[:, 0] = [0, 2, -4, 1]
+    Q[:, 3] = [1, 1, 1, 1]
+    E = Q.copy()
+    E[1, 0] += 0.5
+    E[:, 4] = 1e-20        # an actuator the motion does not load
+    peak, mse, max_abs, rel = metrics(Q, E)
+    assert peak[0] == 4 and mse[0] == pytest.approx(0.25 / 4) and max_abs[0] == 0.5
+    assert rel[0] == pytest.approx(0.125)
+    assert np.isnan(rel[4]) and np.isnan(rel[1]) and rel[3] == 0
+
+
+def test_power_balance_number_is_small_and_can_fail():
+    robot = Robot(random_params(2))
+    m = test_motion("pitch", robot.home, rate=500)
+    act = actuator_motion(robot, m)
+    assert power_balance(robot, m, act)["relative"] < 1e-7
+    act.Q[:, 4] *= 1.001                      # a 0.1 % error in one torque shows
+    assert power_balance(robot, m, act)["relative"] > 1e-5
+
+
+def test_validate_pinocchio_cli(tmp_path, capsys):
+    out, js = tmp_path / "eng.csv", tmp_path / "s.json"
+    assert main(["validate", "--engine", "pinocchio", "--motion", "roll", "--rate", "200",
+                 "--out", str(out), "--json", str(js)]) == 0
+    text = capsys.readouterr().out
+    assert "roll vs pinocchio" in text and "max rel" in text
+    d = json.loads(js.read_text())["results"][0]
+    assert max(r for r in d["rel"] if r is not None) < 1e-9
+    eng = read_actuators(out)
+    assert eng["Q"].shape == (eng["t"].size, 6)
+
+
+def test_validate_motion_file(tmp_path, capsys):
+    robot = Robot.paper()
+    m = test_motion("sway", robot.home, rate=100)
+    f = tmp_path / "m.csv"
+    write_motion(f, m)
+    assert main(["validate", "--engine", "pinocchio", "--motion", str(f)]) == 0
+    assert "m vs pinocchio" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["validate", "--engine", "adams"], "unknown engine 'adams'"),
+    (["report", "--engine", "adams"], "unknown engine 'adams'"),
+])
+def test_bad_engine(argv, match, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1
+
+
+def test_missing_extra_is_a_clean_error(monkeypatch, capsys):
+    from pp3rss.validate import pinocchio_engine
+    monkeypatch.setattr(pinocchio_engine, "available", lambda: False)
+    assert main(["validate", "--engine", "pinocchio", "--motion", "yaw"]) == 1
+    err = capsys.readouterr().err
+    assert "engine 'pinocchio' is not installed: pip install 'pp3rss[validate]'" in err
+
+
+def test_unreachable_motion_is_a_clean_error(tmp_path, capsys):
+    m = test_motion("heave", [0, 0, 0.5, 0, 0, 0], rate=100)
+    m.pose[30, 2] = 3.0
+    f = tmp_path / "m.csv"
+    write_motion(f, m)
+    assert main(["validate", "--engine", "pinocchio", "--motion", str(f)]) == 1
+    assert "unreachable pose: sample 30 (t = 0.3 s)" in capsys.readouterr().err
+
+
+def test_report_with_pinocchio(tmp_path, capsys):
+    """The report's files, for a random robot (the engines are built from its parameters)."""
+    p = random_params(8)
+    r = tmp_path / "r.toml"
+    r.write_text(p.to_toml())
+    out = tmp_path / "rep"
+    assert main(["report", "--robot", str(r), "--engine", "pinocchio", "--rate", "200",
+                 "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    for name in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
+        assert (out / f"forces_{name}.png").stat().st_size > 10000
+        assert f"![{name}](forces_{name}.png)" in md
+        assert (out / "data" / f"{name}_pinocchio.csv").exists()
+    assert (out / "positions_heave.png").exists()
+    for section in ("Table 3", "Sizing", "Power balance", "Robot parameters", "Software"):
+        assert section in md
+    s = json.loads((out / "summary.json").read_text())
+    for name, v in s["motions"].items():
+        assert v["power_balance"] < 1e-7
+        assert max(x for x in v["engines"]["pinocchio"]["rel"] if x is not None) < 1e-9
