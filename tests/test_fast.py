@@ -148,6 +148,48 @@ def _valid(p, s):
         return False
 
 
+def test_batch_equals_single_state_bitwise():
+    """The vectorised batch kernel (chunks of fast._CHUNK samples, remainder included) and the
+    scalar single-state kernel do the same IEEE operations in the same order: same bits."""
+    p = ROBOTS["random4"]
+    r = Robot(p)
+    for n in (1, 5, fast._CHUNK, 2 * fast._CHUNK + 37):
+        pose, pd, pdd = states(p, (n, 6), seed=n)
+        Q = r.inverse_dynamics(pose, pd, pdd)
+        for k in range(n):
+            np.testing.assert_array_equal(Q[k], r.inverse_dynamics(pose[k], pd[k], pdd[k]))
+
+
+def test_sincos_against_libm():
+    """The kernels' polynomial sin/cos are within 1 ulp of 1 of libm for |x| <= 1e6."""
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(-4, 4, 20000), rng.uniform(-1e6, 1e6, 20000),
+                        np.arange(-40, 41) * (np.pi / 4), np.arange(-40, 41) * (np.pi / 2) + 1e-13,
+                        [0.0, -0.0, 1e-300, 5e-324, fast._SINCOS_MAX, -fast._SINCOS_MAX]])
+    sc = np.array([fast._sincos(v) for v in x])
+    eps = np.finfo(float).eps
+    assert np.abs(sc[:, 0] - np.sin(x)).max() <= eps
+    assert np.abs(sc[:, 1] - np.cos(x)).max() <= eps
+    assert np.all(np.abs(sc) <= 1.0)
+
+
+@pytest.mark.parametrize("turns", [0.0, 150.0, 1e3, 4e5, 1e6])
+def test_large_yaw(turns):
+    """Unlimited yaw: angles of many turns (beyond 1e6 rad the kernels switch to libm)."""
+    p = ROBOTS["random5"]
+    r = Robot(p)
+    pose, pd, pdd = states(p, (300, 6), seed=10)
+    pose[:, 5] += 2 * np.pi * turns
+    pose[::7, 3] += 2 * np.pi * turns       # roll too, on some samples
+    # a 2 pi turn of x [rad] is exact only to eps |x|: compare with that conditioning
+    Qref = r.inverse_dynamics(pose, pd, pdd, backend="numpy")
+    Q = r.inverse_dynamics(pose, pd, pdd)
+    peak = np.abs(Qref).max(axis=0)
+    tol = max(RTOL, 200 * np.finfo(float).eps * 2 * np.pi * turns)
+    assert np.all(np.abs(Q - Qref).max(axis=0) <= tol * peak)
+    np.testing.assert_array_equal(Q[3], r.inverse_dynamics(pose[3], pd[3], pdd[3]))
+
+
 # --- errors: the same exception, message and samples as the reference ---------------------------
 
 def _both(r, *args, **kw):

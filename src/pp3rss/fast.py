@@ -30,7 +30,7 @@ flagged; the caller then runs the reference path, which raises the exact located
 """
 from __future__ import annotations
 
-from math import atan2, cos, sin, sqrt
+from math import atan2, cos, floor, sin, sqrt
 
 import numpy as np
 
@@ -104,10 +104,51 @@ def _constants(p) -> np.ndarray:
     return c
 
 
+# --- sin and cos, vectorisable ------------------------------------------------------------------
+
+# Cody-Waite reduction x = q pi/2 + r, |r| <= pi/4, with pi/2 in three parts (the first two
+# exact in their products with q for |q| < 2^26), then the minimax polynomials of Cephes' sin.c
+# on |r| <= pi/4.  Against glibc's sin and cos: at most 1 ulp of 1 (2.2e-16) apart for
+# |x| <= _SINCOS_MAX (checked in tests); beyond it the kernels use libm.
+_DP1 = 2.0 * 7.85398125648498535156e-1
+_DP2 = 2.0 * 3.77489470793079817668e-8
+_DP3 = 2.0 * 2.69515142907905952645e-15
+_TWO_OVER_PI = 0.63661977236758134308
+_S0, _S1, _S2 = 1.58962301576546568060e-10, -2.50507477628578072866e-8, 2.75573136213857245213e-6
+_S3, _S4, _S5 = -1.98412698295895385996e-4, 8.33333333332211858878e-3, -1.66666666666666307295e-1
+_C0, _C1, _C2 = -1.13585365213876817300e-11, 2.08757008419747316778e-9, -2.75573141792967388112e-7
+_C3, _C4, _C5 = 2.48015872888517045348e-5, -1.38888888888730564116e-3, 4.16666666666665929218e-2
+#: largest |angle| [rad] for _sincos (beyond: libm)
+_SINCOS_MAX = 1.0e6
+
+
+@_jit(inline="always")
+def _sincos(x):
+    """(sin x, cos x) without calls or branches (LLVM vectorises it), for |x| <= _SINCOS_MAX."""
+    q = floor(x * _TWO_OVER_PI + 0.5)
+    r = ((x - q * _DP1) - q * _DP2) - q * _DP3
+    rr = r * r
+    s = r + r * rr * (((((_S0 * rr + _S1) * rr + _S2) * rr + _S3) * rr + _S4) * rr + _S5)
+    c = (1.0 - 0.5 * rr) + rr * rr * (((((_C0 * rr + _C1) * rr + _C2) * rr + _C3) * rr + _C4)
+                                       * rr + _C5)
+    n = q - 4.0 * floor(0.25 * q)                 # quadrant q mod 4
+    sn = s if n == 0.0 else (c if n == 1.0 else (-s if n == 2.0 else -c))
+    cn = c if n == 0.0 else (-s if n == 1.0 else (-c if n == 2.0 else s))
+    return sn, cn
+
+
+@_jit(inline="always")
+def _sincos_any(x):
+    """(sin x, cos x) for any x: :func:`_sincos`, or libm beyond _SINCOS_MAX (and inf, NaN)."""
+    if abs(x) <= _SINCOS_MAX:
+        return _sincos(x)
+    return sin(x), cos(x)
+
+
 # --- one leg (rotary link i + middle link i) ----------------------------------------------------
 
 @_jit(inline="always")
-def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
+def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
          Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
     """Everything of leg i that does not need the other legs.
 
@@ -116,25 +157,25 @@ def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
     Returns (bad, cos theta_i, sin theta_i, k_i, n_iz, w_i (3), dS/d a_M (3), dS/d Omega-dot (3),
     dS/d theta_i-ddot), the last three for the rotary and middle link of this leg, gravity in.
     """
-    a = cst[_A]
-    invl = cst[_INVL]
-    g0, g1, g2 = cst[_G], cst[_G + 1], cst[_G + 2]
+    a = c[_A]
+    invl = c[_INVL]
+    g0, g1, g2 = c[_G], c[_G + 1], c[_G + 2]
     # p_i = R b v'_i (v'_i has no z component)
-    pvx, pvy = cst[_PVX + i], cst[_PVY + i]
+    pvx, pvy = c[_PVX + i], c[_PVY + i]
     Px = R00 * pvx + R01 * pvy
     Py = R10 * pvx + R11 * pvy
     Pz = R20 * pvx + R21 * pvy
     # eqs. 5-7: E1 sin(theta) + E2 cos(theta) = E3
-    E1 = cst[_TWOA] * Py
-    E2 = cst[_TWOA] * Px
+    E1 = c[_TWOA] * Py
+    E2 = c[_TWOA] * Px
     Pzz = Pz + z
-    E3 = Px * Px + Py * Py + Pzz * Pzz + cst[_A2L2]
+    E3 = Px * Px + Py * Py + Pzz * Pzz + c[_A2L2]
     rho = sqrt(E1 * E1 + E2 * E2)
     cc = E3 / rho
     bad = not (abs(cc) <= 1.0)         # also NaN (NaN pose, rho = 0)
     # eq. 8: theta = phi + s gamma, phi = atan2(E1, E2), gamma = acos(cc), so with
     # cos(phi) = E2/rho, sin(phi) = E1/rho, cos(gamma) = cc, sin(gamma) = sqrt(1 - cc^2):
-    s = cst[_S + i]
+    s = c[_S + i]
     sg = sqrt(max((1.0 - cc) * (1.0 + cc), 0.0))
     irho = 1.0 / rho
     cph = E2 * irho
@@ -181,13 +222,13 @@ def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
     aAy = ydd + athdd * cth - athd2 * sth
     # aAz = 0
     # rotary link (eqs. 32-40): a_G = a_base + c_a theta-ddot t_i - c_a theta-dot^2 u_i
-    ca = cst[_CA]
-    ma = cst[_MA]
+    ca = c[_CA]
+    ma = c[_MA]
     cthdd = ca * thdd
     cthd2 = ca * thd * thd
     fax = ma * ((xdd - cthdd * sth - cthd2 * cth) - g0)
     fay = ma * ((ydd + cthdd * cth - cthd2 * sth) - g1)
-    Fth = ca * (cth * fay - sth * fax) + cst[_IAG] * thdd
+    Fth = ca * (cth * fay - sth * fax) + c[_IAG] * thdd
     # middle link (eqs. 24-31): omega_l = n x dv / l, alpha_l = n x (a_B - a_A) / l
     wlx = (ny * dvz - nz * dvy) * invl
     wly = (nz * dvx - nx * dvz) * invl
@@ -197,8 +238,8 @@ def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
     aly = (nz * rx - nx * rz) * invl
     alz = (nx * ry - ny * rx) * invl
     # I_G v = I_lt v + (I_la - I_lt) n (n . v)
-    ilt = cst[_ILT]
-    idl = cst[_IDL]
+    ilt = c[_ILT]
+    idl = c[_IDL]
     nw = idl * (nx * wlx + ny * wly + nz * wlz)
     Iwx = ilt * wlx + nw * nx
     Iwy = ilt * wly + nw * ny
@@ -209,8 +250,8 @@ def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
     ty = (ilt * aly + na * ny) + (wlz * Iwx - wlx * Iwz)
     tz = (ilt * alz + na * nz) + (wlx * Iwy - wly * Iwx)
     # f = m_l (a_G - g), a_G = (1 - lambda) a_A + lambda a_B
-    lam = cst[_LAM]
-    ml = cst[_ML]
+    lam = c[_LAM]
+    ml = c[_ML]
     oml = 1.0 - lam
     flx = ml * ((oml * aAx + lam * aBx) - g0)
     fly = ml * ((oml * aAy + lam * aBy) - g1)
@@ -238,15 +279,17 @@ def _leg(cst, i, R00, R01, R10, R11, R20, R21, z,
 # --- one sample ----------------------------------------------------------------------------------
 
 @_jit(inline="always")
-def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
-            xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
-    """Q and the singularity measures of one state (pose, Euler-angle rates and accelerations).
+def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
+          xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
+    """Q and the singularity measures of one state, given cos and sin of roll, pitch, yaw.
 
+    c : the constants tuple (:func:`_unpack`); z [m]; z-dot and the Euler-angle rates
+    [m/s, rad/s]; x-, y-, z-ddot and the Euler-angle accelerations [m/s^2, rad/s^2].
+    (Q does not depend on x, y, x-dot, y-dot: the XY table only translates.)
     Returns (status, Q (6), type1 (3), type2, euler, cos theta_i, sin theta_i (3 + 3)).
+    Straight-line code (no calls, branches that LLVM turns into selects), so that the batch
+    loop over samples can be vectorised.
     """
-    cf, sf = cos(roll), sin(roll)
-    ct, st = cos(pitch), sin(pitch)
-    cp, sp = cos(yaw), sin(yaw)
     # R = Rz(yaw) Ry(pitch) Rx(roll) (eq. 2)
     R00 = cp * ct
     R01 = cp * st * sf - sp * cf
@@ -268,28 +311,28 @@ def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
                                                - sp * yawd * pitchd)
     Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
 
-    L1 = _leg(cst, 0, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+    L1 = _leg(c, 0, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
               xdd, ydd, zdd, zd)
-    L2 = _leg(cst, 1, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+    L2 = _leg(c, 1, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
               xdd, ydd, zdd, zd)
-    L3 = _leg(cst, 2, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+    L3 = _leg(c, 2, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
               xdd, ydd, zdd, zd)
 
-    g0, g1, g2 = cst[_G], cst[_G + 1], cst[_G + 2]
+    g0, g1, g2 = c[_G], c[_G + 1], c[_G + 2]
     # X carriage, Y carriage, piston (eqs. 45-53)
-    mz = cst[_MZ]
-    Fvx = cst[_MX] * (xdd - g0) + cst[_MY] * (xdd - g0) + mz * (xdd - g0)
-    Fvy = cst[_MY] * (ydd - g1) + mz * (ydd - g1)
+    mz = c[_MZ]
+    Fvx = c[_MX] * (xdd - g0) + c[_MY] * (xdd - g0) + mz * (xdd - g0)
+    Fvy = c[_MY] * (ydd - g1) + mz * (ydd - g1)
     Fvz = mz * (zdd - g2)
     # platform (eqs. 18-23): c = R c_P, a_G = a_M + Omega-dot x c + Omega x (Omega x c)
-    cpx, cpy, cpz = cst[_CP], cst[_CP + 1], cst[_CP + 2]
+    cpx, cpy, cpz = c[_CP], c[_CP + 1], c[_CP + 2]
     cx = R00 * cpx + R01 * cpy + R02 * cpz
     cy = R10 * cpx + R11 * cpy + R12 * cpz
     cz = R20 * cpx + R21 * cpy + R22 * cpz
     Ocx = Oy * cz - Oz * cy
     Ocy = Oz * cx - Ox * cz
     Ocz = Ox * cy - Oy * cx
-    mp = cst[_MP]
+    mp = c[_MP]
     fx = mp * ((xdd + (Ody * cz - Odz * cy) + (Oy * Ocz - Oz * Ocy)) - g0)
     fy = mp * ((ydd + (Odz * cx - Odx * cz) + (Oz * Ocx - Ox * Ocz)) - g1)
     fz = mp * ((zdd + (Odx * cy - Ody * cx) + (Ox * Ocy - Oy * Ocx)) - g2)
@@ -301,9 +344,9 @@ def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
     wdx = R00 * Odx + R10 * Ody + R20 * Odz
     wdy = R01 * Odx + R11 * Ody + R21 * Odz
     wdz = R02 * Odx + R12 * Ody + R22 * Odz
-    I00, I01, I02 = cst[_IP], cst[_IP + 1], cst[_IP + 2]
-    I10, I11, I12 = cst[_IP + 3], cst[_IP + 4], cst[_IP + 5]
-    I20, I21, I22 = cst[_IP + 6], cst[_IP + 7], cst[_IP + 8]
+    I00, I01, I02 = c[_IP], c[_IP + 1], c[_IP + 2]
+    I10, I11, I12 = c[_IP + 3], c[_IP + 4], c[_IP + 5]
+    I20, I21, I22 = c[_IP + 6], c[_IP + 7], c[_IP + 8]
     Iwx = I00 * wx + I01 * wy + I02 * wz
     Iwy = I10 * wx + I11 * wy + I12 * wz
     Iwz = I20 * wx + I21 * wy + I22 * wz
@@ -345,7 +388,7 @@ def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
     Q5 = L3[15] + L3[4] * mu3
     # singularity measures: type I n_i . (e3 x u_i), type II det(W) / b^3, cos(pitch)
     t1, t2, t3 = L1[3], L2[3], L3[3]
-    type2 = det * cst[_INVB3]
+    type2 = det * c[_INVB3]
     status = 0
     if L1[0] or L2[0] or L3[0]:
         status = UNREACHABLE
@@ -356,39 +399,115 @@ def _sample(cst, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
             L1[1], L1[2], L2[1], L2[2], L3[1], L3[2])
 
 
+@_jit(inline="always")
+def _unpack(cst):
+    """The constants vector (42,) as a tuple, so that the kernels keep them in registers."""
+    return (
+        cst[0], cst[1], cst[2], cst[3], cst[4], cst[5], cst[6], cst[7], cst[8], cst[9],
+        cst[10], cst[11], cst[12], cst[13], cst[14], cst[15], cst[16], cst[17], cst[18],
+        cst[19], cst[20], cst[21], cst[22], cst[23], cst[24], cst[25], cst[26], cst[27],
+        cst[28], cst[29], cst[30], cst[31], cst[32], cst[33], cst[34], cst[35], cst[36],
+        cst[37], cst[38], cst[39], cst[40], cst[41])
+
+
+@_jit(inline="always")
+def _sample(c, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
+            xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
+    """One state from pose (6), Euler-angle rates (6) and accelerations (6): see :func:`_core`."""
+    sf, cf = _sincos_any(roll)
+    st, ct = _sincos_any(pitch)
+    sp, cp = _sincos_any(yaw)
+    return _core(c, cf, sf, ct, st, cp, sp, z, zd,
+                 rolld, pitchd, yawd, xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check)
+
+
 # --- kernels -------------------------------------------------------------------------------------
+
+#: samples per chunk of the batch kernel (its buffers, 27 x 128 doubles, stay in L1)
+_CHUNK = 128
+
 
 @_jit()
 def _batch(cst, pose, pd, pdd, tol, check, Q, status):
     """Q (N, 6) and status (N,) of N states; pose, pd, pdd (N, 6) C-contiguous.
 
-    Returns the number of flagged samples.
+    In chunks of ``_CHUNK`` samples: (1) gather the inputs that Q depends on into the rows of a
+    chunk buffer, then cos and sin of roll, pitch, yaw (:func:`_sincos`, vectorised); (2) run the
+    straight-line model :func:`_core` over the chunk, a loop without calls that LLVM
+    vectorises across samples (SIMD, IEEE arithmetic unchanged: each lane is one sample);
+    (3) scatter Q and the status back.  Returns the number of flagged samples.
     """
+    c = _unpack(cst)
+    n = pose.shape[0]
+    buf = np.empty((20, _CHUNK))
+    res = np.empty((6, _CHUNK))
+    sta = np.empty(_CHUNK, dtype=np.int64)
     nbad = 0
-    for j in range(pose.shape[0]):
-        r = _sample(cst, pose[j, 0], pose[j, 1], pose[j, 2], pose[j, 3], pose[j, 4], pose[j, 5],
-                    pd[j, 0], pd[j, 1], pd[j, 2], pd[j, 3], pd[j, 4], pd[j, 5],
-                    pdd[j, 0], pdd[j, 1], pdd[j, 2], pdd[j, 3], pdd[j, 4], pdd[j, 5],
-                    tol, check)
-        status[j] = r[0]
-        if r[0] != 0:
-            nbad += 1
-        Q[j, 0] = r[1]
-        Q[j, 1] = r[2]
-        Q[j, 2] = r[3]
-        Q[j, 3] = r[4]
-        Q[j, 4] = r[5]
-        Q[j, 5] = r[6]
+    for j0 in range(0, n, _CHUNK):
+        m = min(_CHUNK, n - j0)
+        for j in range(m):
+            k = j0 + j
+            buf[17, j] = pose[k, 3]
+            buf[18, j] = pose[k, 4]
+            buf[19, j] = pose[k, 5]
+            buf[6, j] = pose[k, 2]
+            buf[7, j] = pd[k, 2]
+            buf[8, j] = pd[k, 3]
+            buf[9, j] = pd[k, 4]
+            buf[10, j] = pd[k, 5]
+            buf[11, j] = pdd[k, 0]
+            buf[12, j] = pdd[k, 1]
+            buf[13, j] = pdd[k, 2]
+            buf[14, j] = pdd[k, 3]
+            buf[15, j] = pdd[k, 4]
+            buf[16, j] = pdd[k, 5]
+        nbig = 0
+        for j in range(m):
+            roll, pitch, yaw = buf[17, j], buf[18, j], buf[19, j]
+            buf[1, j], buf[0, j] = _sincos(roll)
+            buf[3, j], buf[2, j] = _sincos(pitch)
+            buf[5, j], buf[4, j] = _sincos(yaw)
+            # not (|x| <= max): also NaN and inf go to libm
+            nbig += ((not (abs(roll) <= _SINCOS_MAX)) + (not (abs(pitch) <= _SINCOS_MAX))
+                     + (not (abs(yaw) <= _SINCOS_MAX)))
+        if nbig:
+            for j in range(m):
+                for a in range(3):
+                    buf[2 * a + 1, j], buf[2 * a, j] = _sincos_any(buf[17 + a, j])
+        for j in range(m):
+            r = _core(c, buf[0, j], buf[1, j], buf[2, j], buf[3, j], buf[4, j], buf[5, j],
+                      buf[6, j], buf[7, j], buf[8, j], buf[9, j], buf[10, j],
+                      buf[11, j], buf[12, j], buf[13, j], buf[14, j], buf[15, j], buf[16, j],
+                      tol, check)
+            sta[j] = r[0]
+            res[0, j] = r[1]
+            res[1, j] = r[2]
+            res[2, j] = r[3]
+            res[3, j] = r[4]
+            res[4, j] = r[5]
+            res[5, j] = r[6]
+        for j in range(m):
+            k = j0 + j
+            status[k] = sta[j]
+            if sta[j] != 0:
+                nbad += 1
+            Q[k, 0] = res[0, j]
+            Q[k, 1] = res[1, j]
+            Q[k, 2] = res[2, j]
+            Q[k, 3] = res[3, j]
+            Q[k, 4] = res[4, j]
+            Q[k, 5] = res[5, j]
     return nbad
 
 
 @_jit()
 def _batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, meas):
-    """As :func:`_batch`, also q (N, 6) [theta_i in (-pi, pi]] and meas (N, 5) =
-    type1 (3), type2, euler."""
+    """As :func:`_batch` (one sample at a time, not vectorised), also q (N, 6)
+    [theta_i in (-pi, pi]] and meas (N, 5) = type1 (3), type2, euler."""
+    c = _unpack(cst)
     nbad = 0
     for j in range(pose.shape[0]):
-        r = _sample(cst, pose[j, 0], pose[j, 1], pose[j, 2], pose[j, 3], pose[j, 4], pose[j, 5],
+        r = _sample(c, pose[j, 0], pose[j, 1], pose[j, 2], pose[j, 3], pose[j, 4], pose[j, 5],
                     pd[j, 0], pd[j, 1], pd[j, 2], pd[j, 3], pd[j, 4], pd[j, 5],
                     pdd[j, 0], pdd[j, 1], pdd[j, 2], pdd[j, 3], pdd[j, 4], pdd[j, 5],
                     tol, check)
@@ -418,7 +537,8 @@ def _batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, meas):
 @_jit()
 def _single(cst, pose, pd, pdd, tol, check, out):
     """Q (6,) of one state into ``out``; pose, pd, pdd (6,).  Returns the status."""
-    r = _sample(cst, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5],
+    c = _unpack(cst)
+    r = _sample(c, pose[0], pose[1], pose[2], pose[3], pose[4], pose[5],
                 pd[0], pd[1], pd[2], pd[3], pd[4], pd[5],
                 pdd[0], pdd[1], pdd[2], pdd[3], pdd[4], pdd[5], tol, check)
     out[0] = r[1]

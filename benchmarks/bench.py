@@ -1,0 +1,529 @@
+"""Performance of pp3rss against Pinocchio (issue 5): `make bench`, or
+
+    .venv/bin/python benchmarks/bench.py [--quick] [--sim-rate HZ] [--no-subprocess]
+
+Everything runs on one core: the process is pinned to one CPU (sched_setaffinity) and numba,
+OpenMP, OpenBLAS and MKL get one thread each (OPENBLAS_CORETYPE is left as it is).  Both sides are
+measured in this process, alternately (ours, then Pinocchio, repeated), each after a warm-up
+call; every number is the best of the repeats (the median is printed next to it).  Times come
+from time.perf_counter around the Python call a user would make.
+
+Rows
+- batch: ``robot.inverse_dynamics(pose, pose_dot, pose_ddot)`` on a 100,000-sample 6-DOF motion
+  (paper robot, testing.smooth_motion at 1 kHz).  Pinocchio: the engine of
+  pp3rss.validate.pinocchio_engine (tree RNEA + loop-closure projection, one Python loop
+  iteration per sample), timed on the first 5,000 samples (2,000 with --quick) and reported per
+  sample; both ``actuator_forces`` and its inner loop alone (configuration prepared outside the
+  timing) are timed and the faster is used for the ratio.
+- single state: one call on (6,) arrays (cycling over 10,000 different states) against
+  Pinocchio's per-sample time of the batch row.
+- forward dynamics: ``pp3rss.simulate.simulate`` on the Table 1 yaw motion (CLI defaults: samples
+  at --sim-rate Hz, RK45, rtol 1e-9, atol 1e-12): simulated seconds per wall second; and one
+  forward-dynamics evaluation per state, ours against ``pinocchio_engine.forward_dynamics``.
+- limit: floating-point operations of one inverse-dynamics evaluation, counted twice: in the
+  optimised LLVM IR of the compiled single-state kernel (straight-line code: static count =
+  executed count) and by running the kernel's own Python source with counting floats.  Peak
+  flop/s of this core measured with a numba FMA loop (AVX2-width code as numba emits by default,
+  and 512-bit code in a subprocess with the CPU feature ``-prefer-256-bit``), plus the copy
+  bandwidth for the memory roof.
+"""
+from __future__ import annotations
+
+import os
+
+for _v in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import re  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+import types  # noqa: E402
+from collections import Counter  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import pp3rss  # noqa: E402
+from pp3rss import Robot, dynamics, motions  # noqa: E402
+from pp3rss.testing import smooth_motion  # noqa: E402
+
+
+# --- timing helpers ---------------------------------------------------------------------------
+
+def timeit(fn, repeat):
+    """(best, median) wall time [s] of fn() over ``repeat`` runs after one warm-up run."""
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return min(ts), float(np.median(ts))
+
+
+def alternate(fns, repeat):
+    """Time several callables alternately (a, b, a, b, ...); returns [(best, median), ...]."""
+    for f in fns:
+        f()
+    ts = [[] for _ in fns]
+    for _ in range(repeat):
+        for f, t in zip(fns, ts):
+            t0 = time.perf_counter()
+            f()
+            t.append(time.perf_counter() - t0)
+    return [(min(t), float(np.median(t))) for t in ts]
+
+
+# --- machine ------------------------------------------------------------------------------------
+
+def pin_one_core():
+    cpus = sorted(os.sched_getaffinity(0))
+    cpu = cpus[-1]
+    os.sched_setaffinity(0, {cpu})
+    return cpu, len(cpus)
+
+
+def cpu_info():
+    model, mhz, flags = "?", "?", ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                k, _, v = line.partition(":")
+                k, v = k.strip(), v.strip()
+                if k == "model name" and model == "?":
+                    model = v
+                elif k == "cpu MHz" and mhz == "?":
+                    mhz = v
+                elif k == "flags" and not flags:
+                    flags = v
+    except OSError:
+        pass
+    simd = [f for f in ("avx2", "fma", "avx512f") if f in flags.split()]
+    return model, mhz, simd
+
+
+# --- flop counting ------------------------------------------------------------------------------
+
+class _Counting:
+    """A float that counts the arithmetic done on it (one instance per value)."""
+
+    __slots__ = ("v",)
+    counts = Counter()
+
+    def __init__(self, v):
+        self.v = float(v)
+
+
+def _val(x):
+    return x.v if isinstance(x, _Counting) else x
+
+
+def _install_counting():
+    import operator as op
+    C = _Counting
+
+    def binop(name, f, reverse=False):
+        def g(a, b):
+            C.counts[name] += 1
+            return C(f(_val(b), _val(a)) if reverse else f(_val(a), _val(b)))
+        return g
+
+    for dunder, name, f in (("add", "add", op.add), ("sub", "sub", op.sub), ("mul", "mul", op.mul),
+                            ("truediv", "div", op.truediv)):
+        setattr(C, f"__{dunder}__", binop(name, f))
+        setattr(C, f"__r{dunder}__", binop(name, f, reverse=True))
+    for dunder, f in (("lt", op.lt), ("le", op.le), ("gt", op.gt), ("ge", op.ge), ("eq", op.eq),
+                      ("ne", op.ne)):
+        def cmp(a, b, f=f):
+            C.counts["compare"] += 1
+            return f(_val(a), _val(b))
+        setattr(C, f"__{dunder}__", cmp)
+
+    def neg(a):
+        C.counts["neg"] += 1
+        return C(-a.v)
+
+    def fabs(a):
+        C.counts["abs"] += 1
+        return C(abs(a.v))
+
+    C.__neg__, C.__abs__, C.__float__ = neg, fabs, lambda a: a.v
+    C.__hash__ = None
+
+
+def count_flops_source(params):
+    """Arithmetic of one state, by running the kernel's Python source (fast._sample and the
+    functions it calls) on counting floats.  Returns a Counter."""
+    from pp3rss import fast
+    _install_counting()
+    C = _Counting
+
+    def fn(name, f):
+        def g(*a):
+            C.counts[name] += 1
+            return C(f(*map(_val, a)))
+        return g
+
+    g = dict(fast.__dict__)
+    g.update(sqrt=fn("sqrt", math.sqrt), sin=fn("sin", math.sin), cos=fn("cos", math.cos),
+             atan2=fn("atan2", math.atan2), floor=fn("floor", math.floor))
+    for name in ("_leg", "_core", "_sincos", "_sincos_any"):
+        g[name] = types.FunctionType(getattr(fast, name).py_func.__code__, g, name)
+    sample = types.FunctionType(fast._sample.py_func.__code__, g, "_sample")
+    cst = tuple(C(x) for x in fast._constants(params))
+    x = [C(v) for v in list(params.home) + [0.1] * 6 + [0.2] * 6]
+    C.counts.clear()
+    r = sample(cst, *x, 1e-3, True)
+    out = Counter(C.counts)
+    # the same state through the compiled path: the counted run is the real computation
+    Q = fast.inverse_dynamics(params, np.array(params.home), np.full(6, 0.1), np.full(6, 0.2))
+    assert np.array_equal(np.array([_val(v) for v in r[1:7]]), Q)
+    return out
+
+
+def count_flops_ir():
+    """Floating-point instructions in the optimised LLVM IR of a fresh (uncached) compile of the
+    single-state kernel fast._single: straight-line code, so each is executed once per state
+    (the libm branch of _sincos_any for |angle| > 1e6 has no flops).  Returns a Counter."""
+    import numba
+    from pp3rss import fast
+    k = numba.njit(fastmath=False, error_model="numpy", nogil=True)(fast._single.py_func)
+    x = np.zeros(6)
+    k(fast._constants(Robot.paper().params), x, x, x, 1e-3, True, np.empty(6))
+    ir = next(iter(k.inspect_llvm().values()))
+    c = Counter()
+    for m in re.finditer(r"= (fadd|fsub|fmul|fdiv)\b|call [^@\n]*@llvm\.(sqrt|fma|floor|sin|cos)"
+                         r"\.f64\(", ir):
+        c[m.group(1) or m.group(2)] += 1
+    return c
+
+
+def flops_of(c):
+    return sum(c.get(k, 0) for k in ("add", "sub", "mul", "div", "sqrt", "fadd", "fsub", "fmul",
+                                     "fdiv")) + 2 * c.get("fma", 0)
+
+
+# --- machine limits -----------------------------------------------------------------------------
+
+_PEAK_SRC = '''
+import numba, numpy as np, time
+def make(w):
+    @numba.njit(fastmath={"contract"}, error_model="numpy")
+    def fma_loop(n, a, b):
+        x = np.empty(w)
+        for j in range(w):
+            x[j] = j * 1e-3
+        for i in range(n):
+            for j in range(w):
+                x[j] = x[j] * a + b          # one FMA per element: 2 flops
+        return x.sum()
+    return fma_loop
+def peak():
+    best = 0.0
+    for w in (64, 128):
+        f = make(w)
+        f(10, 0.999, 1e-3)
+        n = 1_000_000
+        for _ in range(5):
+            t0 = time.perf_counter(); f(n, 0.999, 1e-3); dt = time.perf_counter() - t0
+            best = max(best, 2.0 * w * n / dt)
+    return best
+'''
+
+
+def measure_peak():
+    """Peak flop/s of one core with numba's default code generation (a tight FMA loop)."""
+    ns = {}
+    exec(_PEAK_SRC, ns)
+    return ns["peak"]()
+
+
+def measure_bandwidth():
+    """Copy bandwidth [bytes/s] (read + write) of one core on 256 MB arrays."""
+    a = np.random.default_rng(0).random(16_000_000)
+    b = np.empty_like(a)
+    best, _ = timeit(lambda: np.copyto(b, a), 5)
+    return 2 * a.nbytes / best
+
+
+_AVX512_SRC = _PEAK_SRC + '''
+import sys
+sys.path.insert(0, %(src)r)
+from pp3rss import Robot, fast
+from pp3rss.testing import smooth_motion
+r = Robot.paper()
+X = smooth_motion(r.params, np.arange(100000) / 1000.0)
+fast.inverse_dynamics(r.params, *X)
+best = 1e9
+for _ in range(15):
+    t0 = time.perf_counter(); fast.inverse_dynamics(r.params, *X)
+    best = min(best, time.perf_counter() - t0)
+print(peak(), 100000 / best)
+'''
+
+
+def measure_avx512(cpu):
+    """(peak flop/s, our batch samples/s) with 512-bit vectors (CPU feature -prefer-256-bit),
+    in a subprocess pinned to the same CPU with its own numba cache; None if it fails."""
+    try:
+        import llvmlite.binding as ll
+        feats = ll.get_host_cpu_features().flatten()
+    except Exception:
+        return None
+    if "+avx512f" not in feats:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CPU_FEATURES=feats + ",-prefer-256-bit",
+                   NUMBA_CACHE_DIR=tmp)
+        src = _AVX512_SRC % {"src": os.path.join(os.path.dirname(__file__), "..", "src")}
+        try:
+            # the child inherits this process's affinity (pinned to ``cpu``)
+            out = subprocess.run([sys.executable, "-c", src], env=env,
+                                 capture_output=True, text=True, timeout=600, check=True)
+            peak, sps = map(float, out.stdout.split()[-2:])
+            return peak, sps
+        except Exception:
+            return None
+
+
+# --- the benchmark ------------------------------------------------------------------------------
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats, 100 Hz simulation")
+    ap.add_argument("--sim-rate", type=float, default=None,
+                    help="sample rate of the simulated yaw motion [Hz] (default 1000; 100 quick)")
+    ap.add_argument("--no-subprocess", action="store_true", help="skip the AVX-512 row")
+    args = ap.parse_args(argv)
+    quick = args.quick
+    sim_rate = args.sim_rate or (100.0 if quick else 1000.0)
+
+    cpu, ncpu = pin_one_core()
+    model, mhz, simd = cpu_info()
+    import numba
+    from pp3rss import fast
+    from pp3rss.validate import pinocchio_engine as pe
+    pin_version = pe.version()
+
+    robot = Robot.paper()
+    p = robot.params
+    N = 100_000
+    t = np.arange(N) / 1000.0
+    pose, pd, pdd = smooth_motion(p, t)
+    npin = 2_000 if quick else 5_000
+    rep = 5 if quick else 20
+
+    rows = []          # (label, ours_sps, pin_sps, ratio text, target text, met)
+    notes = []
+
+    # correctness on the timed samples
+    Q = robot.inverse_dynamics(pose, pd, pdd)
+    Qref = robot.inverse_dynamics(pose, pd, pdd, backend="numpy")
+    Qpin = pe.actuator_forces(p, pose[:npin], pd[:npin], pdd[:npin])
+    peak_Q = np.abs(Qref).max(axis=0)
+    err_ref = float((np.abs(Q - Qref).max(axis=0) / peak_Q).max())
+    err_pin = float((np.abs(Q[:npin] - Qpin).max(axis=0) / np.abs(Qpin).max(axis=0)).max())
+
+    # --- batch -----------------------------------------------------------------------------
+    rob = pe._robot(p)
+    qtree, Rm, _ = rob.configuration(pose[:npin])
+    vp, apl = pe._platform_rates(Rm, pose[:npin], pd[:npin], pdd[:npin])
+    Qo, mult = np.empty((npin, 6)), np.empty((npin, 12))
+
+    def ours_batch():
+        robot.inverse_dynamics(pose, pd, pdd)
+
+    def pin_batch():
+        pe.actuator_forces(p, pose[:npin], pd[:npin], pdd[:npin])
+
+    def pin_loop():
+        rob.inverse_loop(qtree, vp, apl, Qo, mult)
+
+    (ob, om), = alternate([ours_batch], rep)
+    (pb, pm), (lb, lm) = alternate([pin_batch, pin_loop], 3)
+    assert np.allclose(Qo, Qpin, rtol=0, atol=1e-9 * np.abs(Qpin).max())
+    ours_sps = N / ob
+    pin_sps = max(npin / pb, npin / lb)
+    pin_us = 1e6 / pin_sps
+    (nb, nm) = timeit(lambda: robot.inverse_dynamics(pose, pd, pdd, backend="numpy"),
+                      2 if quick else 3)
+
+    # --- single state ----------------------------------------------------------------------
+    K = 10_000
+    singles = [(np.ascontiguousarray(pose[i]), np.ascontiguousarray(pd[i]),
+                np.ascontiguousarray(pdd[i])) for i in range(0, N, N // K)]
+    inv = robot.inverse_dynamics
+
+    def ours_single():
+        for a, b, c in singles:
+            inv(a, b, c)
+
+    (sb, sm), = alternate([ours_single], 3 if quick else 7)
+    ours_single_us = 1e6 * sb / len(singles)
+    few = singles[:200]
+
+    def numpy_single():
+        for a, b, c in few:
+            inv(a, b, c, backend="numpy")
+
+    def pin_single():
+        for a, b, c in few[:100]:
+            pe.actuator_forces(p, a, b, c)
+
+    (nsb, _), (psb, _) = alternate([numpy_single, pin_single], 2 if quick else 3)
+    numpy_single_us = 1e6 * nsb / len(few)
+    pin_single_call_us = 1e6 * psb / 100
+
+    # --- forward dynamics --------------------------------------------------------------------
+    sim_line = None
+    try:
+        from pp3rss.simulate import simulate
+    except ImportError:
+        simulate = None
+    m = motions.test_motion("yaw", robot.home, rate=sim_rate)
+    Qm = robot.inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot)
+    qm, qdm, qddm = robot.joint_rates(m.pose, m.pose_dot, m.pose_ddot)
+    if simulate is not None:
+        t0 = time.perf_counter()
+        sim = simulate(robot, m.t, Qm, qm[0], qdm[0], rtol=1e-9, atol=1e-12)
+        wall = time.perf_counter() - t0
+        st = sim.stats
+        nrhs = st.get("rhs_evaluations", float("nan"))
+        sim_line = (float(m.t[-1] - m.t[0]), wall, nrhs, st.get("steps"),
+                    float(np.abs(sim.q - qm).max()))
+    nfd = 100 if quick else 300
+    idx = np.linspace(0, m.t.size - 1, nfd).astype(int)
+    fd_pose, fd_qd, fd_Q, fd_q = m.pose[idx], qdm[idx], Qm[idx], qm[idx]
+
+    def ours_fd():
+        for k in range(nfd):
+            dynamics.forward_dynamics(p, fd_pose[k], fd_qd[k], fd_Q[k], q=fd_q[k])
+
+    def ours_fd_fk():
+        for k in range(nfd):
+            robot.forward_dynamics(fd_q[k], fd_qd[k], fd_Q[k], guess=fd_pose[k])
+
+    def pin_fd():
+        pe.forward_dynamics(p, fd_pose, fd_qd, fd_Q)
+
+    (fb, _), (fkb, _), (pfb, _) = alternate([ours_fd, ours_fd_fk, pin_fd], 2 if quick else 3)
+    qdd_ours = dynamics.forward_dynamics(p, fd_pose, fd_qd, fd_Q, q=fd_q)
+    qdd_pin = pe.forward_dynamics(p, fd_pose, fd_qd, fd_Q)
+    fd_err = float(np.abs(qdd_ours - qdd_pin).max() / np.abs(qdd_pin).max())
+
+    # --- limit -------------------------------------------------------------------------------
+    c_src = count_flops_source(p)
+    c_ir = count_flops_ir()
+    f_src, f_ir = flops_of(c_src), flops_of(c_ir)
+    peak256 = measure_peak()
+    bw = measure_bandwidth()
+    avx512 = None if args.no_subprocess else measure_avx512(cpu)
+    achieved = f_ir * ours_sps
+    bytes_per = 3 * 48 + 48 + 1            # pose, rates, accelerations in; Q and status out
+    ai = f_ir / bytes_per
+    try:
+        ghz = float(mhz) / 1000.0
+    except ValueError:
+        ghz = float("nan")
+    spec_peak = ghz * 1e9 * 32 if "avx512f" in simd else ghz * 1e9 * 16
+
+    # --- print -------------------------------------------------------------------------------
+    def fmt_sps(x):
+        return f"{x:,.0f}"
+
+    print("pp3rss benchmark (issue 5): inverse dynamics, ours vs Pinocchio, one core")
+    print(f"machine : {model}, {ncpu} cores visible ({os.cpu_count()} online), pinned to CPU "
+          f"{cpu}; cpu MHz {mhz}; {'/'.join(simd)}")
+    print(f"software: Python {platform.python_version()}, numpy {np.__version__}, numba "
+          f"{numba.__version__}, pinocchio {pin_version}, pp3rss {pp3rss.__version__}; threads: "
+          "NUMBA/OMP/OPENBLAS/MKL = 1; OPENBLAS_CORETYPE="
+          f"{os.environ.get('OPENBLAS_CORETYPE', '(unset)')}")
+    print(f"timing  : best of repeats (median in brackets), measured alternately in one process; "
+          f"batch {N:,} samples ours ({rep} repeats), Pinocchio {npin:,} samples (3 repeats)")
+    print(f"agreement: ours vs numpy reference max |dQ|/peak = {err_ref:.1e} ({N:,} samples); "
+          f"ours vs Pinocchio = {err_pin:.1e} ({npin:,} samples)")
+    print()
+    w = (34, 16, 16, 10, 22, 5)
+    head = ("", "ours", "Pinocchio", "ratio", "target", "met")
+    line = "".join(h.ljust(k) for h, k in zip(head, w))
+    print(line)
+    print("-" * len(line))
+
+    def row(label, ours, pin, ratio, target, met):
+        print("".join(str(v).ljust(k) for v, k in zip((label, ours, pin, ratio, target,
+                                                         "yes" if met else "NO"), w)))
+
+    ratio_b = ours_sps / pin_sps
+    row("batch: samples/s", fmt_sps(ours_sps), fmt_sps(pin_sps), f"{ratio_b:,.0f}x",
+        ">= 20x and >= 1e6/s", ratio_b >= 20 and ours_sps >= 1e6)
+    row("batch: us/state", f"{1e6 / ours_sps:.4f} [{1e6 * om / N:.4f}]",
+        f"{pin_us:.1f}", "", "", ratio_b >= 20)
+    ratio_s = pin_us / ours_single_us
+    row("single state: us/call", f"{ours_single_us:.2f} [{1e6 * sm / len(singles):.2f}]",
+        f"{pin_us:.1f}", f"{ratio_s:.1f}x", "ours <= Pinocchio", ours_single_us <= pin_us)
+    row("single state: calls/s", fmt_sps(1e6 / ours_single_us), fmt_sps(pin_sps), "", "",
+        ours_single_us <= pin_us)
+    print()
+    print(f"  Pinocchio batch: actuator_forces {npin / pb:,.0f} samples/s "
+          f"({1e6 * pb / npin:.1f} us/sample, median {1e6 * pm / npin:.1f}); its inner loop alone "
+          f"(configuration prepared outside the timing) {npin / lb:,.0f} samples/s "
+          f"({1e6 * lb / npin:.1f} us/sample, median {1e6 * lm / npin:.1f}); the faster is used")
+    print(f"  Pinocchio one call on (6,) arrays (actuator_forces, incl. model lookup and IK): "
+          f"{pin_single_call_us:.0f} us")
+    print(f"  numpy reference (backend='numpy'): batch {N / nb:,.0f} samples/s "
+          f"({1e6 * nb / N:.2f} us/state); single state {numpy_single_us:.0f} us/call; "
+          f"compiled/numpy = {nb / ob:.0f}x batch, {numpy_single_us / ours_single_us:.0f}x single")
+    print()
+    print("forward dynamics")
+    if sim_line is not None:
+        T, wall, nrhs, steps, qerr = sim_line
+        print(f"  simulate(), Table 1 yaw motion ({T:.3f} s at {sim_rate:g} Hz, RK45, rtol 1e-9, "
+              f"atol 1e-12): {T / wall:.3f} simulated s per wall s ({wall:.1f} s wall, {steps} "
+              f"steps, {nrhs} right-hand sides, {1e6 * wall / nrhs:.0f} us each); max |q - q_ref| "
+              f"= {qerr:.2e}")
+    else:
+        print("  pp3rss.simulate not available: per-state forward dynamics only")
+    print(f"  one forward-dynamics state (pose given; M^-1 (Q - h)): ours (numpy) "
+          f"{1e6 * fb / nfd:.0f} us, with forward kinematics (robot.forward_dynamics) "
+          f"{1e6 * fkb / nfd:.0f} us; Pinocchio (constraintDynamics) {1e6 * pfb / nfd:.0f} us "
+          f"-> ours/Pinocchio speed {pfb / fb:.2f}x; max |dqddot|/peak = {fd_err:.1e}")
+    print()
+    print("limit (roofline)")
+    print(f"  flops per inverse-dynamics state: {f_ir} in the compiled kernel (optimised LLVM IR "
+          f"of fast._single: {c_ir.get('fmul', 0)} fmul, {c_ir.get('fadd', 0)} fadd, "
+          f"{c_ir.get('fsub', 0)} fsub, {c_ir.get('fdiv', 0)} fdiv, {c_ir.get('sqrt', 0)} sqrt, "
+          f"{c_ir.get('fma', 0)} fma; counted 1 each, no FMA contraction under fastmath=False); "
+          f"{f_src} by running the source on counting floats ({c_src['mul']} mul, "
+          f"{c_src['add']} add, {c_src['sub']} sub, {c_src['div']} div, {c_src['sqrt']} sqrt; "
+          f"{c_src['compare']} compares, {c_src['floor']} floor and {c_src['neg']} negations "
+          f"not counted)")
+    print(f"  achieved (batch): {f_ir} x {ours_sps:,.0f}/s = {achieved / 1e9:.1f} GFlop/s; "
+          f"peak of this core measured with a numba FMA loop: {peak256 / 1e9:.1f} GFlop/s "
+          f"(256-bit vectors, numba's default) -> {100 * achieved / peak256:.0f}% of peak")
+    print(f"  (fastmath=False forbids contracting a*b + c into one FMA, so every flop of the "
+          f"kernel is its own vector instruction: with the 2 FMA/multiply ports that bounds it "
+          f"near half the FMA peak, {peak256 / 2e9:.0f} GFlop/s -> "
+          f"{100 * achieved / (peak256 / 2):.0f}% of that bound)")
+    if avx512 is not None:
+        p512, sps512 = avx512
+        print(f"  with 512-bit vectors (NUMBA_CPU_FEATURES=<host>,-prefer-256-bit, subprocess): "
+              f"FMA peak {p512 / 1e9:.1f} GFlop/s; our batch {sps512:,.0f} samples/s = "
+              f"{f_ir * sps512 / 1e9:.1f} GFlop/s -> {100 * f_ir * sps512 / p512:.0f}% of that "
+              "peak")
+    print(f"  spec estimate: {ghz:.2f} GHz (cpu MHz in /proc/cpuinfo) x "
+          f"{32 if 'avx512f' in simd else 16} flop/cycle (2 FMA units x "
+          f"{8 if 'avx512f' in simd else 4} doubles x 2) = {spec_peak / 1e9:.0f} GFlop/s "
+          f"(turbo clocks are higher) -> {100 * achieved / spec_peak:.0f}%")
+    print(f"  memory: {bytes_per} bytes/state in+out, arithmetic intensity {ai:.1f} flop/byte; "
+          f"copy bandwidth {bw / 1e9:.1f} GB/s -> memory roof {ai * bw / 1e9:.0f} GFlop/s; "
+          f"achieved traffic {bytes_per * ours_sps / 1e9:.2f} GB/s: compute-bound")
+    for n in notes:
+        print("  " + n)
+
+
+if __name__ == "__main__":
+    main()
