@@ -266,9 +266,10 @@ print(peak(), 100000 / best)
 '''
 
 
-def measure_avx512(cpu):
+def measure_avx512():
     """(peak flop/s, our batch samples/s) with 512-bit vectors (CPU feature -prefer-256-bit),
-    in a subprocess pinned to the same CPU with its own numba cache; None if it fails."""
+    in a subprocess (it inherits this process's one-CPU affinity) with its own numba cache;
+    None if it fails."""
     try:
         import llvmlite.binding as ll
         feats = ll.get_host_cpu_features().flatten()
@@ -281,13 +282,42 @@ def measure_avx512(cpu):
                    NUMBA_CACHE_DIR=tmp)
         src = _AVX512_SRC % {"src": os.path.join(os.path.dirname(__file__), "..", "src")}
         try:
-            # the child inherits this process's affinity (pinned to ``cpu``)
             out = subprocess.run([sys.executable, "-c", src], env=env,
                                  capture_output=True, text=True, timeout=600, check=True)
             peak, sps = map(float, out.stdout.split()[-2:])
             return peak, sps
         except Exception:
             return None
+
+
+_FIRST_CALL_SRC = """
+import time, numpy as np
+t0 = time.perf_counter()
+import pp3rss
+r = pp3rss.Robot.paper()
+t1 = time.perf_counter()
+r.inverse_dynamics(r.home, np.zeros(6), np.zeros(6))
+t2 = time.perf_counter()
+r.inverse_dynamics(np.tile(r.home, (4, 1)), np.zeros(6), np.zeros(6))
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def measure_first_call():
+    """[(import, first single call, first batch call) [s]] for a fresh numba cache (compile)
+    and then with the cache written, each in a new process; None if it fails."""
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        for _ in range(2):
+            try:
+                r = subprocess.run([sys.executable, "-c", _FIRST_CALL_SRC], env=env,
+                                   capture_output=True, text=True, timeout=600, check=True)
+                out.append(tuple(map(float, r.stdout.split()[-3:])))
+            except Exception:
+                return None
+    return out
 
 
 # --- the benchmark ------------------------------------------------------------------------------
@@ -388,16 +418,29 @@ def main(argv=None):
     Qm = robot.inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot)
     qm, qdm, qddm = robot.joint_rates(m.pose, m.pose_dot, m.pose_ddot)
     if simulate is not None:
+        n_sim = m.t.size
         t0 = time.perf_counter()
-        sim = simulate(robot, m.t, Qm, qm[0], qdm[0], rtol=1e-9, atol=1e-12)
+        try:
+            sim = simulate(robot, m.t, Qm, qm[0], qdm[0], rtol=1e-9, atol=1e-12)
+        except ValueError as exc:
+            # simulate() may pass the previous interval's step as first_step into a shorter
+            # last interval (the end time appended off the grid): drop that last sample
+            notes.append(f"simulate() failed on the full motion ({exc}); timed without the "
+                         f"final off-grid sample ({m.t[-1] - m.t[-2]:.2e} s shorter)")
+            n_sim = m.t.size - 1
+            t0 = time.perf_counter()
+            sim = simulate(robot, m.t[:n_sim], Qm[:n_sim], qm[0], qdm[0], rtol=1e-9,
+                           atol=1e-12)
         wall = time.perf_counter() - t0
+        m_t, qm = m.t[:n_sim], qm[:n_sim]
         st = sim.stats
         nrhs = st.get("rhs_evaluations", float("nan"))
-        sim_line = (float(m.t[-1] - m.t[0]), wall, nrhs, st.get("steps"),
+        sim_line = (float(m_t[-1] - m_t[0]), wall, nrhs, st.get("steps"),
                     float(np.abs(sim.q - qm).max()))
     nfd = 100 if quick else 300
     idx = np.linspace(0, m.t.size - 1, nfd).astype(int)
-    fd_pose, fd_qd, fd_Q, fd_q = m.pose[idx], qdm[idx], Qm[idx], qm[idx]
+    fd_pose, fd_qd, fd_Q = m.pose[idx], qdm[idx], Qm[idx]
+    fd_q = robot.inverse_kinematics(fd_pose)
 
     def ours_fd():
         for k in range(nfd):
@@ -421,7 +464,8 @@ def main(argv=None):
     f_src, f_ir = flops_of(c_src), flops_of(c_ir)
     peak256 = measure_peak()
     bw = measure_bandwidth()
-    avx512 = None if args.no_subprocess else measure_avx512(cpu)
+    avx512 = None if args.no_subprocess else measure_avx512()
+    first = None if args.no_subprocess else measure_first_call()
     achieved = f_ir * ours_sps
     bytes_per = 3 * 48 + 48 + 1            # pose, rates, accelerations in; Q and status out
     ai = f_ir / bytes_per
@@ -477,6 +521,11 @@ def main(argv=None):
     print(f"  numpy reference (backend='numpy'): batch {N / nb:,.0f} samples/s "
           f"({1e6 * nb / N:.2f} us/state); single state {numpy_single_us:.0f} us/call; "
           f"compiled/numpy = {nb / ob:.0f}x batch, {numpy_single_us / ours_single_us:.0f}x single")
+    if first is not None:
+        (i0, s0, b0), (i1, s1, b1) = first
+        print(f"  first call in a new process (numba imported lazily, on the first inverse "
+              f"dynamics; import pp3rss {i1:.2f} s): fresh numba cache {s0:.1f} s (JIT compile) "
+              f"+ {b0:.1f} s for the batch kernel; cache written: {s1:.2f} s + {b1:.2f} s")
     print()
     print("forward dynamics")
     if sim_line is not None:
@@ -487,6 +536,8 @@ def main(argv=None):
               f"= {qerr:.2e}")
     else:
         print("  pp3rss.simulate not available: per-state forward dynamics only")
+    for n in notes:
+        print("  note: " + n)
     print(f"  one forward-dynamics state (pose given; M^-1 (Q - h)): ours (numpy) "
           f"{1e6 * fb / nfd:.0f} us, with forward kinematics (robot.forward_dynamics) "
           f"{1e6 * fkb / nfd:.0f} us; Pinocchio (constraintDynamics) {1e6 * pfb / nfd:.0f} us "
@@ -521,8 +572,6 @@ def main(argv=None):
     print(f"  memory: {bytes_per} bytes/state in+out, arithmetic intensity {ai:.1f} flop/byte; "
           f"copy bandwidth {bw / 1e9:.1f} GB/s -> memory roof {ai * bw / 1e9:.0f} GFlop/s; "
           f"achieved traffic {bytes_per * ours_sps / 1e9:.2f} GB/s: compute-bound")
-    for n in notes:
-        print("  " + n)
 
 
 if __name__ == "__main__":

@@ -12,10 +12,18 @@ each sample computes
    mu = W^-T dS/dOmega-dot and Q (eq. 16 with gravity);
 4. the singularity measures n_i . (e3 x u_i) = k_i / a, det(W) / b^3, cos(pitch) and a status.
 
-It is compiled with ``fastmath=False`` (IEEE semantics, no reassociation), so results agree with
-the reference to round-off; the differences come only from algebraically equal rewrites
-(cos theta_i and sin theta_i from E1, E2, E3 directly instead of cos(atan2(E1, E2) + s acos(..)),
-multiplication by 1/l instead of division by l, the platform inertia applied in {M}).
+It is compiled with ``fastmath=False`` (IEEE semantics, no reassociation, no FMA contraction),
+so results agree with the reference to round-off; the differences come only from algebraically
+equal rewrites (cos theta_i and sin theta_i from E1, E2, E3 directly instead of
+cos(atan2(E1, E2) + s acos(..)), multiplication by 1/l instead of division by l, the platform
+inertia applied in {M}) and from sin/cos of the Euler angles by a polynomial within 1 ulp of libm
+(:func:`_sincos`).  One state costs about 1,270 flops (no loops, no calls).
+
+The batch kernel (:func:`_batch`) processes chunks of samples through small structure-of-arrays
+buffers so that LLVM vectorises the per-sample code across samples (each SIMD lane is one
+sample, so the lanes do exactly the scalar operations: batch and single-state results are
+bitwise equal).  About 60 ns per state on one core (AVX2-width code), against ~30 us per state
+for Pinocchio driven from Python: see ``benchmarks/bench.py``.
 
 Numba is optional: :func:`available` says whether it imports.  :mod:`pp3rss.robot` imports this
 module only on the first call of ``Robot.inverse_dynamics`` and uses the numpy reference when
@@ -106,8 +114,9 @@ def _constants(p) -> np.ndarray:
 
 # --- sin and cos, vectorisable ------------------------------------------------------------------
 
-# Cody-Waite reduction x = q pi/2 + r, |r| <= pi/4, with pi/2 in three parts (the first two
-# exact in their products with q for |q| < 2^26), then the minimax polynomials of Cephes' sin.c
+# Cody-Waite reduction x = q pi/2 + r, |r| <= pi/4, with pi/2 in three parts (Cephes' DP1..DP3
+# doubled; the first two have 23 and 21 significant bits, so q DP1 and q DP2 are exact for
+# |q| < 2^30, here |q| < 2^20), then the minimax polynomials of Cephes' sin.c
 # on |r| <= pi/4.  Against glibc's sin and cos: at most 1 ulp of 1 (2.2e-16) apart for
 # |x| <= _SINCOS_MAX (checked in tests); beyond it the kernels use libm.
 _DP1 = 2.0 * 7.85398125648498535156e-1
@@ -574,7 +583,8 @@ def inverse_dynamics(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=Tr
 
     Returns Q with the broadcast shape, or ``None`` if some sample is unreachable or (with
     ``check``) within ``tol`` of a singularity, or the inputs are not (..., 6) floats: the caller
-    then uses the reference path, which raises the located error.  Requires numba (:func:`available`).
+    then uses the reference path, which raises the located error.  Fast with numba
+    (:func:`available`); without it the same code runs as plain Python (slow, for tests).
     """
     cst = _constants(p)
     try:
@@ -600,7 +610,8 @@ def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
     """Everything the fused kernel computes, for inspection and tests (never raises).
 
     Returns a dict of arrays with the broadcast batch shape (...):
-      Q (..., 6) [N, N m]; q (..., 6) joint coordinates (theta_i in (-pi, pi]) [m, rad];
+      Q (..., 6) [N, N m]; q (..., 6) joint coordinates [m, rad] (theta_i = atan2(sin, cos) in
+      (-pi, pi]; the reference wraps to [-pi, pi), which differs only at theta_i = pi);
       type1 (..., 3), type2 (...), euler (...) as :func:`pp3rss.kinematics.singularity_measures`;
       status (...) int8, bit 0 unreachable, bit 1 singular (with ``check``).
     """
