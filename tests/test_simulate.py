@@ -41,6 +41,16 @@ def test_round_trip_of_a_smooth_random_motion(seed):
     assert err1 > 1e-9
 
 
+def test_short_last_interval():
+    """A last sample off the grid (as Table 1 motions have) gives a shorter last interval."""
+    robot = Robot.paper()
+    t = np.append(np.arange(0, 0.02 + 1e-12, 1e-3), 0.02 + 1e-5)
+    pose, pd, pdd = smooth_motion(robot.params, t, seed=1)
+    act = actuator_motion(robot, Motion(t, pose, pd, pdd))
+    sim = simulate(robot, t, act.Q, act.q[0], act.qdot[0])
+    assert np.abs(sim.motion.pose - pose).max() < 1e-6
+
+
 def test_energy_conserved_without_forces_and_gravity():
     p = random_params(4, gravity=False)
     robot = Robot(p)

@@ -104,7 +104,6 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     N = t.size
     y = np.empty((N, 12))
     y[0] = y0
-    first_step = None
     nsteps = 0
     wall = _time.perf_counter()
 
@@ -121,7 +120,7 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
 
         try:
             sol = solve_ivp(rhs, (t0, t1), y[k], method=method, rtol=rtol, atol=atol,
-                            events=event, first_step=first_step)
+                            events=event)
         except ConvergenceError:
             raise SingularityError(
                 f"simulation stopped between t = {t0:.6g} s and {t1:.6g} s: the configuration "
@@ -136,8 +135,6 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
                                    f"{t1:.6g} s: {sol.message}")
         y[k + 1] = sol.y[:, -1]
         nsteps += sol.t.size - 1
-        if sol.t.size >= 2:
-            first_step = min(sol.t[-1] - sol.t[-2], t1 - t0) if sol.t.size > 2 else None
         if progress is not None and (k % 100 == 0 or k == N - 2):
             progress((k + 1) / (N - 1))
     wall = _time.perf_counter() - wall
