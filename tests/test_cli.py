@@ -150,3 +150,17 @@ def test_help_explains_units(capsys):
         with pytest.raises(SystemExit):
             main([cmd, "--help"])
         assert "Euler" in capsys.readouterr().out
+
+
+def test_fk_file_without_rates_warns(tmp_path, capsys):
+    from pp3rss.io import write_joints
+    robot = Robot.paper()
+    m = test_motion("roll", robot.home, rate=200)
+    q = robot.inverse_kinematics(m.pose, continuous=True)
+    f = tmp_path / "j.csv"
+    write_joints(f, m.t, q)
+    code, _, err = run(capsys, "fk", f, "--out", tmp_path / "m.csv")
+    assert code == 0
+    assert f"pp3rss: warning: {f}: no joint rate columns" in err
+    back = read_motion(tmp_path / "m.csv")
+    np.testing.assert_allclose(back.pose, m.pose, atol=1e-11)

@@ -28,19 +28,54 @@ class ActuatorMotion:
         return self.Q * self.qdot
 
 
-def actuator_motion(robot, motion: Motion, theta_ref=None) -> ActuatorMotion:
-    """Inverse kinematics (continuous theta_i) and Gibbs-Appell inverse dynamics of a motion.
+def joint_motion(robot, motion: Motion, branches=None, theta_ref=None):
+    """Actuator positions, rates and accelerations (each (N, 6)) along a motion.
 
-    Unreachable or near-singular samples raise errors naming the sample and its time.
+    theta_i are continuous in time; unreachable or near-singular samples raise errors naming
+    the sample and its time.  Returns (q, qdot, qddot, state).
     """
-    q = robot.inverse_kinematics(motion.pose, continuous=True, theta_ref=theta_ref,
-                                 time=motion.t)
-    robot.check_singularity(motion.pose, q=q, time=motion.t)
     from .kinematics import state_from_task
-    from .dynamics import generalized_forces
+    q = robot.inverse_kinematics(motion.pose, branches=branches, continuous=True,
+                                 theta_ref=theta_ref, time=motion.t)
+    robot.check_singularity(motion.pose, q=q, time=motion.t)
     s = state_from_task(robot.params, motion.pose, motion.pose_dot, motion.pose_ddot, q=q)
-    Q = generalized_forces(robot.params, s)
-    return ActuatorMotion(motion.t, q, s.qd, s.qdd, Q, name=motion.name)
+    return s.q, s.qd, s.qdd, s
+
+
+def actuator_motion(robot, motion: Motion, theta_ref=None) -> ActuatorMotion:
+    """Inverse kinematics (continuous theta_i) and Gibbs-Appell inverse dynamics of a motion."""
+    from .dynamics import generalized_forces
+    q, qd, qdd, s = joint_motion(robot, motion, theta_ref=theta_ref)
+    return ActuatorMotion(motion.t, q, qd, qdd, generalized_forces(robot.params, s),
+                          name=motion.name)
+
+
+def motion_from_joints(robot, t, q, qdot=None, qddot=None, guess=None, branches=None,
+                       source="joints"):
+    """The platform motion of actuator trajectories: forward kinematics along q (N, 6), each
+    sample from the previous one, and the Euler-angle rates from the joint rates.
+
+    Missing rates (qdot, qddot None) are computed by finite differences, with a
+    :class:`~pp3rss.io.DerivedRatesWarning` naming ``source``.  Returns a :class:`Motion`.
+    """
+    import warnings
+
+    from .io import DerivedRatesWarning, differentiate
+    pose = robot.forward_kinematics_trajectory(q, guess=guess, branches=branches)
+    if qdot is None:
+        warnings.warn(f"{source}: no joint rate columns; pose rates computed by finite "
+                      "differences",
+                      DerivedRatesWarning, stacklevel=2)
+        pd = differentiate(t, pose)
+        pdd = differentiate(t, pd)
+    elif qddot is None:
+        warnings.warn(f"{source}: no joint acceleration columns; pose accelerations computed "
+                      "by finite differences", DerivedRatesWarning, stacklevel=2)
+        pd, _ = robot.task_rates(pose, qdot, np.zeros_like(qdot))
+        pdd = differentiate(t, pd)
+    else:
+        pd, pdd = robot.task_rates(pose, qdot, qddot)
+    return Motion(np.asarray(t, dtype=float), pose, pd, pdd)
 
 
 def sizing(act: ActuatorMotion):

@@ -89,13 +89,11 @@ def cmd_ik(args):
         return
     if args.motion is None or args.out is None:
         raise Pp3rssError("ik needs either --pose X Y Z ROLL PITCH YAW, or MOTION.csv --out FILE")
-    from . import kinematics
+    from .analysis import joint_motion
     from .io import read_motion, write_joints
     m = read_motion(args.motion)
-    q = robot.inverse_kinematics(m.pose, branches=branches, continuous=True, time=m.t)
-    robot.check_singularity(m.pose, q=q, time=m.t)
-    s = kinematics.state_from_task(robot.params, m.pose, m.pose_dot, m.pose_ddot, q=q)
-    write_joints(args.out, m.t, q, s.qd, s.qdd)
+    q, qd, qdd, _ = joint_motion(robot, m, branches=branches)
+    write_joints(args.out, m.t, q, qd, qdd)
     _info(f"wrote {m.t.size} samples of joint coordinates to {args.out}")
 
 
@@ -114,26 +112,13 @@ def cmd_fk(args):
         return
     if args.joints is None or args.out is None:
         raise Pp3rssError("fk needs either --q QX QY QZ TH1 TH2 TH3, or JOINTS.csv --out FILE")
+    from .analysis import motion_from_joints
     from .io import read_joints, write_motion
-    from .motions import Motion
     d = read_joints(args.joints)
-    pose = robot.forward_kinematics_trajectory(d["q"], guess=guess, branches=args.branches)
-    n = d["t"].size
-    if d["qdot"] is not None:
-        qdd = d["qddot"] if d["qddot"] is not None else np.zeros((n, 6))
-        pd, pdd = robot.task_rates(pose, d["qdot"], qdd)
-        if d["qddot"] is None:
-            from .io import differentiate
-            pdd = differentiate(d["t"], pd)
-    else:
-        from .io import differentiate
-        smooth = pose.copy()
-        pd = differentiate(d["t"], smooth)
-        pdd = differentiate(d["t"], pd)
-        warnings.warn(f"{args.joints}: no rate columns; pose rates computed by finite "
-                      "differences", stacklevel=1)
-    write_motion(args.out, Motion(d["t"], pose, pd, pdd))
-    _info(f"wrote {n} poses to {args.out}")
+    m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
+                           branches=args.branches, source=args.joints)
+    write_motion(args.out, m)
+    _info(f"wrote {m.t.size} poses to {args.out}")
 
 
 def cmd_simulate(args):
