@@ -1,0 +1,193 @@
+"""Independent check of the Gibbs-Appell model against Exudyn (closed loop, index-3 DAE).
+
+Thresholds are the project's: max |Q_exudyn - Q_ours| below 1e-5 of each actuator's peak, and
+the yaw-motion torque MSE at least 1000 x below the paper's 3.5e-5 (N m)^2.
+"""
+import math
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("exudyn")
+
+from pp3rss import MissingExtraError, motions  # noqa: E402
+from pp3rss.testing import random_params, smooth_motion  # noqa: E402
+from pp3rss.validate import exudyn_engine as ee  # noqa: E402
+
+REL_TOL = 1e-5                 # max error / peak, per actuator
+MSE_TORQUE = 3.5e-5 / 1000     # (N m)^2, 1000 x below Table 3 of the paper
+SEED = 11                      # random anisotropic robot: CoM offset, full I_p, gravity on
+
+
+def yaw_move(params, amplitude_deg=10.0, rate=1000.0):
+    """One rest-to-rest yaw move (trapezoidal, the paper's yaw v_max, a_max) about home, plus
+    0.02 s at rest on either side: the acceleration jumps at four instants."""
+    spec = motions.TABLE1["yaw"]
+    _, _, _, T = motions.waypoint_profile(np.zeros(1), [0.0, math.radians(amplitude_deg)],
+                                          spec.v_max, spec.a_max)
+    t = np.arange(0.0, T + 0.04 + 1e-12, 1.0 / rate)
+    val, vel, acc, _ = motions.waypoint_profile(t - 0.02, [0.0, math.radians(amplitude_deg)],
+                                                spec.v_max, spec.a_max)
+    before = t < 0.02
+    val[before], vel[before], acc[before] = 0.0, 0.0, 0.0
+    pose = np.tile(params.home, (t.size, 1))
+    pose[:, 5] += val
+    pd = np.zeros_like(pose)
+    pdd = np.zeros_like(pose)
+    pd[:, 5], pdd[:, 5] = vel, acc
+    return t, pose, pd, pdd
+
+
+@pytest.fixture(scope="module")
+def robot():
+    p = random_params(SEED)
+    assert np.linalg.norm(p.c_p) > 0.01 and abs(p.I_p[0, 1]) > 1e-3 and p.gravity[2] < 0
+    return p
+
+
+@pytest.fixture(scope="module")
+def yaw_run(robot):
+    t, pose, pd, pdd = yaw_move(robot)
+    return (t, pose, pd, pdd), ee.compare(robot, t, pose, pd, pdd)
+
+
+def test_api_and_step():
+    assert ee.available()
+    import exudyn
+    assert ee.version() == exudyn.__version__
+    assert ee.default_step() == ee.DEFAULT_STEP > 0
+    t = np.arange(0, 0.01 + 1e-12, 1e-3)
+    h = ee.grid_step(t)
+    assert h <= ee.DEFAULT_STEP and abs(1e-3 / h - round(1e-3 / h)) < 1e-9
+    with pytest.raises(Exception, match="positive"):
+        ee.grid_step(t, -1.0)
+
+
+def test_missing_exudyn_raises(monkeypatch):
+    monkeypatch.setitem(sys.modules, "exudyn", None)
+    assert not ee.available()
+    with pytest.raises(MissingExtraError, match="pip install 'pp3rss\\[validate\\]'"):
+        ee.version()
+
+
+def test_mechanism_has_no_redundant_constraint(robot):
+    dof = ee.degrees_of_freedom(robot)
+    assert dof["degreeOfFreedom"] == 9            # 6 actuators + 3 idle spins
+    assert dof["redundantConstraints"] == 0
+
+
+def test_reconstruction_locates_jumps_and_is_exact_between_samples():
+    spec = motions.TABLE1["yaw"]
+    m = motions.test_motion("yaw", np.zeros(6))
+    rec = ee.reconstruct(m.t, m.pose, m.pose_dot, m.pose_ddot)
+    # inside the motion: 2 switches per move and the one between moves 2 and 3 (+a to -a);
+    # the start and the final stop are at samples (the last sample holds the rest after it)
+    ta = spec.v_max / spec.a_max
+    inside = rec.breaks[rec.breaks < m.t[-1] - 1e-9]
+    assert inside.size == 9
+    assert abs(inside[0] - ta) < 1e-9
+    assert rec.breaks.size == 9 or rec.side[-1] == 1
+    tq = np.linspace(m.t[0], m.t[-1], 7919)
+    way = [0.0, spec.A, 0.0, -spec.A, 0.0]
+    val, vel, acc, _ = motions.waypoint_profile(tq, way, spec.v_max, spec.a_max)
+    p, v, a = rec.evaluate(tq)
+    away = np.min(np.abs(tq[:, None] - rec.breaks[None, :]), axis=1) > 1e-9
+    assert np.abs(p[:, 5] - val).max() < 1e-13
+    assert np.abs(v[:, 5] - vel).max() < 1e-12
+    assert np.abs(a[away, 5] - acc[away]).max() < 1e-9
+    # a smooth motion: no jump, the quintic Hermite pieces are accurate to O(d^6)
+    p0 = random_params(3)
+    t = np.arange(0, 0.2 + 1e-12, 1e-3)
+    rec = ee.reconstruct(t, *smooth_motion(p0, t, seed=1))
+    assert rec.breaks.size == 0
+    tq = np.linspace(0, 0.2, 1001)
+    exact = smooth_motion(p0, tq, seed=1)
+    got = rec.evaluate(tq)
+    assert np.abs(got[0] - exact[0]).max() < 1e-14
+    assert np.abs(got[2] - exact[2]).max() < 1e-8
+
+
+@pytest.mark.parametrize("after", [True, False])
+def test_jump_on_a_sample_either_side(robot, after):
+    """A jump exactly at a sample: the sample holds the values after (or before) the jump, and
+    Exudyn is read on the matching side."""
+    t = np.arange(0.0, 0.16 + 1e-12, 1e-3)
+    T1, acc = 0.08, 0.2                           # heave: +acc, then -acc, jump at t = T1
+    up = (t >= T1) if after else (t > T1)
+    a = np.where(up, -acc, acc)
+    tau = np.where(up, t - T1, 0.0)
+    v = np.where(up, acc * T1 - acc * tau, acc * t)
+    z = np.where(up, 0.5 * acc * T1 ** 2 + acc * T1 * tau - 0.5 * acc * tau ** 2,
+                 0.5 * acc * t ** 2)
+    pose = np.tile(robot.home, (t.size, 1))
+    pose[:, 2] += z
+    pd = np.zeros_like(pose)
+    pdd = np.zeros_like(pose)
+    pd[:, 2], pdd[:, 2] = v, a
+    rec = ee.reconstruct(t, pose, pd, pdd)
+    assert rec.breaks.tolist() == [T1] and rec.side.tolist() == [1 if after else -1]
+    c = ee.compare(robot, t, pose, pd, pdd)
+    k = int(round(T1 / 1e-3))
+    assert c["result"].extrapolated[k] == after
+    assert np.all(c["rel"] < REL_TOL), c["rel"]
+
+
+def test_yaw_move_matches(yaw_run):
+    _, c = yaw_run
+    r = c["result"]
+    assert r.breaks.size == 4                     # start, end of accel, start of decel, stop
+    assert np.all(c["rel"] < REL_TOL), c["rel"]
+    assert np.all(c["mse"][3:] < MSE_TORQUE), c["mse"]
+    assert r.spin_max < 1e-6                      # the S-S links keep zero spin
+
+
+def test_paper_robot_first_yaw_move_matches():
+    """The paper's robot on the first move of its yaw test motion (home -> +24 deg -> home is
+    two moves; the first one and 20 ms of the second).  F_x, F_y vanish by symmetry: their error
+    is measured against the largest force."""
+    from pp3rss import Robot
+    p = Robot.paper().params
+    m = motions.test_motion("yaw", p.home)
+    k = m.t <= 0.74
+    c = ee.compare(p, m.t[k], m.pose[k], m.pose_dot[k], m.pose_ddot[k])
+    assert c["zero_peak"].tolist() == [True, True, False, False, False, False]
+    assert np.all(c["rel"] < REL_TOL), c["rel"]
+    assert np.all(c["mse"][3:] < MSE_TORQUE), c["mse"]
+
+
+def test_smooth_motion_matches(robot):
+    t = np.arange(0.0, 0.3 + 1e-12, 1e-3)
+    pose, pd, pdd = smooth_motion(robot, t, seed=5)
+    c = ee.compare(robot, t, pose, pd, pdd)
+    assert c["result"].breaks.size == 0
+    assert np.all(c["rel"] < REL_TOL), c["rel"]
+
+
+def test_parameter_change_moves_both_together(robot, yaw_run):
+    """Scaling the platform inertia changes Q by a lot; Exudyn's and our change agree to the
+    comparison tolerance.  Changing the middle links' axial inertia changes neither (no spin)."""
+    (t, pose, pd, pdd), c0 = yaw_run
+    p1 = robot.replace(I_p=robot.I_p * 1.5)
+    c1 = ee.compare(p1, t, pose, pd, pdd)
+    d_ours = c1["Q_ours"] - c0["Q_ours"]
+    d_exu = c1["Q_exudyn"] - c0["Q_exudyn"]
+    scale, _ = ee._scales(c0["peak"])
+    assert np.abs(d_ours[:, 3:]).max(axis=0).min() > 1e-2 * scale[3:].min()
+    assert np.all(np.abs(d_exu - d_ours).max(axis=0) < 2 * REL_TOL * scale)
+    p2 = robot.replace(I_la=robot.I_la * 2.0)
+    c2 = ee.compare(p2, t, pose, pd, pdd)
+    assert np.all(np.abs(c2["Q_ours"] - c0["Q_ours"]).max(axis=0) < 1e-12 * scale)
+    assert np.all(np.abs(c2["Q_exudyn"] - c0["Q_exudyn"]).max(axis=0) < 2 * REL_TOL * scale)
+
+
+def test_power_balance_uses_exudyn_states_only(robot):
+    """Q . qdot (Exudyn's multipliers and constraint velocities) = d(T + V)/dt of Exudyn's bodies:
+    this fixes the sign Q = -lambda without reference to our model."""
+    t = np.arange(0.0, 0.15 + 1e-12, 1e-3)
+    r = ee.simulate(robot, t, *smooth_motion(robot, t, seed=2), energy=True)
+    dE = (r.energy[2:] - r.energy[:-2]) / (2 * r.step)
+    P = r.power[1:-1]
+    ok = r.settled[:-2] & r.settled[1:-1] & r.settled[2:]
+    assert np.abs(P).max() > 0.1
+    assert np.abs(P - dE)[ok].max() < 1e-5 * np.abs(P).max()
