@@ -112,3 +112,13 @@ def power_balance(robot, motion: Motion, act: ActuatorMotion = None, delta=1e-6)
     peak = float(np.abs(power).max())
     return {"power": power, "dEdt": dEdt, "peak_power": peak,
             "relative": float(np.abs(power - dEdt).max() / peak) if peak > 0 else 0.0}
+
+
+def peak_table(peaks, title=""):
+    """Text table of peak |Q| per motion: ``peaks`` maps motion name -> (6,) [N, N m]."""
+    names = ["F_x [N]", "F_y [N]", "F_z [N]", "tau1 [Nm]", "tau2 [Nm]", "tau3 [Nm]"]
+    lines = [title] if title else []
+    lines.append(f"{'motion':8s}" + "".join(f"{n:>12s}" for n in names))
+    for name, pk in peaks.items():
+        lines.append(f"{name:8s}" + "".join(f"{v:12.4f}" for v in pk))
+    return "\n".join(lines)

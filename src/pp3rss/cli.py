@@ -187,21 +187,28 @@ def cmd_report(args):
     from .validation import engine_names
     robot = _robot(args)
     engines = () if args.engine == "none" else engine_names(args.engine)
-    build_report(robot, out=args.out, engines=engines, rate=args.rate, step=args.step,
-                 log=_info)
+    from .analysis import peak_table
+    summary = build_report(robot, out=args.out, engines=engines, rate=args.rate,
+                           step=args.step, log=_info)
+    peaks = {name: v["sizing"]["peak"] for name, v in summary["motions"].items()}
+    print(peak_table(peaks, f"peak |actuator force/torque| per Table 1 motion, robot: "
+                            f"{robot.params.source}"))
+    for e in engines:
+        worst = max(max((x for x in v["engines"][e]["rel"] if x is not None), default=0.0)
+                    for v in summary["motions"].values())
+        print(f"{e}: max error relative to peak over all motions and actuators {worst:.2e}")
+    print(f"report: {args.out}/report.md")
 
 
 def cmd_peaks(args):
-    from .analysis import actuator_motion, sizing
+    from .analysis import actuator_motion, peak_table, sizing
     from .motions import TABLE1, test_motion
     robot = _robot(args)
-    names = ["F_x [N]", "F_y [N]", "F_z [N]", "tau1 [Nm]", "tau2 [Nm]", "tau3 [Nm]"]
-    print(f"peak |actuator force/torque| per Table 1 motion, robot: {robot.params.source}")
-    print(f"{'motion':8s}" + "".join(f"{n:>12s}" for n in names))
-    for name in TABLE1:
-        act = actuator_motion(robot, test_motion(name, robot.home, rate=args.rate))
-        pk = sizing(act)["peak"]
-        print(f"{name:8s}" + "".join(f"{v:12.4f}" for v in pk))
+    peaks = {name: sizing(actuator_motion(robot, test_motion(name, robot.home,
+                                                             rate=args.rate)))["peak"]
+             for name in TABLE1}
+    print(peak_table(peaks, f"peak |actuator force/torque| per Table 1 motion, robot: "
+                            f"{robot.params.source}"))
 
 
 # --- parser -------------------------------------------------------------------------------------
