@@ -72,13 +72,13 @@ def _plot_positions(path, act, title):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
-    for j, name in enumerate(("q_x", "q_y", "q_z")):
-        a1.plot(act.t, act.q[:, j], label=name)
+    for j, (name, ls) in enumerate(zip(("q_x", "q_y", "q_z"), ("-", "--", "-"))):
+        a1.plot(act.t, act.q[:, j], ls=ls, label=name)
     a1.set_ylabel("prismatic actuators [m]")
     a1.legend(loc="best", fontsize=8)
     a1.grid(True, alpha=0.3)
-    for j in range(3):
-        a2.plot(act.t, np.degrees(act.q[:, 3 + j] - act.q[0, 3 + j]),
+    for j, (ls, lw) in enumerate((("-", 3.0), ("--", 2.0), (":", 2.0))):   # visible if equal
+        a2.plot(act.t, np.degrees(act.q[:, 3 + j] - act.q[0, 3 + j]), ls=ls, lw=lw,
                 label=f"theta_{j + 1} - theta_{j + 1}(0)")
     a2.set_ylabel("rotary actuators, change [deg]")
     a2.set_xlabel("time t [s]")
