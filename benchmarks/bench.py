@@ -17,9 +17,14 @@ Rows
   timing) are timed and the faster is used for the ratio.
 - single state: one call on (6,) arrays (cycling over 10,000 different states) against
   Pinocchio's per-sample time of the batch row.
-- forward dynamics: ``pp3rss.simulate.simulate`` on the Table 1 yaw motion (CLI defaults: samples
-  at --sim-rate Hz, RK45, rtol 1e-9, atol 1e-12): simulated seconds per wall second; and one
-  forward-dynamics evaluation per state, ours against ``pinocchio_engine.forward_dynamics``.
+- forward dynamics: ``pp3rss.simulate.simulate`` on the whole Table 1 yaw motion (CLI defaults:
+  samples at --sim-rate Hz, RK45, rtol 1e-9, atol 1e-12) through the compiled kernels of
+  pp3rss.fast (the default when numba imports): simulated seconds per wall second (wall time of
+  the whole call, after a warm-up call that loads the compiled code), against the numpy
+  reference path (``backend="numpy"``) timed on the first 0.2 s of the motion (0.05 s with
+  --quick); the cost of one right-hand side (forward kinematics + qddot) as solve_ivp calls it,
+  both paths; and one forward-dynamics evaluation per state, ours (numpy and compiled) against
+  ``pinocchio_engine.forward_dynamics``.
 - limit: floating-point operations of one inverse-dynamics evaluation, counted twice: in the
   optimised LLVM IR of the compiled single-state kernel (straight-line code: static count =
   executed count) and by running the kernel's own Python source with counting floats.  Peak
@@ -171,8 +176,9 @@ def count_flops_source(params):
     g = dict(fast.__dict__)
     g.update(sqrt=fn("sqrt", math.sqrt), sin=fn("sin", math.sin), cos=fn("cos", math.cos),
              atan2=fn("atan2", math.atan2), floor=fn("floor", math.floor))
-    for name in ("_leg", "_core", "_sincos", "_sincos_any"):
-        g[name] = types.FunctionType(getattr(fast, name).py_func.__code__, g, name)
+    for name, f in fast.__dict__.items():      # every compiled helper, on counting floats
+        if hasattr(f, "py_func"):
+            g[name] = types.FunctionType(f.py_func.__code__, g, name)
     sample = types.FunctionType(fast._sample.py_func.__code__, g, "_sample")
     cst = tuple(C(x) for x in fast._constants(params))
     x = [C(v) for v in list(params.home) + [0.1] * 6 + [0.2] * 6]
@@ -348,7 +354,6 @@ def main(argv=None):
     rep = 5 if quick else 20
 
     rows = []          # (label, ours_sps, pin_sps, ratio text, target text, met)
-    notes = []
 
     # correctness on the timed samples
     Q = robot.inverse_dynamics(pose, pd, pdd)
@@ -409,34 +414,51 @@ def main(argv=None):
     pin_single_call_us = 1e6 * psb / 100
 
     # --- forward dynamics --------------------------------------------------------------------
-    sim_line = None
-    try:
-        from pp3rss.simulate import simulate
-    except ImportError:
-        simulate = None
+    from pp3rss import simulate as sim_mod
     m = motions.test_motion("yaw", robot.home, rate=sim_rate)
     Qm = robot.inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot)
     qm, qdm, qddm = robot.joint_rates(m.pose, m.pose_dot, m.pose_ddot)
-    if simulate is not None:
-        n_sim = m.t.size
+
+    def run_sim(n, backend):
         t0 = time.perf_counter()
-        try:
-            sim = simulate(robot, m.t, Qm, qm[0], qdm[0], rtol=1e-9, atol=1e-12)
-        except ValueError as exc:
-            # simulate() may pass the previous interval's step as first_step into a shorter
-            # last interval (the end time appended off the grid): drop that last sample
-            notes.append(f"simulate() failed on the full motion ({exc}); timed without the "
-                         f"final off-grid sample ({m.t[-1] - m.t[-2]:.2e} s shorter)")
-            n_sim = m.t.size - 1
-            t0 = time.perf_counter()
-            sim = simulate(robot, m.t[:n_sim], Qm[:n_sim], qm[0], qdm[0], rtol=1e-9,
-                           atol=1e-12)
-        wall = time.perf_counter() - t0
-        m_t, qm = m.t[:n_sim], qm[:n_sim]
-        st = sim.stats
-        nrhs = st.get("rhs_evaluations", float("nan"))
-        sim_line = (float(m_t[-1] - m_t[0]), wall, nrhs, st.get("steps"),
-                    float(np.abs(sim.q - qm).max()))
+        sim = sim_mod.simulate(robot, m.t[:n], Qm[:n], qm[0], qdm[0], rtol=1e-9, atol=1e-12,
+                               backend=backend)
+        return sim, time.perf_counter() - t0
+
+    run_sim(3, "auto")                    # warm-up: loads (first time: compiles) the kernels
+    sim_c, wall_c = min((run_sim(m.t.size, "auto") for _ in range(1 if quick else 3)),
+                        key=lambda r: r[1])
+    assert sim_c.stats["backend"] == "numba"
+    n_np = int(np.searchsorted(m.t, m.t[0] + (0.05 if quick else 0.2) - 1e-12)) + 1
+    sim_n, wall_n = run_sim(n_np, "numpy")
+    T_c, T_n = float(m.t[-1] - m.t[0]), float(m.t[n_np - 1] - m.t[0])
+    sim_cs, _ = run_sim(n_np, "auto")     # the compiled path on the same slice
+    same_steps = (sim_cs.stats["steps"], sim_cs.stats["rhs_evaluations"]) == \
+        (sim_n.stats["steps"], sim_n.stats["rhs_evaluations"])
+    sim_agree = (float(np.abs(sim_cs.q - sim_n.q).max()),
+                 float(np.abs(sim_cs.qdot - sim_n.qdot).max()))
+    qerr = float(np.abs(sim_c.q - qm).max())
+
+    # one right-hand side as solve_ivp calls it, on consecutive states of the motion (so the
+    # forward kinematics is warm-started from a pose < 1 sample away, as in a simulation)
+    k0 = min(m.t.size // 3, m.t.size - 1)
+    ys = np.concatenate([qm, qdm], axis=1)[k0:k0 + 200]
+    tol_s = robot.singularity_tol
+
+    def rhs_time(model, reps):
+        f = model.rhs(m.t[k0], Qm[k0], np.zeros(6))
+        for y in ys[:3]:
+            f(m.t[k0], y)
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            for y in ys:
+                f(m.t[k0], y)
+        return (time.perf_counter() - t0) / (reps * len(ys))
+
+    rhs_c = min(rhs_time(sim_mod._CompiledModel(robot, m.pose[k0], tol_s, fast), 20)
+                for _ in range(3))
+    rhs_n = rhs_time(sim_mod._Model(robot, m.pose[k0], tol_s), 1)
+
     nfd = 100 if quick else 300
     idx = np.linspace(0, m.t.size - 1, nfd).astype(int)
     fd_pose, fd_qd, fd_Q = m.pose[idx], qdm[idx], Qm[idx]
@@ -450,13 +472,21 @@ def main(argv=None):
         for k in range(nfd):
             robot.forward_dynamics(fd_q[k], fd_qd[k], fd_Q[k], guess=fd_pose[k])
 
+    def fast_fd_fk():
+        for k in range(nfd):
+            fast.joint_accelerations(p, fd_q[k], fd_qd[k], fd_Q[k], fd_pose[k])
+
     def pin_fd():
         pe.forward_dynamics(p, fd_pose, fd_qd, fd_Q)
 
-    (fb, _), (fkb, _), (pfb, _) = alternate([ours_fd, ours_fd_fk, pin_fd], 2 if quick else 3)
+    (fb, _), (fkb, _), (ffb, _), (pfb, _) = alternate([ours_fd, ours_fd_fk, fast_fd_fk, pin_fd],
+                                                      2 if quick else 3)
     qdd_ours = dynamics.forward_dynamics(p, fd_pose, fd_qd, fd_Q, q=fd_q)
     qdd_pin = pe.forward_dynamics(p, fd_pose, fd_qd, fd_Q)
+    qdd_fast = np.array([fast.joint_accelerations(p, fd_q[k], fd_qd[k], fd_Q[k], fd_pose[k])[0]
+                         for k in range(nfd)])
     fd_err = float(np.abs(qdd_ours - qdd_pin).max() / np.abs(qdd_pin).max())
+    fd_err_fast = float(np.abs(qdd_fast - qdd_ours).max() / np.abs(qdd_ours).max())
 
     # --- limit -------------------------------------------------------------------------------
     c_src = count_flops_source(p)
@@ -528,20 +558,37 @@ def main(argv=None):
               f"+ {b0:.1f} s for the batch kernel; cache written: {s1:.2f} s + {b1:.2f} s")
     print()
     print("forward dynamics")
-    if sim_line is not None:
-        T, wall, nrhs, steps, qerr = sim_line
-        print(f"  simulate(), Table 1 yaw motion ({T:.3f} s at {sim_rate:g} Hz, RK45, rtol 1e-9, "
-              f"atol 1e-12): {T / wall:.3f} simulated s per wall s ({wall:.1f} s wall, {steps} "
-              f"steps, {nrhs} right-hand sides, {1e6 * wall / nrhs:.0f} us each); max |q - q_ref| "
-              f"= {qerr:.2e}")
-    else:
-        print("  pp3rss.simulate not available: per-state forward dynamics only")
-    for n in notes:
-        print("  note: " + n)
-    print(f"  one forward-dynamics state (pose given; M^-1 (Q - h)): ours (numpy) "
+    sc, sn = sim_c.stats, sim_n.stats
+    speed_c, speed_n = T_c / wall_c, T_n / wall_n
+    print(f"  simulate(), Table 1 yaw motion ({T_c:.3f} s at {sim_rate:g} Hz including its off-grid "
+          f"last sample, RK45, rtol 1e-9, atol 1e-12), wall time of the whole call:")
+    print(f"    compiled (pp3rss.fast, the default): {speed_c:.2f} simulated s per wall s "
+          f"({wall_c:.2f} s wall, {sc['steps']} steps, {sc['rhs_evaluations']} right-hand sides, "
+          f"{1e6 * wall_c / sc['rhs_evaluations']:.1f} us of wall each, solve_ivp included); "
+          f"target >= 1: {'met' if speed_c >= 1 else 'NOT met'}")
+    print(f"    numpy reference (backend='numpy'), first {T_n:.3f} s: {speed_n:.3f} simulated s per "
+          f"wall s ({wall_n:.2f} s wall, {sn['steps']} steps, {sn['rhs_evaluations']} right-hand "
+          f"sides, {1e6 * wall_n / sn['rhs_evaluations']:.0f} us each) -> compiled/numpy "
+          f"{speed_c / speed_n:.0f}x")
+    print(f"    one right-hand side as solve_ivp calls it (forward kinematics warm-started from the "
+          f"last pose, M, h, qddot = M^-1 (Q - h)): compiled {1e6 * rhs_c:.2f} us, numpy "
+          f"{1e6 * rhs_n:.0f} us ({rhs_n / rhs_c:.0f}x); the compiled right-hand sides are "
+          f"{100 * rhs_c * sc['rhs_evaluations'] / wall_c:.0f}% of the compiled simulate's wall "
+          f"time, the rest is solve_ivp (~{1e6 * (wall_c - rhs_c * sc['rhs_evaluations']) / (m.t.size - 1):.0f} us "
+          f"per sample interval), the event and the recovery of the poses")
+    print(f"    compiled vs numpy on the first {T_n:.3f} s: same steps and "
+          f"right-hand sides: {'yes' if same_steps else 'NO'}; max |dq| = {sim_agree[0]:.1e}, max |dqdot| = "
+          f"{sim_agree[1]:.1e}")
+    print(f"    max |q - q_ref| = {qerr:.2e} against the motion the forces were computed for "
+          f"(forces sampled at {sim_rate:g} Hz, linear in between, open loop: the jumps of the "
+          f"bang-coast-bang profile are smeared, an error proportional to the sample interval)")
+    print(f"  one forward-dynamics state (M^-1 (Q - h)): ours (numpy, pose given) "
           f"{1e6 * fb / nfd:.0f} us, with forward kinematics (robot.forward_dynamics) "
-          f"{1e6 * fkb / nfd:.0f} us; Pinocchio (constraintDynamics) {1e6 * pfb / nfd:.0f} us "
-          f"-> ours/Pinocchio speed {pfb / fb:.2f}x; max |dqddot|/peak = {fd_err:.1e}")
+          f"{1e6 * fkb / nfd:.0f} us; compiled with forward kinematics (fast.joint_accelerations, "
+          f"Python call) {1e6 * ffb / nfd:.1f} us; Pinocchio (constraintDynamics) "
+          f"{1e6 * pfb / nfd:.0f} us -> numpy/Pinocchio speed {pfb / fb:.2f}x, compiled/Pinocchio "
+          f"{pfb / ffb:.0f}x; max |dqddot|/peak ours vs Pinocchio = {fd_err:.1e}, compiled vs "
+          f"numpy = {fd_err_fast:.1e}")
     print()
     print("limit (roofline)")
     print(f"  flops per inverse-dynamics state: {f_ir} in the compiled kernel (optimised LLVM IR "

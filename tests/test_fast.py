@@ -8,6 +8,18 @@ path's rounding error is a few eps times the amplification of the two solves in 
 states below stay at least ~0.05 from both singularities, so the expected difference is
 <~ 1e2 eps ~ 2e-14 of the peak force of each actuator (observed: <= 4e-15).  The tests allow
 RTOL = 1e-12 of each column's peak |Q| (50x margin, and still 1e-12 of anything physical).
+
+Joint space (forward kinematics, forward dynamics, the compiled simulate).  The compiled forward
+kinematics and the reference run the same Newton iteration from the same guess and stop at the
+same closure residual; both then sit within round-off of the root, so the poses agree to a few
+eps times the orientation's conditioning (observed <= 5e-15 rad; allowed 1e-12).  Forward
+dynamics solves M qddot = Q - h in both paths with backward-stable elimination (LAPACK's
+partial-pivoting LU and the kernel's own), on M and h that differ only by round-off: the backward
+error |M_ref qddot - (Q - h_ref)| is a few eps |M| |qddot| (observed <= 5.3 eps; allowed
+50 eps), and the forward error at most ~ eps cond(M) (cond(M) up to 2.2e4 at these states;
+observed <= 103 eps |qddot| <= 0.5 eps cond(M) |qddot|; allowed 16 eps cond(M) |qddot|).
+simulate() through both paths takes the same adaptive steps (checked), so the trajectories
+differ by round-off only (observed <= 2e-14 on q over the 2.9 s Table 1 yaw motion).
 No timing assertions here: see benchmarks/bench.py.
 """
 import subprocess
@@ -17,9 +29,12 @@ import numpy as np
 import pytest
 
 import pp3rss
-from pp3rss import Robot, SingularityError, UnreachableError, kinematics
+from pp3rss import Robot, SingularityError, UnreachableError, dynamics, kinematics
 from pp3rss import robot as robot_module
-from pp3rss.errors import MissingExtraError
+from pp3rss import simulate as simulate_module
+from pp3rss.analysis import actuator_motion
+from pp3rss.errors import ConvergenceError, MissingExtraError
+from pp3rss.motions import Motion
 from pp3rss.testing import random_params, smooth_motion
 
 fast = pytest.importorskip("pp3rss.fast")
@@ -315,6 +330,8 @@ def test_fallback_without_numba(monkeypatch):
     p = ROBOTS["random3"]
     X = states(p, (20, 6), seed=8)
     Qref = Robot(p).inverse_dynamics(*X, backend="numpy")
+    args = (p, kinematics.inverse_kinematics(p, X[0][0]), X[1][0], Qref[0], X[0][0] + 0.01)
+    qdd_c, pose_c, status_c = fast.joint_accelerations(*args)       # compiled, before hiding numba
     monkeypatch.setitem(sys.modules, "numba", None)          # import numba -> ImportError
     monkeypatch.delitem(sys.modules, "pp3rss.fast")
     monkeypatch.delattr(pp3rss, "fast")                       # restored after the test
@@ -326,8 +343,19 @@ def test_fallback_without_numba(monkeypatch):
     np.testing.assert_array_equal(r.inverse_dynamics(*X), Qref)
     with pytest.raises(MissingExtraError):
         r.inverse_dynamics(*X, backend="numba")
+    # simulate() falls back to the numpy model
+    sim = simulate_module.simulate(r, [0.0, 1e-3], np.tile(r.gravity_forces(p.home), (2, 1)),
+                                   r.inverse_kinematics(p.home), np.zeros(6))
+    assert sim.stats["backend"] == "numpy"
+    with pytest.raises(MissingExtraError):
+        simulate_module.simulate(r, [0.0, 1e-3], np.zeros((2, 6)), r.inverse_kinematics(p.home),
+                                 np.zeros(6), backend="numba")
     # the kernels run as plain Python too (slow): same numbers
     assert_round_off(nofast.inverse_dynamics(p, *(x[:3] for x in X)), Qref[:3])
+    qdd, pose, status = nofast.joint_accelerations(*args)
+    assert status == status_c == 0
+    np.testing.assert_allclose(pose, pose_c, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(qdd, qdd_c, rtol=1e-12, atol=0)
     with pytest.raises(UnreachableError):
         bad = X[0].copy()
         bad[0, 2] += 5.0
@@ -340,3 +368,242 @@ def test_import_is_lazy():
             "r = pp3rss.Robot.paper(); r.inverse_dynamics(r.home, [0] * 6, [0] * 6); "
             "assert 'numba' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# --- joint space: forward kinematics, forward dynamics, simulate --------------------------------
+
+EPS = np.finfo(float).eps
+FD_ROBOTS = ["paper", "random0", "random1", "random2", "random3", "random4", "random5",
+             "random7"]
+
+
+def joint_states(p, n, seed):
+    """n configurations near home (pose (n, 6), q (n, 6)), rates qdot (n, 6) [m/s, rad/s],
+    forces Q (n, 6) about the gravity forces [N, N m], and perturbed pose guesses (n, 6)."""
+    rng = np.random.default_rng(seed)
+    pose, _, _ = smooth_motion(p, rng.uniform(0.0, 20.0, n), seed=seed)
+    q = kinematics.inverse_kinematics(p, pose)
+    qd = rng.normal(size=(n, 6)) * [0.2, 0.2, 0.1, 1.5, 1.5, 1.5]
+    Q = rng.normal(size=(n, 6)) * [20, 20, 100, 5, 5, 5] + dynamics.gravity_forces(p, pose, q=q)
+    guess = pose.copy()
+    guess[:, 3:] += rng.normal(size=(n, 3)) * 0.02
+    return pose, q, qd, Q, guess
+
+
+def assert_fd_round_off(p, pose, q, qd, Q, qdd):
+    """qdd (n, 6) is the reference forward dynamics to round-off (see the module doc)."""
+    ref = dynamics.forward_dynamics(p, pose, qd, Q, q=q)
+    M = dynamics.mass_matrix(p, pose, q=q)
+    h = dynamics.bias_forces(p, pose, qd, q=q)
+    scale = np.abs(ref).max(axis=-1)
+    backward = np.abs(np.einsum("...ij,...j->...i", M, qdd) - (Q - h)).max(axis=-1)
+    assert np.all(backward <= 50 * EPS * np.abs(M).max(axis=(-2, -1)) * np.abs(qdd).max(axis=-1))
+    forward = np.abs(qdd - ref).max(axis=-1)
+    assert np.all(forward <= 16 * EPS * np.linalg.cond(M) * scale), forward / (EPS * scale)
+
+
+@pytest.mark.parametrize("name", FD_ROBOTS)
+def test_joint_accelerations_match_reference(name):
+    """fast.joint_accelerations = kinematics.forward_kinematics + dynamics.forward_dynamics, and
+    its measures and margin are kinematics.singularity_measures', at random states."""
+    p = ROBOTS[name]
+    pose, q, qd, Q, guess = joint_states(p, 30, seed=len(name))
+    qdd = np.empty_like(q)
+    fk_pose = np.empty_like(q)
+    for k in range(q.shape[0]):
+        qdd[k], pk, status = fast.joint_accelerations(p, q[k], qd[k], Q[k], guess[k])
+        assert status == 0
+        ref_pose = fk_pose[k] = kinematics.forward_kinematics(p, q[k], guess[k])
+        np.testing.assert_allclose(pk, ref_pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pk, pose[k], rtol=0, atol=1e-8)    # the same assembly mode
+        ev = fast.joint_state(p, q[k], qd[k], Q[k], guess[k])
+        np.testing.assert_array_equal(ev["qddot"], qdd[k])
+        m = kinematics.singularity_measures(p, ref_pose, q[k])
+        np.testing.assert_allclose(ev["type1"], m["type1"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(ev["type2"], m["type2"], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(ev["euler"], m["euler"], rtol=0, atol=1e-15)
+        margin, pm, status = fast.singularity_margin(p, q[k], guess[k], tol=1e-3)
+        assert status == 0
+        np.testing.assert_array_equal(pm, pk)
+        model = simulate_module._Model(Robot(p), guess[k], 1e-3)
+        assert abs(margin - model.margin(q[k])) <= 1e-13
+    # (the poses Newton stops at, not the motion's: those differ by the closure tolerance)
+    assert_fd_round_off(p, fk_pose, q, qd, Q, qdd)
+
+
+@pytest.mark.parametrize("name", ["paper", "random2", "random6"])
+def test_forward_dynamics_batch(name):
+    """The batch kernel at given poses: the reference to round-off, and the single-state
+    kernel's numbers bit for bit (forward kinematics from the converged pose stays there)."""
+    p = ROBOTS[name]
+    _, q, qd, Q, guess = joint_states(p, 50, seed=3)
+    pose = kinematics.forward_kinematics(p, q, guess)
+    qdd, status = fast.forward_dynamics(p, pose, q, qd, Q)
+    assert np.all(status == 0)
+    assert_fd_round_off(p, pose, q, qd, Q, qdd)
+    for k in range(0, 50, 7):
+        single, pk, _ = fast.joint_accelerations(p, q[k], qd[k], Q[k], pose[k])
+        np.testing.assert_array_equal(pk, pose[k])
+        np.testing.assert_array_equal(single, qdd[k])
+    # zero gravity and zero velocity: Q = M qddot exactly solved, and M e_j columns
+    p0 = random_params(11, gravity=False)
+    r0 = Robot(p0)
+    pose0 = np.tile(p0.home, (6, 1))
+    q0 = r0.inverse_kinematics(pose0)
+    M = r0.mass_matrix(p0.home)
+    qdd, _ = fast.forward_dynamics(p0, pose0, q0, np.zeros((6, 6)), M.T)   # Q = column j of M
+    np.testing.assert_allclose(qdd, np.eye(6), rtol=0, atol=1e-12)
+
+
+def test_forward_kinematics_failures():
+    """Unreachable joint values and another working mode give status NO_FK, where the reference
+    raises ConvergenceError."""
+    p = ROBOTS["paper"]
+    q = kinematics.inverse_kinematics(p, p.home)
+    pose, status = fast.forward_kinematics(p, q, p.home)
+    assert status == 0
+    np.testing.assert_allclose(pose, p.home, rtol=0, atol=1e-12)
+    far = q.copy()
+    far[2] += 5.0                                   # the piston far above the links' reach
+    with pytest.raises(ConvergenceError):
+        kinematics.forward_kinematics(p, far, p.home)
+    assert fast.forward_kinematics(p, far, p.home)[1] == fast.NO_FK
+    qdd, _, status = fast.joint_accelerations(p, far, np.zeros(6), np.zeros(6), p.home)
+    assert status == fast.NO_FK and np.all(np.isnan(qdd))
+    margin, _, status = fast.singularity_margin(p, far, p.home)
+    assert status == fast.NO_FK and np.isnan(margin)
+    # q of working mode [1, 1, 1] for a robot of working mode [-1, 1, 1]
+    other = p.replace(branches=[-1.0, 1.0, 1.0])
+    with pytest.raises(ConvergenceError, match="working mode"):
+        kinematics.forward_kinematics(other, q, p.home)
+    assert fast.forward_kinematics(other, q, p.home)[1] == fast.NO_FK
+    # the orientation alone is a guess too
+    assert fast.forward_kinematics(p, q, p.home[3:])[1] == 0
+
+
+@pytest.mark.parametrize("name", ["paper", "random1", "random3"])
+def test_forward_kinematics_trajectory(name):
+    """Along a motion with several yaw turns, as kinematics.forward_kinematics_trajectory."""
+    p = ROBOTS[name]
+    t = np.linspace(0, 3, 151)
+    pose, _, _ = smooth_motion(p, t, amplitude=(0.03, 0.03, 0.01, 0.05, 0.05, 8.0), seed=5)
+    q = kinematics.inverse_kinematics(p, pose, continuous=True)
+    back, k = fast.forward_kinematics_trajectory(p, q, pose[0])
+    assert k == -1
+    ref = kinematics.forward_kinematics_trajectory(p, q, guess=pose[0])
+    np.testing.assert_allclose(back, ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(back, pose, rtol=0, atol=1e-8)
+    bad = q.copy()
+    bad[40:, 2] += 5.0
+    assert fast.forward_kinematics_trajectory(p, bad, pose[0])[1] == 40
+
+
+def _round_trip_forces(robot, t, seed):
+    """The platform poses (N, 6) of a smooth motion and its actuator motion (forces Q)."""
+    pose, pd, pdd = smooth_motion(robot.params, t, seed=seed)
+    return pose, actuator_motion(robot, Motion(t, pose, pd, pdd))
+
+
+@pytest.mark.parametrize("seed", [2, 5])
+def test_simulate_compiled_equals_numpy(seed, monkeypatch):
+    """simulate() through the compiled kernels and through the numpy reference (compiled path
+    monkeypatched away): the same trajectory to far below the integrator's tolerance (the
+    right-hand sides differ by round-off, so the adaptive steps are the same)."""
+    robot = Robot(random_params(seed))
+    t = np.append(np.arange(0, 0.03 + 1e-12, 1e-3), 0.03 + 3e-4)     # off-grid last sample
+    pose, act = _round_trip_forces(robot, t, seed)
+    sim = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])
+    assert sim.stats["backend"] == "numba"
+    monkeypatch.setattr(simulate_module, "_fast_module", lambda: None)
+    ref = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])
+    assert ref.stats["backend"] == "numpy"
+    assert sim.stats["steps"] == ref.stats["steps"]
+    assert sim.stats["rhs_evaluations"] == ref.stats["rhs_evaluations"]
+    qscale = np.abs(ref.qdot).max()
+    np.testing.assert_allclose(sim.q, ref.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.qdot, ref.qdot, rtol=0, atol=1e-10 * qscale)
+    np.testing.assert_allclose(sim.motion.pose, ref.motion.pose, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(sim.qddot, ref.qddot, rtol=0, atol=1e-9 * np.abs(ref.qddot).max())
+    # and the simulation follows the motion the forces were computed for
+    assert np.abs(sim.motion.pose - pose).max() < 1e-6
+    # backend selection
+    with pytest.raises(MissingExtraError):
+        simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0], backend="numba")
+
+
+def test_simulate_backend_argument():
+    robot = Robot.paper()
+    t = np.arange(0, 0.005 + 1e-12, 1e-3)
+    _, act = _round_trip_forces(robot, t, 1)
+    a = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0], backend="numpy")
+    b = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0], backend="numba")
+    assert (a.stats["backend"], b.stats["backend"]) == ("numpy", "numba")
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown backend"):
+        simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0], backend="fortran")
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_simulate_models_report_failures_alike(compiled):
+    """Both right-hand-side models raise ConvergenceError where the forward kinematics fails
+    (simulate turns it into its SingularityError), and evaluate the same derivative."""
+    robot = Robot(ROBOTS["random4"])
+    p = robot.params
+    if compiled:
+        model = simulate_module._CompiledModel(robot, p.home, 1e-3, fast)
+    else:
+        model = simulate_module._Model(robot, p.home, 1e-3)
+    q0 = robot.inverse_kinematics(p.home)
+    y = np.concatenate([q0, [0.01, -0.02, 0.03, 0.5, -0.4, 0.3]])
+    Q0 = robot.gravity_forces(p.home)
+    dQ = np.array([1.0, 2.0, 3.0, 0.1, 0.2, 0.3])
+    dy = model.rhs(0.0, Q0, dQ)(1e-3, y)
+    ref = dynamics.forward_dynamics(p, p.home, y[6:], Q0 + dQ * 1e-3, q=q0)
+    np.testing.assert_array_equal(dy[:6], y[6:])
+    assert np.abs(dy[6:] - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert model.nfev == 1
+    assert model.event()(0.0, y) == pytest.approx(
+        simulate_module._Model(robot, p.home, 1e-3).margin(q0), abs=1e-13)
+    bad = y.copy()
+    bad[2] += 5.0
+    pose = model.pose.copy()
+    msg = "forward kinematics failed at the configuration: no pose of working mode"
+    with pytest.raises(ConvergenceError, match=msg):
+        model.rhs(0.0, Q0, dQ)(0.0, bad)
+    with pytest.raises(ConvergenceError, match=msg):
+        model.event()(0.0, bad)
+    with pytest.raises(ConvergenceError, match=msg):
+        model.pose_of(bad[:6])
+    np.testing.assert_array_equal(model.pose, pose)      # the last pose found is kept
+
+
+def test_simulate_initial_state_error_is_the_reference_message():
+    robot = Robot.paper()
+    q0 = robot.inverse_kinematics(robot.home)
+    q0[2] += 5.0
+    msgs = []
+    for backend in ("numba", "numpy"):
+        with pytest.raises(pp3rss.Pp3rssError, match="initial state at t = 0 s: forward "
+                                                      "kinematics failed") as exc:
+            simulate_module.simulate(robot, [0.0, 1e-3], np.zeros((2, 6)), q0, np.zeros(6),
+                                     backend=backend)
+        msgs.append(str(exc.value))
+    assert msgs[0] == msgs[1]
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_simulate_errors_alike(backend):
+    """The singular event and a forward-kinematics failure inside a step (event disabled by a
+    negative tolerance) stop both paths with the same SingularityError at the same time."""
+    robot = Robot.paper()
+    q0 = robot.inverse_kinematics(robot.home)
+    Q = robot.gravity_forces(robot.home) + np.array([0, 0, 1e5, 0, 0, 0])   # piston pushes up
+    t = np.linspace(0, 0.2, 21)
+    Qs = np.tile(Q, (t.size, 1))
+    with pytest.raises(SingularityError, match=r"simulation stopped at t = 0\.0276466 s: the "
+                                               r"motion reached a configuration within 0\.001"):
+        simulate_module.simulate(robot, t, Qs, q0, np.zeros(6), backend=backend)
+    with pytest.raises(SingularityError, match=r"simulation stopped between t = 0\.02 s and "
+                                               r"0\.03 s: the configuration left the workspace"):
+        simulate_module.simulate(robot, t, Qs, q0, np.zeros(6), backend=backend,
+                                 singularity_tol=-1.0)

@@ -1,4 +1,6 @@
-"""Compiled inverse dynamics (numba): IK, singularity measures and Q fused in one loop per sample.
+"""Compiled dynamics (numba): inverse dynamics with IK, singularity measures and Q fused in one loop
+per sample; and, for the simulation, forward kinematics, singularity margin and forward dynamics
+of joint-space states.
 
 This is the same model as the readable numpy reference (:mod:`pp3rss.kinematics`,
 :mod:`pp3rss.bodies`, :mod:`pp3rss.dynamics`), written out scalar by scalar so that one pass over
@@ -26,19 +28,35 @@ bitwise equal).  About 60 ns per state on one core (AVX2-width code), against ~3
 for Pinocchio driven from Python: see ``benchmarks/bench.py``.
 
 Numba is optional: :func:`available` says whether it imports.  :mod:`pp3rss.robot` imports this
-module only on the first call of ``Robot.inverse_dynamics`` and uses the numpy reference when
-numba is missing.  Compiled code is cached on disk (``cache=True``), so only the very first call
+module only on the first call of ``Robot.inverse_dynamics`` (and :mod:`pp3rss.simulate` on the
+first simulation) and uses the numpy reference when numba is missing.  Compiled code is cached on disk (``cache=True``), so only the very first call
 on a machine pays the JIT compilation.
+
+Joint space (used by :mod:`pp3rss.simulate`): :func:`_fk` is the Newton iteration of
+:func:`pp3rss.kinematics.forward_kinematics` (same guess, steps, tolerance and working-mode
+check); :func:`_fd` builds M (column j = Q at qddot = e_j, qdot = 0, g = 0) and h (Q at
+qddot = 0, with gravity) from the same leg phases (:func:`_leg_frame`, :func:`_leg_vel`,
+:func:`_leg_acc`) and assembly (:func:`_assemble`) as the inverse-dynamics kernel, with Omega and
+Omega-dot from the closures W Omega = K theta-dot - n_z z-dot and W Omega-dot = K theta-ddot -
+n_z z-ddot - c (as :func:`pp3rss.kinematics.state_from_joint`), and solves M qddot = Q - h by
+Gaussian elimination with partial pivoting (~0.4 us per state).  :func:`_rhs` is the
+simulation's whole right-hand side (forward kinematics warm-started from the last pose, then
+qddot; it returns the 12-vector derivative, ~2 us per call from Python, ~0.7 us of it compute),
+:func:`_margin` its singularity event.  Python entry points: :func:`joint_accelerations`,
+:func:`joint_state`, :func:`singularity_margin`, :func:`forward_kinematics`,
+:func:`forward_kinematics_trajectory`, :func:`forward_dynamics`.  The fresh (uncached) compile of
+the joint-space kernels takes ~15 s, once per machine.
 
 Errors: the kernels do not raise.  Each sample gets a status (bit 0: some leg unreachable,
 |E3| > sqrt(E1^2 + E2^2) or NaN; bit 1: within ``tol`` of a type I, type II or Euler-angle
-singularity, only with ``check``).  :func:`inverse_dynamics` returns ``None`` if any sample is
+singularity, only with ``check``, or in joint space M not invertible; bit 2, joint space: the
+forward kinematics found no pose of the working mode near the guess).  :func:`inverse_dynamics` returns ``None`` if any sample is
 flagged; the caller then runs the reference path, which raises the exact located error
 (:class:`~pp3rss.errors.UnreachableError` / :class:`~pp3rss.errors.SingularityError`).
 """
 from __future__ import annotations
 
-from math import atan2, cos, floor, sin, sqrt
+from math import atan2, cos, floor, isfinite, sin, sqrt
 
 import numpy as np
 
@@ -52,6 +70,8 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
 #: status bits of a sample
 UNREACHABLE = 1
 SINGULAR = 2
+#: status bit of a joint-space state: forward kinematics found no pose of the working mode
+NO_FK = 4
 
 
 def available() -> bool:
@@ -154,26 +174,23 @@ def _sincos_any(x):
     return sin(x), cos(x)
 
 
-# --- one leg (rotary link i + middle link i) ----------------------------------------------------
+# --- one leg (rotary link i + middle link i), in phases that the task-space and the joint-space
+# kernels share: position (IK or given theta_i), velocity, acceleration and partials ----------
 
 @_jit(inline="always")
-def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
-         Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
-    """Everything of leg i that does not need the other legs.
-
-    Inputs: rotation matrix entries (first two columns of R), z [m], Omega, Omega-dot in {F},
-    platform accelerations x-, y-, z-ddot and z-dot.
-    Returns (bad, cos theta_i, sin theta_i, k_i, n_iz, w_i (3), dS/d a_M (3), dS/d Omega-dot (3),
-    dS/d theta_i-ddot), the last three for the rotary and middle link of this leg, gravity in.
-    """
-    a = c[_A]
-    invl = c[_INVL]
-    g0, g1, g2 = c[_G], c[_G + 1], c[_G + 2]
-    # p_i = R b v'_i (v'_i has no z component)
+def _leg_p(c, i, R00, R01, R10, R11, R20, R21):
+    """p_i = R b v'_i [m] (v'_i has no z component): (p_ix, p_iy, p_iz)."""
     pvx, pvy = c[_PVX + i], c[_PVY + i]
     Px = R00 * pvx + R01 * pvy
     Py = R10 * pvx + R11 * pvy
     Pz = R20 * pvx + R21 * pvy
+    return Px, Py, Pz
+
+
+@_jit(inline="always")
+def _leg_ik(c, i, Px, Py, Pz, z):
+    """IK of leg i (eqs. 4-8, branch s_i) from p_i and z: (bad, cos theta_i, sin theta_i);
+    bad if the leg cannot close (|E3| > sqrt(E1^2 + E2^2), or NaN)."""
     # eqs. 5-7: E1 sin(theta) + E2 cos(theta) = E3
     E1 = c[_TWOA] * Py
     E2 = c[_TWOA] * Px
@@ -191,19 +208,33 @@ def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
     sph = E1 * irho
     cth = cph * cc - s * (sph * sg)
     sth = sph * cc + s * (cph * sg)
+    return bad, cth, sth
+
+
+@_jit(inline="always")
+def _leg_frame(c, Px, Py, Pz, z, cth, sth):
+    """Leg frame (eqs. 9-11): (n_i (3), n_i . t_i, k_i = a n_i . t_i, w_i = p_i x n_i (3))."""
+    a = c[_A]
+    invl = c[_INVL]
     # u_i = [cth, sth, 0], t_i = e3 x u_i = [-sth, cth, 0];  n_i = (z e3 + p_i - a u_i) / l
     nx = (Px - a * cth) * invl
     ny = (Py - a * sth) * invl
-    nz = Pzz * invl
+    nz = (Pz + z) * invl
     nt = ny * cth - nx * sth            # n_i . t_i  (type I measure)
     k = a * nt                          # k_i (eq. 10)
     # w_i = p_i x n_i (row i of W, eq. 11)
     wx = Py * nz - Pz * ny
     wy = Pz * nx - Px * nz
     wz = Px * ny - Py * nx
-    ik = 1.0 / k
-    # eq. 9-11 row i: k_i theta_i-dot = n_iz z-dot + w_i . Omega
-    thd = (nz * zd + (wx * Ox + wy * Oy + wz * Oz)) * ik
+    return nx, ny, nz, nt, k, wx, wy, wz
+
+
+@_jit(inline="always")
+def _leg_vel(c, Px, Py, Pz, cth, sth, nx, ny, nz, Ox, Oy, Oz, thd, zd):
+    """Velocity terms of leg i: dv = B_i-dot - A_i-dot (3), Omega x (Omega x p_i) (3),
+    a theta_i-dot^2 and the velocity part c_i of the acceleration closure (eq. 13)."""
+    a = c[_A]
+    invl = c[_INVL]
     # Omega x p_i, and dv = B_i-dot - A_i-dot = z-dot e3 + Omega x p_i - a theta-dot t_i
     OPx = Oy * Pz - Oz * Py
     OPy = Oz * Px - Ox * Pz
@@ -221,7 +252,16 @@ def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
     # cen = Omega x (Omega x p_i) + a theta-dot^2 u_i
     cen_n = nx * (OOPx + athd2 * cth) + ny * (OOPy + athd2 * sth) + nz * OOPz
     cval = cen_n + (dvx * dvx + dvy * dvy + dvz * dvz) * invl
-    thdd = (nz * zdd + (wx * Odx + wy * Ody + wz * Odz) + cval) * ik
+    return dvx, dvy, dvz, OOPx, OOPy, OOPz, athd2, cval
+
+
+@_jit(inline="always")
+def _leg_acc(c, Px, Py, Pz, cth, sth, nx, ny, nz, thd, thdd, dvx, dvy, dvz, OOPx, OOPy, OOPz,
+             athd2, Odx, Ody, Odz, xdd, ydd, zdd, g0, g1, g2):
+    """Gibbs-Appell partials of rotary link i and middle link i (eqs. 24-40), gravity g in:
+    (dS/d a_M (3), dS/d Omega-dot (3), dS/d theta_i-ddot)."""
+    a = c[_A]
+    invl = c[_INVL]
     # accelerations of B_i (with the platform) and A_i (with the base and rotary link, eq. 14)
     aBx = (Ody * Pz - Odz * Py) + OOPx + xdd
     aBy = (Odz * Px - Odx * Pz) + OOPy + ydd
@@ -282,24 +322,41 @@ def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
     FOy = Pz * FBx - Px * FBz
     FOz = Px * FBy - Py * FBx
     Fth = Fth + a * (cth * FAy - sth * FAx)
-    return (bad, cth, sth, nt, k, nz, wx, wy, wz, Fvx, Fvy, Fvz, FOx, FOy, FOz, Fth)
+    return Fvx, Fvy, Fvz, FOx, FOy, FOz, Fth
+
+
+@_jit(inline="always")
+def _leg(c, i, R00, R01, R10, R11, R20, R21, z,
+         Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
+    """Everything of leg i that does not need the other legs, from a task-space state.
+
+    Inputs: rotation matrix entries (first two columns of R), z [m], Omega, Omega-dot in {F},
+    platform accelerations x-, y-, z-ddot and z-dot.
+    Returns (bad, cos theta_i, sin theta_i, n_i . t_i, k_i, n_iz, w_i (3), dS/d a_M (3),
+    dS/d Omega-dot (3), dS/d theta_i-ddot), the last three for the rotary and middle link of
+    this leg, gravity in.
+    """
+    Px, Py, Pz = _leg_p(c, i, R00, R01, R10, R11, R20, R21)
+    bad, cth, sth = _leg_ik(c, i, Px, Py, Pz, z)
+    nx, ny, nz, nt, k, wx, wy, wz = _leg_frame(c, Px, Py, Pz, z, cth, sth)
+    ik = 1.0 / k
+    # eq. 9-11 row i: k_i theta_i-dot = n_iz z-dot + w_i . Omega
+    thd = (nz * zd + (wx * Ox + wy * Oy + wz * Oz)) * ik
+    dvx, dvy, dvz, OOPx, OOPy, OOPz, athd2, cval = _leg_vel(c, Px, Py, Pz, cth, sth, nx, ny, nz,
+                                                            Ox, Oy, Oz, thd, zd)
+    thdd = (nz * zdd + (wx * Odx + wy * Ody + wz * Odz) + cval) * ik
+    F = _leg_acc(c, Px, Py, Pz, cth, sth, nx, ny, nz, thd, thdd, dvx, dvy, dvz,
+                 OOPx, OOPy, OOPz, athd2, Odx, Ody, Odz, xdd, ydd, zdd,
+                 c[_G], c[_G + 1], c[_G + 2])
+    return (bad, cth, sth, nt, k, nz, wx, wy, wz, F[0], F[1], F[2], F[3], F[4], F[5], F[6])
 
 
 # --- one sample ----------------------------------------------------------------------------------
 
 @_jit(inline="always")
-def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
-          xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
-    """Q and the singularity measures of one state, given cos and sin of roll, pitch, yaw.
-
-    c : the constants tuple (:func:`_unpack`); z [m]; z-dot and the Euler-angle rates
-    [m/s, rad/s]; x-, y-, z-ddot and the Euler-angle accelerations [m/s^2, rad/s^2].
-    (Q does not depend on x, y, x-dot, y-dot: the XY table only translates.)
-    Returns (status, Q (6), type1 (3), type2, euler, cos theta_i, sin theta_i (3 + 3)).
-    Straight-line code (no calls, branches that LLVM turns into selects), so that the batch
-    loop over samples can be vectorised.
-    """
-    # R = Rz(yaw) Ry(pitch) Rx(roll) (eq. 2)
+def _rotation(cf, sf, ct, st, cp, sp):
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (eq. 2) from cos, sin of roll, pitch, yaw: 9 entries,
+    row-major."""
     R00 = cp * ct
     R01 = cp * st * sf - sp * cf
     R02 = cp * st * cf + sp * sf
@@ -309,25 +366,15 @@ def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     R20 = -st
     R21 = ct * sf
     R22 = ct * cf
-    # Omega = E eta-dot, columns of E: Rz Ry e1, Rz e2, e3
-    Ox = cp * ct * rolld - sp * pitchd
-    Oy = sp * ct * rolld + cp * pitchd
-    Oz = yawd - st * rolld
-    # Omega-dot = E eta-ddot + E-dot eta-dot
-    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
-                                               - cp * yawd * pitchd)
-    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
-                                               - sp * yawd * pitchd)
-    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+    return R00, R01, R02, R10, R11, R12, R20, R21, R22
 
-    L1 = _leg(c, 0, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
-              xdd, ydd, zdd, zd)
-    L2 = _leg(c, 1, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
-              xdd, ydd, zdd, zd)
-    L3 = _leg(c, 2, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
-              xdd, ydd, zdd, zd)
 
-    g0, g1, g2 = c[_G], c[_G + 1], c[_G + 2]
+@_jit(inline="always")
+def _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, g0, g1, g2, L1, L2, L3):
+    """Q (6) and det(W) of a state: the carriages, piston and platform partials, the sum over
+    bodies (eq. 16) and the chain rule mu = W^-T dS/dOmega-dot, given the legs' tuples (as
+    :func:`_leg` returns them), R, Omega, Omega-dot, a_M and gravity g."""
     # X carriage, Y carriage, piston (eqs. 45-53)
     mz = c[_MZ]
     Fvx = c[_MX] * (xdd - g0) + c[_MY] * (xdd - g0) + mz * (xdd - g0)
@@ -395,6 +442,42 @@ def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     Q3 = L1[15] + L1[4] * mu1
     Q4 = L2[15] + L2[4] * mu2
     Q5 = L3[15] + L3[4] * mu3
+    return Fvx, Fvy, Q2, Q3, Q4, Q5, det
+
+
+@_jit(inline="always")
+def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
+          xdd, ydd, zdd, rolldd, pitchdd, yawdd, tol, check):
+    """Q and the singularity measures of one state, given cos and sin of roll, pitch, yaw.
+
+    c : the constants tuple (:func:`_unpack`); z [m]; z-dot and the Euler-angle rates
+    [m/s, rad/s]; x-, y-, z-ddot and the Euler-angle accelerations [m/s^2, rad/s^2].
+    (Q does not depend on x, y, x-dot, y-dot: the XY table only translates.)
+    Returns (status, Q (6), type1 (3), type2, euler, cos theta_i, sin theta_i (3 + 3)).
+    Straight-line code (no calls, branches that LLVM turns into selects), so that the batch
+    loop over samples can be vectorised.
+    """
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = _rotation(cf, sf, ct, st, cp, sp)
+    # Omega = E eta-dot, columns of E: Rz Ry e1, Rz e2, e3
+    Ox = cp * ct * rolld - sp * pitchd
+    Oy = sp * ct * rolld + cp * pitchd
+    Oz = yawd - st * rolld
+    # Omega-dot = E eta-ddot + E-dot eta-dot
+    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
+                                               - cp * yawd * pitchd)
+    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
+                                               - sp * yawd * pitchd)
+    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+
+    L1 = _leg(c, 0, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+    L2 = _leg(c, 1, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+    L3 = _leg(c, 2, R00, R01, R10, R11, R20, R21, z, Ox, Oy, Oz, Odx, Ody, Odz,
+              xdd, ydd, zdd, zd)
+    Q0, Q1, Q2, Q3, Q4, Q5, det = _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22,
+                                            Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd,
+                                            c[_G], c[_G + 1], c[_G + 2], L1, L2, L3)
     # singularity measures: type I n_i . (e3 x u_i), type II det(W) / b^3, cos(pitch)
     t1, t2, t3 = L1[3], L2[3], L3[3]
     type2 = det * c[_INVB3]
@@ -404,7 +487,7 @@ def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     if check and (abs(t1) < tol or abs(t2) < tol or abs(t3) < tol or abs(type2) < tol
                   or abs(ct) < tol):
         status |= SINGULAR
-    return (status, Fvx, Fvy, Q2, Q3, Q4, Q5, t1, t2, t3, type2, ct,
+    return (status, Q0, Q1, Q2, Q3, Q4, Q5, t1, t2, t3, type2, ct,
             L1[1], L1[2], L2[1], L2[2], L3[1], L3[2])
 
 
@@ -559,6 +642,388 @@ def _single(cst, pose, pd, pdd, tol, check, out):
     return r[0]
 
 
+# --- joint space: forward kinematics, singularity margin, forward dynamics ------------------------
+#
+# A joint-space state is q = [q_x, q_y, q_z, theta_1..3] with q-dot; the pose of q is found by
+# Newton's method from a guess (as kinematics.forward_kinematics).  The legs then use the given
+# theta_i (not the IK's), and the platform's angular velocity and acceleration come from the
+# velocity and acceleration closures (eqs. 9-13, as kinematics.state_from_joint):
+#
+#     W Omega = K theta-dot - n_z z-dot,    W Omega-dot = K theta-ddot - n_z z-ddot - c
+#
+# with the same leg phases as the task-space kernel (_leg_frame, _leg_vel, _leg_acc) and the same
+# assembly (_assemble).  Forward dynamics, qddot = M^-1 (Q - h) (eq. 16 in joint space): column j
+# of M is Q at qddot = e_j, qdot = 0, g = 0, and h is Q at qddot = 0 with qdot and gravity (as
+# dynamics.forward_dynamics).
+
+#: Newton tolerance on the closure residual | |d_i|^2 - l^2 | / (2 l) [m] and its iteration limit,
+#: those of :func:`pp3rss.kinematics.forward_kinematics`
+FK_TOL = 1e-12
+FK_MAXITER = 50
+
+
+@_jit(inline="always")
+def _leg_geometry(c, i, R00, R01, R10, R11, R20, R21, z, theta):
+    """Leg i at a configuration with given theta_i [rad]: (p_i (3), cos theta_i, sin theta_i,
+    n_i (3), n_i . t_i, k_i, w_i (3)), a 13-tuple."""
+    Px, Py, Pz = _leg_p(c, i, R00, R01, R10, R11, R20, R21)
+    sth, cth = _sincos_any(theta)
+    nx, ny, nz, nt, k, wx, wy, wz = _leg_frame(c, Px, Py, Pz, z, cth, sth)
+    return Px, Py, Pz, cth, sth, nx, ny, nz, nt, k, wx, wy, wz
+
+
+@_jit(inline="always")
+def _adjugate(G1, G2, G3):
+    """Columns c12 = w_2 x w_3, c20 = w_3 x w_1, c01 = w_1 x w_2 of adj(W) (W^-1 = adj / det)
+    and det(W), W with rows w_i (from the :func:`_leg_geometry` tuples)."""
+    w1x, w1y, w1z = G1[10], G1[11], G1[12]
+    w2x, w2y, w2z = G2[10], G2[11], G2[12]
+    w3x, w3y, w3z = G3[10], G3[11], G3[12]
+    c12x = w2y * w3z - w2z * w3y
+    c12y = w2z * w3x - w2x * w3z
+    c12z = w2x * w3y - w2y * w3x
+    c20x = w3y * w1z - w3z * w1y
+    c20y = w3z * w1x - w3x * w1z
+    c20z = w3x * w1y - w3y * w1x
+    c01x = w1y * w2z - w1z * w2y
+    c01y = w1z * w2x - w1x * w2z
+    c01z = w1x * w2y - w1y * w2x
+    det = w1x * c12x + w1y * c12y + w1z * c12z
+    return c12x, c12y, c12z, c20x, c20y, c20z, c01x, c01y, c01z, det
+
+
+@_jit(inline="always")
+def _wsolve(A, b1, b2, b3):
+    """x (3) with W x = b, A = :func:`_adjugate` (as kinematics._solve3)."""
+    det = A[9]
+    return ((A[0] * b1 + A[3] * b2 + A[6] * b3) / det,
+            (A[1] * b1 + A[4] * b2 + A[7] * b3) / det,
+            (A[2] * b1 + A[5] * b2 + A[8] * b3) / det)
+
+
+@_jit(inline="always")
+def _leg_tuple(G, F):
+    """A leg's geometry and partials in the layout of :func:`_leg`, for :func:`_assemble`."""
+    return (False, G[3], G[4], G[8], G[9], G[7], G[10], G[11], G[12],
+            F[0], F[1], F[2], F[3], F[4], F[5], F[6])
+
+
+@_jit()
+def _fk(cst, z, th1, th2, th3, roll, pitch, yaw, tol):
+    """Forward kinematics of one configuration (as kinematics.forward_kinematics).
+
+    Newton's method on eta = (roll, pitch, yaw) [rad] from the guess, for the closures
+    f_i = (|d_i|^2 - l^2) / (2 l) = 0, d_i = z e3 + R b v'_i - a u_i (eq. 3), Newton matrix
+    W E(eta) (eqs. 9-11), steps limited to 0.5 rad; then the working-mode check (the IK of the
+    result under the robot's branches gives back theta_i to 1e-6 rad).
+    z [m], theta_i [rad]; tol [m].  Returns (status, roll, pitch, yaw): status 0, or NO_FK if
+    Newton does not reach tol within FK_MAXITER steps or the result is of another working mode.
+    """
+    maxiter = FK_MAXITER
+    c = _unpack(cst)
+    a = c[_A]
+    ll = c[_L]
+    s1, c1 = _sincos_any(th1)
+    s2, c2 = _sincos_any(th2)
+    s3, c3 = _sincos_any(th3)
+    # base_i = z e3 - a u_i
+    b1x, b1y = -a * c1, -a * s1
+    b2x, b2y = -a * c2, -a * s2
+    b3x, b3y = -a * c3, -a * s3
+    l2 = ll * ll
+    two_l = 2.0 * ll
+    P1x = P1y = P1z = P2x = P2y = P2z = P3x = P3y = P3z = 0.0
+    converged = False
+    for it in range(maxiter + 1):
+        sf, cf = _sincos_any(roll)
+        st, ct = _sincos_any(pitch)
+        sp, cp = _sincos_any(yaw)
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = _rotation(cf, sf, ct, st, cp, sp)
+        P1x, P1y, P1z = _leg_p(c, 0, R00, R01, R10, R11, R20, R21)
+        P2x, P2y, P2z = _leg_p(c, 1, R00, R01, R10, R11, R20, R21)
+        P3x, P3y, P3z = _leg_p(c, 2, R00, R01, R10, R11, R20, R21)
+        d1x, d1y, d1z = b1x + P1x, b1y + P1y, z + P1z
+        d2x, d2y, d2z = b2x + P2x, b2y + P2y, z + P2z
+        d3x, d3y, d3z = b3x + P3x, b3y + P3y, z + P3z
+        f1 = ((d1x * d1x + d1y * d1y + d1z * d1z) - l2) / two_l
+        f2 = ((d2x * d2x + d2y * d2y + d2z * d2z) - l2) / two_l
+        f3 = ((d3x * d3x + d3y * d3y + d3z * d3z) - l2) / two_l
+        if abs(f1) < tol and abs(f2) < tol and abs(f3) < tol:
+            converged = True
+            break
+        if it == maxiter:
+            break
+        # rows of the Newton matrix A = W E(eta), w_i = p_i x d_i / l, columns of E:
+        # Rz Ry e1 = (cp ct, sp ct, -st), Rz e2 = (-sp, cp, 0), e3
+        e0x, e0y, e0z = cp * ct, sp * ct, -st
+        n1x, n1y, n1z = d1x / ll, d1y / ll, d1z / ll
+        n2x, n2y, n2z = d2x / ll, d2y / ll, d2z / ll
+        n3x, n3y, n3z = d3x / ll, d3y / ll, d3z / ll
+        w1x, w1y, w1z = P1y * n1z - P1z * n1y, P1z * n1x - P1x * n1z, P1x * n1y - P1y * n1x
+        w2x, w2y, w2z = P2y * n2z - P2z * n2y, P2z * n2x - P2x * n2z, P2x * n2y - P2y * n2x
+        w3x, w3y, w3z = P3y * n3z - P3z * n3y, P3z * n3x - P3x * n3z, P3x * n3y - P3y * n3x
+        A00, A01, A02 = w1x * e0x + w1y * e0y + w1z * e0z, w1y * cp - w1x * sp, w1z
+        A10, A11, A12 = w2x * e0x + w2y * e0y + w2z * e0z, w2y * cp - w2x * sp, w2z
+        A20, A21, A22 = w3x * e0x + w3y * e0y + w3z * e0z, w3y * cp - w3x * sp, w3z
+        # step = A^-1 f by the adjugate (as kinematics._solve3)
+        k0x, k0y, k0z = A11 * A22 - A12 * A21, A12 * A20 - A10 * A22, A10 * A21 - A11 * A20
+        k1x, k1y, k1z = A21 * A02 - A22 * A01, A22 * A00 - A20 * A02, A20 * A01 - A21 * A00
+        k2x, k2y, k2z = A01 * A12 - A02 * A11, A02 * A10 - A00 * A12, A00 * A11 - A01 * A10
+        det = A00 * k0x + A01 * k0y + A02 * k0z
+        dr = (k0x * f1 + k1x * f2 + k2x * f3) / det
+        dp = (k0y * f1 + k1y * f2 + k2y * f3) / det
+        dy = (k0z * f1 + k1z * f2 + k2z * f3) / det
+        dr = dr if isfinite(dr) else 0.0
+        dp = dp if isfinite(dp) else 0.0
+        dy = dy if isfinite(dy) else 0.0
+        # limit the step so that a poor guess cannot throw Newton into another assembly mode
+        norm = sqrt(dr * dr + dp * dp + dy * dy)
+        if norm > 0.5:
+            sc = 0.5 / max(norm, 1e-300)
+            dr, dp, dy = dr * sc, dp * sc, dy * sc
+        roll, pitch, yaw = roll - dr, pitch - dp, yaw - dy
+    if not converged:
+        return NO_FK, roll, pitch, yaw
+    # the working mode: the IK of the result (robot's branches) must give back theta_i
+    for i in range(3):
+        if i == 0:
+            bad, ci, si = _leg_ik(c, 0, P1x, P1y, P1z, z)
+            cq, sq = c1, s1
+        elif i == 1:
+            bad, ci, si = _leg_ik(c, 1, P2x, P2y, P2z, z)
+            cq, sq = c2, s2
+        else:
+            bad, ci, si = _leg_ik(c, 2, P3x, P3y, P3z, z)
+            cq, sq = c3, s3
+        # theta_ik - theta_i, wrapped to (-pi, pi]
+        if bad or not (abs(atan2(si * cq - ci * sq, ci * cq + si * sq)) < 1e-6):
+            return NO_FK, roll, pitch, yaw
+    return 0, roll, pitch, yaw
+
+
+@_jit(inline="always")
+def _joint_geometry(c, roll, pitch, yaw, z, th1, th2, th3):
+    """R (9-tuple), the three :func:`_leg_geometry` tuples and adj(W), det(W) at a configuration
+    (pose angles and z [rad, m], theta_i [rad]), and cos(pitch)."""
+    sf, cf = _sincos_any(roll)
+    st, ct = _sincos_any(pitch)
+    sp, cp = _sincos_any(yaw)
+    R = _rotation(cf, sf, ct, st, cp, sp)
+    G1 = _leg_geometry(c, 0, R[0], R[1], R[3], R[4], R[6], R[7], z, th1)
+    G2 = _leg_geometry(c, 1, R[0], R[1], R[3], R[4], R[6], R[7], z, th2)
+    G3 = _leg_geometry(c, 2, R[0], R[1], R[3], R[4], R[6], R[7], z, th3)
+    return R, G1, G2, G3, _adjugate(G1, G2, G3), ct
+
+
+@_jit(inline="always")
+def _margin_at(c, roll, pitch, yaw, z, th1, th2, th3, tol):
+    """min(|n_i . (e3 x u_i)|, |det(W)| / b^3, |cos(pitch)|) - tol at a configuration
+    (the measures of kinematics.singularity_measures, with the given theta_i)."""
+    R, G1, G2, G3, A, ct = _joint_geometry(c, roll, pitch, yaw, z, th1, th2, th3)
+    return min(abs(G1[8]), abs(G2[8]), abs(G3[8]), abs(A[9] * c[_INVB3]), abs(ct)) - tol
+
+
+@_jit(inline="always")
+def _leg_acc_at(c, G, V, thd, thdd, Odx, Ody, Odz, xdd, ydd, zdd, g0, g1, g2):
+    """:func:`_leg_acc` of a leg from its geometry G and velocity terms V (:func:`_leg_vel`)."""
+    return _leg_acc(c, G[0], G[1], G[2], G[3], G[4], G[5], G[6], G[7], thd, thdd,
+                    V[0], V[1], V[2], V[3], V[4], V[5], V[6], Odx, Ody, Odz, xdd, ydd, zdd,
+                    g0, g1, g2)
+
+
+@_jit()
+def _fd(cst, roll, pitch, yaw, z, zd, th1, th2, th3, thd1, thd2, thd3,
+        Q0, Q1, Q2, Q3, Q4, Q5, out):
+    """Joint accelerations qddot = M^-1 (Q - h) of one state into out (6,).
+
+    Configuration: roll, pitch, yaw [rad] (its pose), z [m], theta_i [rad]; rates z-dot [m/s],
+    theta_i-dot [rad/s]; actuator forces Q [N, N m].  (M and h do not depend on x, y, x-dot,
+    y-dot: the XY table only translates.)  M (6 x 6) and h (6) are the Gibbs-Appell Q of
+    :func:`_assemble` at the unit accelerations (no velocity, no gravity) and at qddot = 0;
+    the 6 x 6 system is solved by Gaussian elimination with partial pivoting.
+    Returns 0, or SINGULAR if M has a zero pivot or qddot is not finite.
+    """
+    c = _unpack(cst)
+    R, G1, G2, G3, A, ct = _joint_geometry(c, roll, pitch, yaw, z, th1, th2, th3)
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    g0, g1, g2 = c[_G], c[_G + 1], c[_G + 2]
+    # Omega from W Omega = K theta-dot - n_z z-dot (eqs. 9-11)
+    Ox, Oy, Oz = _wsolve(A, G1[9] * thd1 - G1[7] * zd, G2[9] * thd2 - G2[7] * zd,
+                         G3[9] * thd3 - G3[7] * zd)
+    V1 = _leg_vel(c, G1[0], G1[1], G1[2], G1[3], G1[4], G1[5], G1[6], G1[7], Ox, Oy, Oz, thd1, zd)
+    V2 = _leg_vel(c, G2[0], G2[1], G2[2], G2[3], G2[4], G2[5], G2[6], G2[7], Ox, Oy, Oz, thd2, zd)
+    V3 = _leg_vel(c, G3[0], G3[1], G3[2], G3[3], G3[4], G3[5], G3[6], G3[7], Ox, Oy, Oz, thd3, zd)
+    # h: qddot = 0, so W Omega-dot = -c (eq. 13)
+    Odx, Ody, Odz = _wsolve(A, -V1[7], -V2[7], -V3[7])
+    L1 = _leg_tuple(G1, _leg_acc_at(c, G1, V1, thd1, 0.0, Odx, Ody, Odz, 0.0, 0.0, 0.0,
+                                    g0, g1, g2))
+    L2 = _leg_tuple(G2, _leg_acc_at(c, G2, V2, thd2, 0.0, Odx, Ody, Odz, 0.0, 0.0, 0.0,
+                                    g0, g1, g2))
+    L3 = _leg_tuple(G3, _leg_acc_at(c, G3, V3, thd3, 0.0, Odx, Ody, Odz, 0.0, 0.0, 0.0,
+                                    g0, g1, g2))
+    h = _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22, Ox, Oy, Oz, Odx, Ody, Odz,
+                  0.0, 0.0, 0.0, g0, g1, g2, L1, L2, L3)
+    # augmented matrix [M | Q - h]
+    M = np.empty((6, 7))
+    M[0, 6] = Q0 - h[0]
+    M[1, 6] = Q1 - h[1]
+    M[2, 6] = Q2 - h[2]
+    M[3, 6] = Q3 - h[3]
+    M[4, 6] = Q4 - h[4]
+    M[5, 6] = Q5 - h[5]
+    V0 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)      # no velocity: dv, Omega x (Omega x p), ...
+    for j in range(6):
+        xdd = 1.0 if j == 0 else 0.0
+        ydd = 1.0 if j == 1 else 0.0
+        zdd = 1.0 if j == 2 else 0.0
+        e1 = 1.0 if j == 3 else 0.0
+        e2 = 1.0 if j == 4 else 0.0
+        e3 = 1.0 if j == 5 else 0.0
+        # W Omega-dot = K theta-ddot - n_z z-ddot (c = 0 without velocity)
+        Odx, Ody, Odz = _wsolve(A, G1[9] * e1 - G1[7] * zdd, G2[9] * e2 - G2[7] * zdd,
+                                G3[9] * e3 - G3[7] * zdd)
+        L1 = _leg_tuple(G1, _leg_acc_at(c, G1, V0, 0.0, e1, Odx, Ody, Odz, xdd, ydd, zdd,
+                                        0.0, 0.0, 0.0))
+        L2 = _leg_tuple(G2, _leg_acc_at(c, G2, V0, 0.0, e2, Odx, Ody, Odz, xdd, ydd, zdd,
+                                        0.0, 0.0, 0.0))
+        L3 = _leg_tuple(G3, _leg_acc_at(c, G3, V0, 0.0, e3, Odx, Ody, Odz, xdd, ydd, zdd,
+                                        0.0, 0.0, 0.0))
+        col = _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22, 0.0, 0.0, 0.0,
+                        Odx, Ody, Odz, xdd, ydd, zdd, 0.0, 0.0, 0.0, L1, L2, L3)
+        for i in range(6):
+            M[i, j] = col[i]
+    # Gaussian elimination with partial pivoting, then back substitution
+    for k in range(6):
+        piv = k
+        big = abs(M[k, k])
+        for i in range(k + 1, 6):
+            if abs(M[i, k]) > big:
+                big = abs(M[i, k])
+                piv = i
+        if big == 0.0:
+            return SINGULAR
+        if piv != k:
+            for j in range(k, 7):
+                tmp = M[k, j]
+                M[k, j] = M[piv, j]
+                M[piv, j] = tmp
+        for i in range(k + 1, 6):
+            f = M[i, k] / M[k, k]
+            for j in range(k + 1, 7):
+                M[i, j] -= f * M[k, j]
+    status = 0
+    for k in range(5, -1, -1):
+        s = M[k, 6]
+        for j in range(k + 1, 6):
+            s -= M[k, j] * out[j]
+        x = s / M[k, k]
+        out[k] = x
+        if not isfinite(x):
+            status = SINGULAR
+    return status
+
+
+@_jit()
+def _rhs(cst, y, tt, t0, Q0, dQ, pose, status):
+    """Time derivative (12,) of the joint state y = [q, q-dot] (12,) under forces
+    Q0 + dQ (tt - t0) (Q0 (6,) [N, N m], dQ (6,) [N/s, N m/s], times [s]).
+
+    The pose (6,) is found by :func:`_fk` from ``pose`` (the last one found), which it
+    overwrites on success.  status[0] gets 0, NO_FK (derivative NaN, pose kept) or SINGULAR;
+    status[1] counts the calls.
+    """
+    out = np.empty(12)
+    status[1] += 1
+    st, roll, pitch, yaw = _fk(cst, y[2], y[3], y[4], y[5], pose[3], pose[4], pose[5], FK_TOL)
+    if st != 0:
+        status[0] = st
+        for i in range(12):
+            out[i] = np.nan
+        return out
+    pose[0], pose[1], pose[2] = y[0], y[1], y[2]
+    pose[3], pose[4], pose[5] = roll, pitch, yaw
+    for i in range(6):
+        out[i] = y[6 + i]
+    dt = tt - t0
+    status[0] = _fd(cst, roll, pitch, yaw, y[2], y[8], y[3], y[4], y[5], y[9], y[10], y[11],
+                    Q0[0] + dQ[0] * dt, Q0[1] + dQ[1] * dt, Q0[2] + dQ[2] * dt,
+                    Q0[3] + dQ[3] * dt, Q0[4] + dQ[4] * dt, Q0[5] + dQ[5] * dt, out[6:])
+    return out
+
+
+@_jit()
+def _margin(cst, y, pose, tol, status):
+    """Singularity margin (:func:`_margin_at`) of the configuration y[0:6] (q), its pose by
+    :func:`_fk` from ``pose``, which it overwrites on success; status[0] gets 0 or NO_FK
+    (margin NaN)."""
+    st, roll, pitch, yaw = _fk(cst, y[2], y[3], y[4], y[5], pose[3], pose[4], pose[5], FK_TOL)
+    status[0] = st
+    if st != 0:
+        return np.nan
+    pose[0], pose[1], pose[2] = y[0], y[1], y[2]
+    pose[3], pose[4], pose[5] = roll, pitch, yaw
+    return _margin_at(_unpack(cst), roll, pitch, yaw, y[2], y[3], y[4], y[5], tol)
+
+
+@_jit()
+def _fk_trajectory(cst, q, guess, tol, pose, status):
+    """Forward kinematics along q (N, 6) into pose (N, 6), as
+    kinematics.forward_kinematics_trajectory: sample 0 from ``guess`` (6,), sample k from the
+    extrapolation 2 pose[k-1] - pose[k-2].  Stops at the first failure; returns its index or -1.
+    """
+    gr, gp, gy = guess[3], guess[4], guess[5]
+    for k in range(q.shape[0]):
+        st, r, pi, yw = _fk(cst, q[k, 2], q[k, 3], q[k, 4], q[k, 5], gr, gp, gy, tol)
+        status[k] = st
+        if st != 0:
+            return k
+        pose[k, 0], pose[k, 1], pose[k, 2] = q[k, 0], q[k, 1], q[k, 2]
+        pose[k, 3], pose[k, 4], pose[k, 5] = r, pi, yw
+        if k == 0:
+            gr, gp, gy = r, pi, yw
+        else:
+            gr, gp, gy = 2.0 * r - pose[k - 1, 3], 2.0 * pi - pose[k - 1, 4], \
+                2.0 * yw - pose[k - 1, 5]
+    return -1
+
+
+@_jit()
+def _fd_batch(cst, pose, q, qd, Q, qdd, status):
+    """qddot (N, 6) of N states (pose, q, qdot, Q each (N, 6)) by :func:`_fd`; returns the
+    number of flagged states."""
+    nbad = 0
+    for k in range(pose.shape[0]):
+        st = _fd(cst, pose[k, 3], pose[k, 4], pose[k, 5], q[k, 2], qd[k, 2],
+                 q[k, 3], q[k, 4], q[k, 5], qd[k, 3], qd[k, 4], qd[k, 5],
+                 Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], Q[k, 4], Q[k, 5], qdd[k])
+        status[k] = st
+        if st != 0:
+            nbad += 1
+    return nbad
+
+
+@_jit()
+def _joint_single(cst, q, qd, Q, guess, tol, pose, qdd, meas):
+    """One joint-space state: pose by :func:`_fk` from ``guess`` (6,) into pose (6,), then
+    qddot (6,) (:func:`_fd`) and meas (5,) = type1 (3), type2, euler.  Returns the status."""
+    st, roll, pitch, yaw = _fk(cst, q[2], q[3], q[4], q[5], guess[3], guess[4], guess[5], tol)
+    pose[0], pose[1], pose[2] = q[0], q[1], q[2]
+    pose[3], pose[4], pose[5] = roll, pitch, yaw
+    if st != 0:
+        for i in range(6):
+            qdd[i] = np.nan
+        for i in range(5):
+            meas[i] = np.nan
+        return st
+    c = _unpack(cst)
+    R, G1, G2, G3, A, ct = _joint_geometry(c, roll, pitch, yaw, q[2], q[3], q[4], q[5])
+    meas[0], meas[1], meas[2] = G1[8], G2[8], G3[8]
+    meas[3] = A[9] * c[_INVB3]
+    meas[4] = ct
+    return _fd(cst, roll, pitch, yaw, q[2], qd[2], q[3], q[4], q[5], qd[3], qd[4], qd[5],
+               Q[0], Q[1], Q[2], Q[3], Q[4], Q[5], qdd)
+
+
 # --- Python entry points -------------------------------------------------------------------------
 
 def _as_batch(pose, pose_dot, pose_ddot):
@@ -627,3 +1092,101 @@ def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
     return {"Q": Q.reshape(shape), "q": q.reshape(shape), "type1": meas[:, 0:3].reshape(b + (3,)),
             "type2": meas[:, 3].reshape(b), "euler": meas[:, 4].reshape(b),
             "status": status.reshape(b)}
+
+
+# --- joint space: Python entry points ----------------------------------------------------------
+
+def _vec6(x, name):
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape != (6,):
+        raise ValueError(f"{name} must have shape (6,), got {x.shape}")
+    return x
+
+
+def _guess6(guess):
+    """A pose guess (6,) from a pose (6,) or an orientation (3,) [rad] (x, y, z unused)."""
+    g = np.asarray(guess, dtype=np.float64)
+    out = np.zeros(6)
+    out[3:6] = g[..., -3:]
+    return out
+
+
+def joint_state(p, q, qdot, Q, pose_guess, fk_tol=FK_TOL):
+    """Forward kinematics, forward dynamics and singularity measures of one joint-space state.
+
+    p : RobotParams; q, qdot (6,) [m, rad; m/s, rad/s]; Q (6,) actuator forces [N, N m];
+    pose_guess : pose (6,) or orientation (3,) from which Newton starts (as
+    :func:`pp3rss.kinematics.forward_kinematics`); fk_tol : its closure tolerance [m].
+    Returns a dict: pose (6,), qddot (6,) [m/s^2, rad/s^2], type1 (3,), type2, euler
+    (dimensionless, as :func:`pp3rss.kinematics.singularity_measures` with the given theta_i),
+    status (0; NO_FK: no pose of the working mode near the guess, then NaN qddot and measures;
+    SINGULAR: M not invertible).  Never raises on the state.
+    """
+    cst = _constants(p)
+    q, qdot, Q = _vec6(q, "q"), _vec6(qdot, "qdot"), _vec6(Q, "Q")
+    pose, qdd, meas = np.empty(6), np.empty(6), np.empty(5)
+    st = _joint_single(cst, q, qdot, Q, _guess6(pose_guess), fk_tol, pose, qdd, meas)
+    return {"pose": pose, "qddot": qdd, "type1": meas[0:3], "type2": meas[3],
+            "euler": meas[4], "status": int(st)}
+
+
+def joint_accelerations(p, q, qdot, Q, pose_guess):
+    """qddot = M^-1 (Q - h) of one joint-space state, compiled (eq. 16 in joint space).
+
+    q, qdot (6,) [m, rad; m/s, rad/s]; Q (6,) [N, N m]; pose_guess : pose (6,) or orientation
+    (3,) to start the forward kinematics from.  Returns (qddot (6,) [m/s^2, rad/s^2], pose (6,)
+    [m, rad], status): status 0, NO_FK (then qddot is NaN) or SINGULAR.  The same numbers as
+    :func:`pp3rss.kinematics.forward_kinematics` followed by
+    :func:`pp3rss.dynamics.forward_dynamics` (``q=q``), to round-off.
+    """
+    r = joint_state(p, q, qdot, Q, pose_guess)
+    return r["qddot"], r["pose"], r["status"]
+
+
+def singularity_margin(p, q, pose_guess, tol=SINGULARITY_TOL):
+    """min(|type1|, |type2|, |euler|) - tol of a configuration q (6,) (dimensionless), its pose
+    by forward kinematics from pose_guess (6,) or (3,).  Returns (margin, pose (6,), status);
+    status NO_FK gives margin NaN."""
+    cst = _constants(p)
+    y = _vec6(q, "q")
+    pose = _guess6(pose_guess)
+    status = np.zeros(2, dtype=np.int64)
+    m = _margin(cst, y, pose, float(tol), status)
+    return float(m), pose, int(status[0])
+
+
+def forward_kinematics(p, q, guess, tol=FK_TOL):
+    """Pose (6,) [m, rad] of joint coordinates q (6,) by Newton from ``guess`` (pose (6,) or
+    orientation (3,)), as :func:`pp3rss.kinematics.forward_kinematics`.  Returns (pose, status),
+    status 0 or NO_FK (no pose of the robot's working mode found)."""
+    q = _vec6(q, "q")
+    g = _guess6(guess)
+    st, r, pi, yw = _fk(_constants(p), q[2], q[3], q[4], q[5], g[3], g[4], g[5], float(tol))
+    return np.array([q[0], q[1], q[2], r, pi, yw]), int(st)
+
+
+def forward_kinematics_trajectory(p, q, guess, tol=FK_TOL):
+    """Poses (N, 6) along q (N, 6), each from the extrapolation of the two before (sample 0 from
+    ``guess`` (6,)), as :func:`pp3rss.kinematics.forward_kinematics_trajectory`.  Returns
+    (pose, k): k = -1, or the first sample that fails (pose rows from k on undefined)."""
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != 6:
+        raise ValueError(f"q must have shape (N, 6), got {q.shape}")
+    pose = np.empty_like(q)
+    status = np.zeros(q.shape[0], dtype=np.int64)
+    k = _fk_trajectory(_constants(p), q, _guess6(guess), float(tol), pose, status)
+    return pose, int(k)
+
+
+def forward_dynamics(p, pose, q, qdot, Q):
+    """qddot (N, 6) = M^-1 (Q - h) of N states with known poses, compiled; pose, q, qdot, Q
+    (N, 6) [m, rad; m, rad; m/s, rad/s; N, N m].  Returns (qddot, status (N,) int64) (as
+    :func:`pp3rss.dynamics.forward_dynamics` with ``q=q``, to round-off)."""
+    arrs = [np.ascontiguousarray(x, dtype=np.float64) for x in (pose, q, qdot, Q)]
+    shape = arrs[0].shape
+    if len(shape) != 2 or shape[1] != 6 or any(a.shape != shape for a in arrs):
+        raise ValueError("pose, q, qdot, Q must all have shape (N, 6)")
+    qdd = np.empty(shape)
+    status = np.zeros(shape[0], dtype=np.int64)
+    _fd_batch(_constants(p), *arrs, qdd, status)
+    return qdd, status

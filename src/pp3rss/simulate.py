@@ -8,6 +8,12 @@ restarted at each sample time so that no step straddles one (each interval's rig
 smooth, and the adaptive error control holds on it).  The configuration's pose is found by
 forward kinematics, each time from the last pose found (so the assembly mode is followed
 continuously), and recovered at every output sample.
+
+Two implementations of the right-hand side and of the singularity event, with the same numbers
+to round-off: the compiled kernels of :mod:`pp3rss.fast` (used when numba imports; one
+right-hand side costs ~2 us, forward kinematics included, and returns the 12-vector derivative
+directly) and the numpy reference (:mod:`pp3rss.kinematics`, :mod:`pp3rss.dynamics`, ~1 ms).
+``backend`` chooses, as for :meth:`pp3rss.robot.Robot.inverse_dynamics`.
 """
 from __future__ import annotations
 
@@ -17,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics, kinematics
-from .errors import ConvergenceError, Pp3rssError, SingularityError
+from .errors import ConvergenceError, MissingExtraError, Pp3rssError, SingularityError
 from .motions import Motion
 
 
@@ -37,8 +43,21 @@ class Simulation:
     stats: dict
 
 
+def _fast_module():
+    """The compiled kernels (:mod:`pp3rss.fast`), imported on first use; None without numba."""
+    from .robot import _fast_module as fast_module
+    return fast_module()
+
+
 class _Model:
-    """Right-hand side with a warm-started forward kinematics and singularity monitoring."""
+    """Right-hand side with a warm-started forward kinematics and singularity monitoring
+    (numpy reference).
+
+    pose : (6,) the last pose found [m, rad], the guess of the next forward kinematics;
+    tol : singularity tolerance (dimensionless); nfev : right-hand sides evaluated.
+    """
+
+    backend = "numpy"
 
     def __init__(self, robot, pose0, tol):
         self.robot = robot
@@ -48,10 +67,12 @@ class _Model:
         self.nfev = 0
 
     def pose_of(self, q):
+        """Pose (6,) of q (6,), by forward kinematics from the last pose (ConvergenceError)."""
         self.pose = kinematics.forward_kinematics(self.p, q, self.pose)
         return self.pose
 
     def accel(self, q, qd, Q):
+        """qddot (6,) at q, qd (6,) under Q (6,) [N, N m]."""
         pose = self.pose_of(q)
         self.nfev += 1
         return dynamics.forward_dynamics(self.p, pose, qd, Q, q=q)
@@ -62,9 +83,133 @@ class _Model:
         return min(np.min(np.abs(m["type1"])), abs(float(m["type2"])),
                    abs(float(m["euler"]))) - self.tol
 
+    def rhs(self, t0, Q0, dQ):
+        """dy/dt (t, y) -> (12,) on one interval, forces Q0 + dQ (t - t0) (linear)."""
+        def rhs(tt, yy):
+            return np.concatenate([yy[6:], self.accel(yy[:6], yy[6:], Q0 + dQ * (tt - t0))])
+        return rhs
+
+    def event(self):
+        """The terminal event function (t, y) -> margin of solve_ivp."""
+        def event(_, yy):
+            return self.margin(yy[:6])
+        event.terminal = True
+        return event
+
+    def recover(self, q, qd, Q, guess):
+        """Poses (N, 6) and qddot (N, 6) at the samples: forward kinematics along q from
+        ``guess`` (the pose of q[0]) and the accelerations under Q (N, 6)."""
+        pose = kinematics.forward_kinematics_trajectory(self.p, q, guess=guess)
+        return pose, dynamics.forward_dynamics(self.p, pose, qd, Q, q=q)
+
+
+def _fk_failure(p, q, guess):
+    """The error of the reference forward kinematics of q (6,) from guess (6,), where the
+    compiled one failed (the same Newton iteration: it fails too, with the located message)."""
+    try:
+        kinematics.forward_kinematics(p, np.asarray(q, dtype=float)[:6], guess)
+    except ConvergenceError as exc:
+        return exc
+    return ConvergenceError(   # pragma: no cover - the two iterations differ by round-off only
+        "forward kinematics failed at the configuration (compiled path)")
+
+
+class _CompiledModel(_Model):
+    """The same model through the compiled kernels of :mod:`pp3rss.fast`.
+
+    The right-hand side is one kernel call (forward kinematics from ``pose``, which the kernel
+    updates in place, then qddot = M^-1 (Q - h)) that returns the 12-vector derivative; the
+    event is one kernel call too.  Failures are reported with the same exceptions as the numpy
+    model (forward kinematics: ConvergenceError).
+    """
+
+    backend = "numba"
+
+    def __init__(self, robot, pose0, tol, fast):
+        self.robot = robot
+        self.p = robot.params
+        self.pose = np.array(pose0, dtype=float)      # updated in place by the kernels
+        self.tol = tol
+        self.fast = fast
+        self.cst = fast._constants(self.p)
+        self.status = np.zeros(2, dtype=np.int64)      # [status of the last call, rhs calls]
+
+    @property
+    def nfev(self):
+        """Right-hand sides evaluated (counted by the kernel)."""
+        return int(self.status[1])
+
+    def pose_of(self, q):
+        pose, st = self.fast.forward_kinematics(self.p, q, self.pose)
+        if st:
+            raise _fk_failure(self.p, q, self.pose)
+        self.pose[:] = pose
+        return self.pose
+
+    def accel(self, q, qd, Q):
+        out = self.rhs(0.0, np.asarray(Q, dtype=float), np.zeros(6))(
+            0.0, np.concatenate([np.asarray(q, dtype=float), np.asarray(qd, dtype=float)]))
+        return out[6:]
+
+    def margin(self, q):
+        y = np.zeros(12)
+        y[:6] = q
+        return self.event()(0.0, y)
+
+    def rhs(self, t0, Q0, dQ):
+        kernel, cst, pose, status = self.fast._rhs, self.cst, self.pose, self.status
+        Q0 = np.ascontiguousarray(Q0, dtype=float)
+        dQ = np.ascontiguousarray(dQ, dtype=float)
+        t0 = float(t0)
+        p = self.p
+
+        def rhs(tt, yy):
+            out = kernel(cst, yy, tt, t0, Q0, dQ, pose, status)
+            if status[0]:
+                if status[0] & self.fast.NO_FK:
+                    raise _fk_failure(p, yy, pose)
+                raise np.linalg.LinAlgError("Singular matrix")   # M (q) not invertible
+            return out
+        return rhs
+
+    def event(self):
+        kernel, cst, pose, status, tol = self.fast._margin, self.cst, self.pose, self.status, \
+            float(self.tol)
+        p = self.p
+
+        def event(_, yy):
+            m = kernel(cst, yy, pose, tol, status)
+            if status[0]:
+                raise _fk_failure(p, yy, pose)
+            return m
+        event.terminal = True
+        return event
+
+    def recover(self, q, qd, Q, guess):
+        pose, k = self.fast.forward_kinematics_trajectory(self.p, q, guess)
+        if k >= 0:     # the reference raises the located error
+            return super().recover(q, qd, Q, guess)
+        qdd, status = self.fast.forward_dynamics(self.p, pose, q, qd, Q)
+        if np.any(status):
+            qdd = dynamics.forward_dynamics(self.p, pose, qd, Q, q=q)
+        return pose, qdd
+
+
+def _model(robot, pose0, tol, backend):
+    """The compiled model if ``backend`` allows it and numba imports, else the numpy one."""
+    backend = getattr(robot, "backend", "auto") if backend is None else backend
+    if backend not in ("auto", "numba", "numpy"):
+        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
+    fast = None if backend == "numpy" else _fast_module()
+    if fast is None:
+        if backend == "numba":
+            raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
+        return _Model(robot, pose0, tol)
+    return _CompiledModel(robot, pose0, tol, fast)
+
 
 def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
-             guess=None, singularity_tol=None, progress=None) -> Simulation:
+             guess=None, singularity_tol=None, progress=None, backend=None) -> Simulation:
     """Integrate the robot's motion under actuator forces.
 
     Parameters
@@ -79,9 +224,12 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     singularity_tol : stop with :class:`SingularityError` when a state comes this close to a
         singularity (default the robot's ``singularity_tol``)
     progress : optional callable(fraction) called as the integration proceeds
+    backend : None (``robot.backend``), "auto" (compiled :mod:`pp3rss.fast` if numba imports,
+        else numpy), "numba" or "numpy"; both give the same motion to the integrator's tolerance
 
-    Returns :class:`Simulation`.  Raises :class:`SingularityError` (naming the time) when the
-    motion approaches a singular or unreachable configuration.
+    Returns :class:`Simulation` (``stats["backend"]`` says which was used).  Raises
+    :class:`SingularityError` (naming the time) when the motion approaches a singular or
+    unreachable configuration.
     """
     from scipy.integrate import solve_ivp
 
@@ -92,7 +240,8 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
                           "Q (N, 6)")
     tol = robot.singularity_tol if singularity_tol is None else singularity_tol
     y0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)])
-    model = _Model(robot, robot.home if guess is None else guess, tol)
+    pose0 = robot.home if guess is None else guess
+    model = _model(robot, pose0, tol, backend)
     try:
         model.pose_of(y0[:6])
     except ConvergenceError as exc:
@@ -106,21 +255,14 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     y[0] = y0
     nsteps = 0
     wall = _time.perf_counter()
-
-    def event(_, yy):
-        return model.margin(yy[:6])
-    event.terminal = True
+    event = model.event()
 
     for k in range(N - 1):
         t0, t1 = t[k], t[k + 1]
         Q0, dQ = Q[k], (Q[k + 1] - Q[k]) / (t1 - t0)
-
-        def rhs(tt, yy, Q0=Q0, dQ=dQ, t0=t0):
-            return np.concatenate([yy[6:], model.accel(yy[:6], yy[6:], Q0 + dQ * (tt - t0))])
-
         try:
-            sol = solve_ivp(rhs, (t0, t1), y[k], method=method, rtol=rtol, atol=atol,
-                            events=event)
+            sol = solve_ivp(model.rhs(t0, Q0, dQ), (t0, t1), y[k], method=method, rtol=rtol,
+                            atol=atol, events=event)
         except ConvergenceError:
             raise SingularityError(
                 f"simulation stopped between t = {t0:.6g} s and {t1:.6g} s: the configuration "
@@ -140,14 +282,12 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     wall = _time.perf_counter() - wall
 
     q, qd = y[:, :6], y[:, 6:]
-    pose = kinematics.forward_kinematics_trajectory(robot.params, q, guess=model_guess(robot, q0,
-                                                                                       guess))
-    qdd = dynamics.forward_dynamics(robot.params, pose, qd, Q, q=q)
+    pose, qdd = model.recover(q, qd, Q, model_guess(robot, q0, guess))
     s = kinematics.state_from_joint(robot.params, pose, qd, qdd, q=q)
     pd, pdd = kinematics.task_rates(s)
     stats = {"steps": nsteps, "rhs_evaluations": model.nfev, "wall_time": wall,
              "simulated_time": float(t[-1] - t[0]), "rtol": rtol, "atol": atol,
-             "method": method}
+             "method": method, "backend": model.backend}
     return Simulation(t, q, qd, qdd, Motion(t, pose, pd, pdd, name="simulated"), stats)
 
 
