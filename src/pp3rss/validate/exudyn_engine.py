@@ -24,10 +24,10 @@ middle link i         spherical at A_i (rotary link) and at B_i (platform); CoM 
 platform (m_p)        spherical at M on the piston; CoM at M + R c_p, inertia R I_p R^T
 ====================  ===========================================================================
 
-Gravity ``params.gravity`` acts on every body (mass-proportional load).  The carriages, the piston
-and the rotary links cannot rotate except about e3 (rotary links), so their remaining inertia
-components J (set to m (0.1 m)^2, resp. the rotary link's own axial value) only enter joint
-reactions that are not actuator forces; they do not change Q.
+Gravity ``params.gravity`` acts on every body (mass-proportional load).  The carriages and the
+piston cannot rotate and the rotary links rotate only about e3, so their other inertia components
+(m (0.1 m)^2 for the carriages and the piston, J = max(I_a - m_a c_a^2, m_a a^2/12) transverse
+for the rotary links; the paper gives none) only enter joint reactions, never Q.
 
 **Actuators.**  Each actuator coordinate is prescribed by a ``CoordinateConstraint`` between a
 ground coordinate and a ``MarkerBodiesRelativeTranslationCoordinate`` (q_x: X carriage against
@@ -47,10 +47,10 @@ no extra constraint) and start every link with zero spin, omega_i = n_i x (B_i-d
 gravity exert no moment about n_i; with axisymmetric inertia Euler's equation about the body's
 symmetry axis reads I_la d(omega . n)/dt = 0 (the gyroscopic term (I_1 - I_2) omega_1 omega_2
 vanishes for I_1 = I_2 = I_lt), so the spin stays zero and the motion is exactly the one our
-model assumes (omega_i perpendicular to n_i).  A universal joint at
-one end would instead force a spin rate and an axial reaction torque, a different mechanism.  The
-spin is measured during the run (``ExudynResult.spin_max``); it stays at round-off level.
-Because omega_i . n_i = 0, I_la does not enter Q at all (tested).
+model assumes (omega_i perpendicular to n_i).  A universal joint at one end would instead force a
+spin rate and an axial reaction torque: a different mechanism.  The spin is measured during the
+run (``ExudynResult.spin_max``) and stays at round-off level (a few 1e-9 rad/s).  Because
+omega_i . n_i = 0, I_la does not enter Q at all (tested: doubling it changes nothing).
 
 **Redundancy.**  Grubler count: 10 bodies x 6 = 60 DOF; 3 prismatic + 3 revolute joints (5
 equations each) and 7 spherical joints (3 each) remove 51, leaving 9 = 6 actuators + 3 spins.
@@ -78,18 +78,21 @@ therefore separated: the first ``SETTLE_STEPS`` step ends after each jump are di
 sample inside that window - in particular a sample exactly at a jump whose accelerations are the
 values after the jump, and the first sample - is evaluated by a least-squares cubic through the
 ``EXTRAP_POINTS`` nearest settled step ends of its own piece (a fit, not an interpolation, so
-that the round-off noise of the multipliers is not amplified).  A sample exactly at a jump carrying the values
-before the jump is an ordinary step end of the previous piece.  Samples are compared at exactly
-the state the samples give; no sample is dropped.
+that the round-off noise of the multipliers is not amplified).  A sample exactly at a jump that
+carries the values before the jump is an ordinary step end of the previous piece.  Every sample
+is compared, at exactly the state the sample gives.
 
 Accuracy: generalized-alpha is second order; for rho_inf = 0 its multiplier error on a smooth
 piece is about 0.9 h^2 m d^4q/dt^4 (measured on a single driven mass).  Index-3 multipliers also
-carry round-off noise that grows like 1/h^2: position round-off (about 1e-15 m) is divided by
-beta h^2 in the accelerations, and amplified where the mechanism transmits a load badly (the
-platform's yaw through the inclined legs: the smallest singular value of the constraint Jacobian
-is about 0.02).  The default step 2e-4 s balances the two: over random robots and the paper's
-robot the worst sample is within about 2e-6 of each actuator's peak (1e-4 s: up to 7e-6, noise;
-3.3e-4 s: up to 5e-6, truncation).  :func:`step_refinement` shows both by halving the step.
+carry round-off noise that grows like 1/h^2: the platform's orientation is fixed by the legs only
+to about 1e-15 (position round-off divided by the smallest singular value of the constraint
+Jacobian, about 0.02: the platform's yaw reaches it through the inclined legs), and that jitter
+is divided by beta h^2 in the angular acceleration and multiplied by the platform inertia.  Both
+were measured on 12 random robots and the paper's robot (0.3 s smooth 6-DOF motion, first
+0.8 s of the yaw test motion): at the default step 2e-4 s the worst sample is within 2.2e-6 of
+each actuator's peak, except one robot whose piston force peaks at only 4 N (8e-6); at 1e-4 s
+round-off dominates (up to 4e-5 on that robot), at 3.3e-4 s truncation (up to 5e-6).
+:func:`step_refinement` shows both by halving the step.
 """
 from __future__ import annotations
 
@@ -105,14 +108,16 @@ DEFAULT_STEP = 2.0e-4
 #: Spectral radius at infinity of generalized-alpha (0: asymptotic annihilation).
 SPECTRAL_RADIUS = 0.0
 #: Step ends discarded after each acceleration jump (and after t0); the transient lasts 3.
-SETTLE_STEPS = 5
+SETTLE_STEPS = 4
 #: Least-squares extrapolation into a transient window: number of step ends and degree.
 EXTRAP_POINTS = 32
 EXTRAP_DEGREE = 3
-#: Newton tolerances of the index-3 solve (Exudyn's residual norms, relative and absolute);
-#: tighter values only cost Jacobian updates, the multipliers do not change (round-off floor).
-NEWTON_RTOL = 1e-10
-NEWTON_ATOL = 1e-12
+#: Newton tolerances of the index-3 solve (Exudyn's residual norm, relative to the first
+#: residual of the step, and absolute).  With 1e-10 an occasional step stops early and kicks the
+#: multipliers by a few 1e-6 of their peaks for three steps; below 1e-12 the round-off floor is
+#: reached and Newton would stall.
+NEWTON_RTOL = 1e-12
+NEWTON_ATOL = 1e-14
 #: Inertia radius [m] given to the rotations of the carriages and the piston, which are locked.
 LOCKED_RADIUS = 0.1
 
@@ -514,8 +519,10 @@ def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False) -> E
         k = int(x + 0.5)
         if -1e-6 < x - k < 1e-6 and 0 <= k <= last:
             return table[k][j]
-        # off the step grid (not reached with the fixed step): the rebuilt motion itself
-        q = inverse_kinematics(p, rec.evaluate([tt])[0], theta_ref=q_s[0, 3:6])[0]
+        # off the step grid (not reached with the fixed step): the rebuilt motion itself, on
+        # the angle branch of the nearest step end
+        near = q_g[min(max(k, 0), last), 3:6]
+        q = inverse_kinematics(p, rec.evaluate([tt])[0], theta_ref=near)[0]
         return float(q[j] - (q_s[0, j] if j >= 3 else 0.0))
 
     s0, st = _initial_state(p, pose[0], pose_dot[0], pose_ddot[0], q_s[0])
@@ -581,7 +588,7 @@ def _sample_values(rec, t, grid, gQ, h):
     settled = np.zeros(grid.size, dtype=bool)
     for P, j1 in enumerate(first):
         m = piece == P
-        m[: j1 + SETTLE_STEPS - 1] = False
+        m[: j1 + SETTLE_STEPS] = False
         settled |= m
     Q = np.empty((t.size, 6))
     extrap = np.zeros(t.size, dtype=bool)
