@@ -60,9 +60,11 @@ def _plot_forces(path, act, comps, title):
             ax.set_ylim(mid - 1, mid + 1)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    axes[0, 0].legend(loc="best", fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.suptitle(title, y=0.995)
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
+               bbox_to_anchor=(0.5, 0.965), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -95,9 +97,12 @@ def _fmt(x):
 
 
 def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000.0,
-                 motions=None, step=None, log=print):
+                 motions=None, step=None, log=print, refine_motion="yaw",
+                 refine_steps=(4e-4, 2e-4, 1e-4)):
     """Run the Table 1 motions through our model and the engines; write ``out``/report.md,
-    figures (PNG) and CSVs.  Returns a summary dict (also written as summary.json)."""
+    figures (PNG) and CSVs.  With Exudyn, its step refinement on ``refine_motion`` at the
+    integrator steps ``refine_steps`` [s] (fitted to the samples) shows its own error.
+    Returns a summary dict (also written as summary.json)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "data").mkdir(exist_ok=True)
@@ -130,7 +135,8 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
         fig = f"forces_{name}.png"
         _plot_forces(out / fig, act, comps,
                      f"{name}: actuator forces and torques, ours vs "
-                     f"{' and '.join(engines) if engines else 'no engine'}")
+                     f"{' and '.join(engines) if engines else 'no engine'} (differences in "
+                     "the tables)")
         summary["motions"][name] = {
             "samples": int(m.t.size), "duration": float(m.t[-1]),
             "sizing": {k2: v.tolist() for k2, v in sizing(act).items()},
@@ -147,12 +153,24 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
     summary["wall_time"] = time.perf_counter() - t_start
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "robot.toml").write_text(robot.params.to_toml())
-    _write_markdown(out, robot, results, engines, versions, rate, summary)
+    refinement = None
+    if "exudyn" in engines and refine_steps and refine_motion in results:
+        m = results[refine_motion][0]
+        log(f"exudyn step refinement on {refine_motion}: steps {list(refine_steps)} s")
+        from .validate import exudyn_engine
+        r = exudyn_engine.step_refinement(robot.params, m.t, m.pose, m.pose_dot, m.pose_ddot,
+                                          steps=list(refine_steps))
+        refinement = {"motion": refine_motion, "steps": r["steps"].tolist(),
+                      "rel": r["rel"].tolist(), "change": r["change"].tolist(),
+                      "wall_time": r["wall_time"].tolist()}
+        summary["exudyn_step_refinement"] = refinement
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    _write_markdown(out, robot, results, engines, versions, rate, summary, refinement)
     log(f"wrote {out / 'report.md'} ({summary['wall_time']:.1f} s)")
     return summary
 
 
-def _write_markdown(out, robot, results, engines, versions, rate, summary):
+def _write_markdown(out, robot, results, engines, versions, rate, summary, refinement=None):
     p = robot.params
     L = []
     L.append("# PP-(3RSS-PS) analysis report\n")
@@ -180,10 +198,30 @@ def _write_markdown(out, robot, results, engines, versions, rate, summary):
             L.append(f"| | max abs error | " + " | ".join(_fmt(x) for x in c.max_abs) + " |")
             L.append("| | max error / peak | " + " | ".join(
                 "-" if not np.isfinite(x) else _fmt(x) for x in c.rel) + " |")
+            L.append("| | max error / largest peak of its kind | " + " | ".join(
+                _fmt(x) for x in c.rel_kind) + " |")
         L.append("")
     L.append("'-': the motion does not load this actuator (peak below 1e-9 of the largest "
              "force, resp. torque), so no relative error is defined; the absolute error "
-             "stands.\n")
+             "stands. 'Largest peak of its kind': the error divided by the largest force "
+             "(F_x, F_y, F_z), resp. torque (tau_1..3), of that motion; an actuator that a motion "
+             "loads only lightly shows the engine's absolute error floor in the row above.\n")
+    if refinement is not None:
+        r = refinement
+        L.append(f"### Exudyn's own error: step refinement on the {r['motion']} motion\n")
+        L.append("Each row: the integrator step, the max difference from our forces, and the "
+                 "change to the next finer step (both relative to each actuator's peak, or to "
+                 "the largest of its kind where the motion does not load it).  Generalized-alpha "
+                 "is second order: while truncation dominates the change falls 4x per halving; "
+                 "below that, round-off of the index-3 position solve divided by h^2 grows.\n")
+        L.append("| step [s] | wall [s] | " + " | ".join(f"vs ours {a}" for a in ACTUATORS)
+                 + " | change to next (max) |")
+        L.append("|---|---|" + "---|" * 7)
+        for i, h in enumerate(r["steps"]):
+            ch = _fmt(max(r["change"][i])) if i < len(r["change"]) else ""
+            L.append(f"| {h:.3g} | {r['wall_time'][i]:.1f} | "
+                     + " | ".join(_fmt(x) for x in r["rel"][i]) + f" | {ch} |")
+        L.append("")
     L.append("Paper, yaw motion, analytical vs MSC-ADAMS (Table 3), MSE: F_x 4.13e-11, "
              "F_y 3.22e-11, F_z 5.31e-11 N^2; tau_1 3.62e-5, tau_2 3.67e-5, "
              "tau_3 3.46e-5 (N m)^2.\n")

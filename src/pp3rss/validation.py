@@ -54,6 +54,12 @@ class Comparison:
     rel: np.ndarray
     info: dict = field(default_factory=dict)
 
+    @property
+    def rel_kind(self):
+        """max_abs / the motion's largest peak of the same kind (forces F, torques tau) (6,)."""
+        scale = np.concatenate([np.full(3, self.peak[:3].max()), np.full(3, self.peak[3:].max())])
+        return self.max_abs / np.where(scale > 0, scale, 1.0)
+
 
 def metrics(Q_ours, Q_engine):
     """peak, mse, max_abs, rel (each (6,)) of an engine's forces against ours ((N, 6) each)."""
