@@ -191,3 +191,28 @@ def test_power_balance_uses_exudyn_states_only(robot):
     ok = r.settled[:-2] & r.settled[1:-1] & r.settled[2:]
     assert np.abs(P).max() > 0.1
     assert np.abs(P - dE)[ok].max() < 1e-5 * np.abs(P).max()
+
+
+class _FakeRun:
+    def __init__(self, Q, step):
+        self.Q, self.step, self.wall_time = Q, step, 0.0
+
+
+@pytest.mark.parametrize("T, N, expected", [
+    (1.0, 0.0, 2),        # truncation only: refine to the finest step
+    (0.0, 1.0, 0),        # round-off only (pure translation): keep the coarsest
+    (1.0, 16.0, 1),       # balance between: the middle step
+])
+def test_auto_step_follows_the_h2_laws(monkeypatch, T, N, expected):
+    """simulate_auto picks the step from Exudyn's own changes: truncation ~ T h^2, round-off
+    ~ N / h^2 (alternating sign, like noise), never from our forces."""
+    steps = (4.0, 2.0, 1.0)
+    base = np.ones((5, 6))
+    sign = np.array([1, -1, 1, -1, 1])[:, None]
+
+    def fake(params, t, pose, pd, pdd, step=None):
+        return _FakeRun(base + 1e-6 * (T * step ** 2 + N / step ** 2 * sign), step)
+    monkeypatch.setattr(ee, "simulate", fake)
+    res, info = ee.simulate_auto(None, None, None, None, None, candidates=steps)
+    assert res.step == steps[expected] == info["chosen"]
+    assert len(info["changes"]) == 2

@@ -320,7 +320,8 @@ def build_parser():
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
                    help="sample rate of Table 1 motions [Hz]")
     p.add_argument("--step", type=float, default=None, metavar="H",
-                   help="Exudyn integrator step [s] (default 1e-4, fitted to the samples)")
+                   help="Exudyn integrator step [s], fitted to the samples (default: chosen "
+                        "per motion from 1e-3, 5e-4, 2.5e-4 by Exudyn's own convergence)")
     p.add_argument("--out", metavar="engine.csv",
                    help="the engine's actuator file (with several motions/engines, one file "
                         "each: engine-MOTION-ENGINE.csv)")
@@ -340,7 +341,7 @@ def build_parser():
                    help="exudyn, pinocchio, all (default) or none")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
     p.add_argument("--step", type=float, default=None, metavar="H",
-                   help="Exudyn integrator step [s]")
+                   help="Exudyn integrator step [s] (default: chosen per motion, see validate)")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",

@@ -97,12 +97,10 @@ def _fmt(x):
 
 
 def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000.0,
-                 motions=None, step=None, log=print, refine_motion="yaw",
-                 refine_steps=(4e-4, 2e-4, 1e-4)):
+                 motions=None, step=None, log=print):
     """Run the Table 1 motions through our model and the engines; write ``out``/report.md,
-    figures (PNG) and CSVs.  With Exudyn, its step refinement on ``refine_motion`` at the
-    integrator steps ``refine_steps`` [s] (fitted to the samples) shows its own error.
-    Returns a summary dict (also written as summary.json)."""
+    figures (PNG) and CSVs.  Exudyn's step is chosen per motion from its own convergence
+    (``step`` None) or fixed.  Returns a summary dict (also written as summary.json)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "data").mkdir(exist_ok=True)
@@ -153,24 +151,12 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
     summary["wall_time"] = time.perf_counter() - t_start
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "robot.toml").write_text(robot.params.to_toml())
-    refinement = None
-    if "exudyn" in engines and refine_steps and refine_motion in results:
-        m = results[refine_motion][0]
-        log(f"exudyn step refinement on {refine_motion}: steps {list(refine_steps)} s")
-        from .validate import exudyn_engine
-        r = exudyn_engine.step_refinement(robot.params, m.t, m.pose, m.pose_dot, m.pose_ddot,
-                                          steps=list(refine_steps))
-        refinement = {"motion": refine_motion, "steps": r["steps"].tolist(),
-                      "rel": r["rel"].tolist(), "change": r["change"].tolist(),
-                      "wall_time": r["wall_time"].tolist()}
-        summary["exudyn_step_refinement"] = refinement
-        (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    _write_markdown(out, robot, results, engines, versions, rate, summary, refinement)
+    _write_markdown(out, robot, results, engines, versions, rate, summary)
     log(f"wrote {out / 'report.md'} ({summary['wall_time']:.1f} s)")
     return summary
 
 
-def _write_markdown(out, robot, results, engines, versions, rate, summary, refinement=None):
+def _write_markdown(out, robot, results, engines, versions, rate, summary):
     p = robot.params
     L = []
     L.append("# PP-(3RSS-PS) analysis report\n")
@@ -187,7 +173,9 @@ def _write_markdown(out, robot, results, engines, versions, rate, summary, refin
                              "no time integration)",
                 "exudyn": "closed-loop mechanism, hard index-3 constraints, generalized-alpha "
                           "time integration, forces as Lagrange multipliers"}[e]
-        step = f", integrator step {first.info['step']:.3g} s" if "step" in first.info else ""
+        step = (", integrator step chosen per motion (below)" if "candidate_steps" in first.info
+                else f", integrator step {first.info['step']:.3g} s" if "step" in first.info
+                else "")
         L.append(f"### {e} {first.info['version']}: {desc}{step}\n")
         L.append("| motion | quantity | " + " | ".join(f"{a} [{u}]" for a, u in
                                                        zip(ACTUATORS, UNITS)) + " |")
@@ -206,21 +194,27 @@ def _write_markdown(out, robot, results, engines, versions, rate, summary, refin
              "stands. 'Largest peak of its kind': the error divided by the largest force "
              "(F_x, F_y, F_z), resp. torque (tau_1..3), of that motion; an actuator that a motion "
              "loads only lightly shows the engine's absolute error floor in the row above.\n")
-    if refinement is not None:
-        r = refinement
-        L.append(f"### Exudyn's own error: step refinement on the {r['motion']} motion\n")
-        L.append("Each row: the integrator step, the max difference from our forces, and the "
-                 "change to the next finer step (both relative to each actuator's peak, or to "
-                 "the largest of its kind where the motion does not load it).  Generalized-alpha "
-                 "is second order: while truncation dominates the change falls 4x per halving; "
-                 "below that, round-off of the index-3 position solve divided by h^2 grows.\n")
-        L.append("| step [s] | wall [s] | " + " | ".join(f"vs ours {a}" for a in ACTUATORS)
-                 + " | change to next (max) |")
-        L.append("|---|---|" + "---|" * 7)
-        for i, h in enumerate(r["steps"]):
-            ch = _fmt(max(r["change"][i])) if i < len(r["change"]) else ""
-            L.append(f"| {h:.3g} | {r['wall_time'][i]:.1f} | "
-                     + " | ".join(_fmt(x) for x in r["rel"][i]) + f" | {ch} |")
+    if "exudyn" in engines:
+        L.append("### Exudyn's own error: step refinement per motion\n")
+        L.append("Exudyn ran each motion at several integrator steps, each half the previous; "
+                 "c_i is the largest change of its forces from step i to step i+1, relative to "
+                 "each actuator's peak (Exudyn's own, or the largest of its kind where a "
+                 "motion does not load the actuator).  Generalized-alpha is second order: where "
+                 "truncation dominates, halving the step divides the change by 4; where the "
+                 "round-off of the index-3 position solve dominates (it grows as 1/h^2), it "
+                 "multiplies it by 4.  The step kept is chosen from these changes alone "
+                 "(refine while c_i / c_i+1 >= 2), never from our forces; the last column is "
+                 "the resulting difference from ours.\n")
+        L.append("| motion | steps tried [s] | changes c_i | step kept [s] | "
+                 "max difference from ours / peak |")
+        L.append("|---|---|---|---|---|")
+        for name, (_, _, comps, _) in results.items():
+            c = next(c for c in comps if c.engine == "exudyn")
+            if "candidate_steps" not in c.info:
+                continue
+            L.append(f"| {name} | " + ", ".join(f"{h:.3g}" for h in c.info["candidate_steps"])
+                     + " | " + ", ".join(_fmt(x) for x in c.info["candidate_changes"])
+                     + f" | {c.info['step']:.3g} | {np.nanmax(c.rel):.2e} |")
         L.append("")
     L.append("Paper, yaw motion, analytical vs MSC-ADAMS (Table 3), MSE: F_x 4.13e-11, "
              "F_y 3.22e-11, F_z 5.31e-11 N^2; tau_1 3.62e-5, tau_2 3.67e-5, "

@@ -76,12 +76,22 @@ def metrics(Q_ours, Q_engine):
 
 
 def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
-    """Run one engine on a motion and compare with our forces Q_ours (N, 6)."""
+    """Run one engine on a motion and compare with our forces Q_ours (N, 6).
+
+    ``step``: Exudyn's integrator step [s]; None chooses it per motion from Exudyn's own
+    convergence (:func:`pp3rss.validate.exudyn_engine.simulate_auto`)."""
     mod = engine_module(name)
     tic = time.perf_counter()
     info = {"version": mod.version()}
     if name == "pinocchio":
         Q = mod.actuator_forces(params, motion.pose, motion.pose_dot, motion.pose_ddot)
+    elif step is None:
+        res, auto = mod.simulate_auto(params, motion.t, motion.pose, motion.pose_dot,
+                                      motion.pose_ddot)
+        Q = res.Q
+        info.update(step=res.step, steps=res.n_steps, spin_max=res.spin_max,
+                    candidate_steps=auto["steps"],
+                    candidate_changes=auto["changes"])
     else:
         res = mod.simulate(params, motion.t, motion.pose, motion.pose_dot, motion.pose_ddot,
                            step=step)

@@ -671,6 +671,50 @@ def compare(params, t, pose, pose_dot, pose_ddot, step=None, result=None):
             "Q_ours": Q_ours, "Q_exudyn": res.Q, "result": res}
 
 
+#: Candidate steps [s] of :func:`simulate_auto`, each half the previous.
+AUTO_STEPS = (1.0e-3, 5.0e-4, 2.5e-4)
+
+
+def simulate_auto(params, t, pose, pose_dot, pose_ddot, candidates=AUTO_STEPS):
+    """Run at each candidate step (coarse to fine, each half the previous) and keep the run that
+    Exudyn's own convergence favours.
+
+    The error of Q(h) has two parts: truncation, ~h^2 times the motion's fourth derivative, and
+    round-off of the index-3 position solve amplified by 1/h^2 (it scales with the platform's
+    inertia).  Which wins depends on the motion (a pure translation of the XY table has no
+    truncation error at all; heave has much), so no single step is best.  The changes
+    c_i = max over actuators of |Q(h_i) - Q(h_i+1)| / scale (scale: the finest run's peak per
+    actuator, or the largest of its kind where that peak is below 1e-6 of it) tell the regime:
+    halving the step divides a truncation-dominated change by 4 and multiplies a
+    noise-dominated one by 4.  Walking from coarse to fine, the step is refined while
+    c_i / c_i+1 >= 2 (truncation still dominates); at the first ratio below 2 the run h_i is kept
+    if the ratio is <= 1/2 (noise already dominates at h_i+1), else h_i+1 (the balance lies
+    between).  Our model plays no part in the choice.
+
+    Returns (ExudynResult, info) with info = {"steps": (S,), "changes": (S-1,), "chosen": h,
+    "wall_time": total [s]}.
+    """
+    runs = [simulate(params, t, pose, pose_dot, pose_ddot, step=h) for h in candidates]
+    peak = np.abs(runs[-1].Q).max(axis=0)
+    top = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
+    scale = np.where(peak > 1e-6 * top, peak, top)
+    scale = np.where(scale > 0, scale, 1.0)
+    changes = np.array([(np.abs(a.Q - b.Q).max(axis=0) / scale).max()
+                        for a, b in zip(runs[:-1], runs[1:])])
+    k = len(runs) - 1
+    for i in range(len(changes) - 1):
+        ratio = changes[i] / max(changes[i + 1], 1e-300)
+        if ratio < 2.0:
+            k = i if ratio <= 0.5 else i + 1
+            break
+    else:
+        if len(changes) == 1:
+            k = 0 if changes[0] == 0 else 1
+    info = {"steps": [r.step for r in runs], "changes": changes.tolist(), "chosen": runs[k].step,
+            "wall_time": float(sum(r.wall_time for r in runs))}
+    return runs[k], info
+
+
 def step_refinement(params, t, pose, pose_dot, pose_ddot, steps=None, ours=True):
     """Exudyn's own discretisation error, by halving the integrator step.
 
