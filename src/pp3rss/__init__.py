@@ -4,12 +4,12 @@
 >>> robot = Robot.paper()
 >>> q = robot.inverse_kinematics(robot.home)
 """
-from .errors import (ConvergenceError, DataFileError, MissingExtraError, Pp3rssError,
-                     RobotFileError, SingularityError, UnreachableError)
+from .errors import (ConvergenceError, DataFileError, InputError, MissingExtraError,
+                     Pp3rssError, RobotFileError, SingularityError, UnreachableError)
 from .params import RobotParams
 from .robot import Robot
 
 __version__ = "0.1.0"
 
-__all__ = ["Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError",
+__all__ = ["Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError", "InputError",
            "UnreachableError", "SingularityError", "ConvergenceError", "MissingExtraError"]

@@ -13,6 +13,10 @@ class RobotFileError(Pp3rssError, ValueError):
     """A robot description (TOML file or parameters) is missing a key or holds an invalid value."""
 
 
+class InputError(Pp3rssError, ValueError):
+    """An argument of a library function has the wrong shape or a non-finite value."""
+
+
 class DataFileError(Pp3rssError, ValueError):
     """A motion or actuator CSV file is malformed (columns, cells, time column)."""
 
