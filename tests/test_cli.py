@@ -95,7 +95,8 @@ def test_unreachable_sample_named(tmp_path, capsys):
     out.write_text("keep me\n")
     code, _, err = run(capsys, "dynamics", f, "--out", out)
     assert code == 1
-    assert err.startswith("pp3rss: error: unreachable pose: sample 7 (t = 0.07 s) (leg 1, 2, 3)")
+    assert err.startswith(f"pp3rss: error: {f}: unreachable pose: sample 7 (t = 0.07 s) "
+                          "(leg 1, 2, 3)")
     assert err.count("\n") == 1
     assert out.read_text() == "keep me\n"
 
@@ -164,3 +165,52 @@ def test_fk_file_without_rates_warns(tmp_path, capsys):
     assert f"pp3rss: warning: {f}: no joint rate columns" in err
     back = read_motion(tmp_path / "m.csv")
     np.testing.assert_allclose(back.pose, m.pose, atol=1e-11)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["motion", "yaw", "--rate", "0", "--out", "{d}/m.csv"], "sample rate must be a positive"),
+    (["motion", "yaw", "--rate", "-5", "--out", "{d}/m.csv"], "sample rate must be a positive"),
+    (["motion", "yaw", "--profile", "scurve", "--jerk", "inf", "--out", "{d}/m.csv"],
+     "needs a finite jerk limit"),
+    (["motion", "yaw", "--jerk", "30", "--out", "{d}/m.csv"],
+     "jerk limit applies to the scurve profile only"),
+    (["motion", "yaw", "--out", "{d}"], "is a directory"),
+    (["motion", "yaw", "--out", "{d}/no/such/m.csv"], "does not exist"),
+    (["dynamics", "{d}/m.csv", "--singularity-tol", "nan", "--out", "{d}/a.csv"],
+     "singularity tolerance must be a number"),
+    (["fk", "--q", "0", "0", "0.5", "nan", "0", "0"], "--q: values must be finite"),
+    (["simulate", "--forces", "{d}/a.csv", "--rtol", "0", "--out", "{d}/s.csv"],
+     "rtol must be a positive number"),
+    (["report", "--out", "{d}/m.csv", "--engine", "none"], "exists and is not a directory"),
+    (["validate", "--engine", "pinocchio", "--json", "{d}/no/x.json"], "does not exist"),
+])
+def test_bad_requests_are_one_clean_line(tmp_path, capsys, argv, match):
+    m = tmp_path / "m.csv"
+    assert run(capsys, "motion", "surge", "--rate", 100, "--out", m)[0] == 0
+    assert run(capsys, "dynamics", m, "--out", tmp_path / "a.csv")[0] == 0
+    code, _, err = run(capsys, *[a.format(d=tmp_path) for a in argv])
+    assert code == 1
+    assert match in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_fk_file_error_names_file_and_time(tmp_path, capsys):
+    from pp3rss.io import write_joints
+    robot = Robot.paper()
+    m = test_motion("roll", robot.home, rate=100)
+    q = robot.inverse_kinematics(m.pose, continuous=True)
+    q[40, 2] = 3.0                                    # no pose has the piston this high
+    f = tmp_path / "j.csv"
+    write_joints(f, m.t, q)
+    code, _, err = run(capsys, "fk", f, "--out", tmp_path / "m.csv")
+    assert code == 1
+    assert f"pp3rss: error: {f}: sample 40 (t = 0.4 s): forward kinematics failed" in err
+
+
+def test_outputs_get_normal_permissions(tmp_path, capsys):
+    import os
+    old = os.umask(0o022)
+    try:
+        assert run(capsys, "motion", "heave", "--rate", 50, "--out", tmp_path / "m.csv")[0] == 0
+    finally:
+        os.umask(old)
+    assert (tmp_path / "m.csv").stat().st_mode & 0o777 == 0o644

@@ -486,3 +486,19 @@ def test_surge_at_home_is_total_mass_times_acceleration():
         assert abs(Mr[0, 0] - prm.total_mass) <= 64 * EPS * prm.total_mass, name
         assert abs(Mr[1, 1] - (prm.total_mass - prm.m_x)) <= 64 * EPS * prm.total_mass, name
         assert abs(Mr[0, 1]) <= 64 * EPS * prm.total_mass, name
+
+
+def test_non_finite_rates_and_bad_shapes_are_refused():
+    from pp3rss import InputError, Robot
+    robot = Robot.paper()
+    pose = np.tile(robot.home, (4, 1))
+    pdd = np.zeros((4, 6))
+    pdd[2, 5] = np.nan
+    for backend in ("numpy", "auto"):
+        with pytest.raises(InputError, match=r"pose_ddot is not finite at sample 2, component 5"):
+            robot.inverse_dynamics(pose, 0, pdd, backend=backend)
+    with pytest.raises(InputError, match=r"pose must have shape \(\.\.\., 6\)"):
+        robot.inverse_dynamics(np.zeros(5), 0, 0)
+    with pytest.raises(InputError, match=r"Q is not finite"):
+        robot.forward_dynamics(robot.inverse_kinematics(robot.home), np.zeros(6),
+                               [0, 0, np.inf, 0, 0, 0])

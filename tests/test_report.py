@@ -105,3 +105,31 @@ def test_report_with_pinocchio(tmp_path, capsys):
     for name, v in s["motions"].items():
         assert v["power_balance"] < 1e-7
         assert max(x for x in v["engines"]["pinocchio"]["rel"] if x is not None) < 1e-9
+
+
+def test_failed_report_leaves_the_old_one_untouched(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "rep"
+    assert main(["report", "--engine", "pinocchio", "--rate", "50", "--out", str(out)]) == 0
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    from pp3rss import Pp3rssError, report
+    original, calls = report.run_engine, []
+
+    def failing(*a, **k):                 # the engine fails on the third motion
+        calls.append(1)
+        if len(calls) > 2:
+            raise Pp3rssError("engine crashed")
+        return original(*a, **k)
+    monkeypatch.setattr(report, "run_engine", failing)
+    assert main(["report", "--engine", "pinocchio", "--rate", "50", "--out", str(out)]) == 1
+    assert "engine crashed" in capsys.readouterr().err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]      # no temporary left
+
+
+def test_report_replaces_an_old_report_whole(tmp_path, capsys):
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "stale.png").write_text("old")
+    assert main(["report", "--engine", "none", "--rate", "50", "--out", str(out)]) == 0
+    assert not (out / "stale.png").exists() and (out / "report.md").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]

@@ -150,3 +150,21 @@ def test_pipe_of_two_commands(tmp_path):
     assert r.returncode == 0, r.stderr
     back = read_motion(tmp_path / "sim.csv")
     assert np.abs(back.pose - pose).max() < 1e-6
+
+
+def test_bad_simulation_inputs():
+    from pp3rss import InputError
+    robot = Robot.paper()
+    q0 = robot.inverse_kinematics(robot.home)
+    t = np.linspace(0, 0.01, 3)
+    Q = np.tile(robot.gravity_forces(robot.home), (3, 1))
+    for kw, match in [({"rtol": 0.0}, "rtol must be a positive"),
+                      ({"atol": -1.0}, "atol must be a positive")]:
+        with pytest.raises(InputError, match=match):
+            simulate(robot, t, Q, q0, np.zeros(6), **kw)
+    Qn = Q.copy()
+    Qn[1, 4] = np.nan
+    with pytest.raises(InputError, match=r"forces are not finite at sample 1 \(t = 0.005 s\)"):
+        simulate(robot, t, Qn, q0, np.zeros(6))
+    with pytest.raises(InputError, match="initial q and q-dot"):
+        simulate(robot, t, Q, q0, [np.nan] * 6)

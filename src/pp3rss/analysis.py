@@ -61,18 +61,18 @@ def motion_from_joints(robot, t, q, qdot=None, qddot=None, guess=None, branches=
     import warnings
 
     from .io import DerivedRatesWarning, differentiate
-    pose = robot.forward_kinematics_trajectory(q, guess=guess, branches=branches)
+    pose = robot.forward_kinematics_trajectory(q, guess=guess, branches=branches, time=t)
     if qdot is None:
         warnings.warn(f"{source}: no joint rate columns; pose rates computed by finite "
                       "differences",
                       DerivedRatesWarning, stacklevel=2)
-        pd = differentiate(t, pose)
-        pdd = differentiate(t, pd)
+        pd = differentiate(t, pose, source)
+        pdd = differentiate(t, pd, source)
     elif qddot is None:
         warnings.warn(f"{source}: no joint acceleration columns; pose accelerations computed "
                       "by finite differences", DerivedRatesWarning, stacklevel=2)
         pd, _ = robot.task_rates(pose, qdot, np.zeros_like(qdot))
-        pdd = differentiate(t, pd)
+        pdd = differentiate(t, pd, source)
     else:
         pd, pdd = robot.task_rates(pose, qdot, qddot)
     return Motion(np.asarray(t, dtype=float), pose, pd, pdd)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 
@@ -32,8 +33,8 @@ def _add_robot(p, singular=False):
     p.add_argument("--robot", metavar="R.toml", help="robot file (default: the paper robot)")
     if singular:
         p.add_argument("--singularity-tol", type=float, default=None, metavar="TOL",
-                       help="refuse states with |n_i.(e3 x u_i)| or |det W|/b^3 below TOL "
-                            "(dimensionless, default 1e-3)")
+                       help="refuse states with |n_i.(e3 x u_i)|, |det W|/b^3 or "
+                            "|cos(pitch)| below TOL (dimensionless, default 1e-3)")
 
 
 def _info(msg):
@@ -42,12 +43,32 @@ def _info(msg):
 
 # --- commands -----------------------------------------------------------------------------------
 
+@contextlib.contextmanager
+def _about(path):
+    """Errors raised while processing the file ``path`` name it."""
+    try:
+        yield
+    except Pp3rssError as exc:
+        msg = str(exc)
+        if str(path) == "-" or msg.startswith(str(path)):
+            raise
+        raise Pp3rssError(f"{path}: {msg}") from None
+
+
+def _writable(*paths):
+    """Refuse unwritable outputs before the work starts."""
+    from .io import check_writable
+    for p in paths:
+        if p is not None:
+            check_writable(p)
+
+
 def cmd_motion(args):
     from .io import write_motion
     from .motions import test_motion
+    _writable(args.out)
     robot = _robot(args)
-    j = args.jerk
-    m = test_motion(args.name, robot.home, rate=args.rate, profile=args.profile, j_max=j)
+    m = test_motion(args.name, robot.home, rate=args.rate, profile=args.profile, j_max=args.jerk)
     robot.inverse_kinematics(m.pose, time=m.t)      # refuse a motion the robot cannot reach
     write_motion(args.out, m)
     _info(f"wrote {m.t.size} samples ({m.t[-1]:.4g} s) of '{m.name}' to {args.out}")
@@ -56,14 +77,17 @@ def cmd_motion(args):
 def cmd_dynamics(args):
     from .analysis import actuator_motion
     from .io import read_motion, write_actuators
+    _writable(args.out)
     robot = _robot(args)
     m = read_motion(args.motion)
-    act = actuator_motion(robot, m)
+    with _about(args.motion):
+        act = actuator_motion(robot, m)
     write_actuators(args.out, act.t, act.q, act.qdot, act.qddot, act.Q)
     _info(f"wrote {act.t.size} samples of actuator motion and forces to {args.out}")
 
 
 def _parse_vector(values, deg, what):
+    """Six numbers typed by the user; with ``deg`` the last three are degrees."""
     v = np.array(values, dtype=float)
     if deg:
         v[3:6] = np.radians(v[3:6])
@@ -72,27 +96,36 @@ def _parse_vector(values, deg, what):
     return v
 
 
+def _print_six(labels, unit_lin, v, deg):
+    ang = np.degrees(v[3:]) if deg else v[3:]
+    unit = "deg" if deg else "rad"
+    print(f"{labels[0] + ' [' + unit_lin + ']':25s}: {v[0]:.9g} {v[1]:.9g} {v[2]:.9g}")
+    print(f"{labels[1] + ' [' + unit + ']':25s}: {ang[0]:.9g} {ang[1]:.9g} {ang[2]:.9g}")
+
+
 def cmd_ik(args):
     robot = _robot(args)
-    branches = args.branches
     if args.pose is not None:
         pose = _parse_vector(args.pose, args.deg, "--pose")
-        q = robot.inverse_kinematics(pose, branches=branches)
+        q = robot.inverse_kinematics(pose, branches=args.branches)
         m = robot.singularity_measures(pose)
-        th = np.degrees(q[3:]) if args.deg else q[3:]
-        unit = "deg" if args.deg else "rad"
-        print(f"q_x q_y q_z [m]        : {q[0]:.9g} {q[1]:.9g} {q[2]:.9g}")
-        print(f"theta1 theta2 theta3 [{unit}]: {th[0]:.9g} {th[1]:.9g} {th[2]:.9g}")
-        print(f"type I  n_i.(e3 x u_i) : {' '.join(f'{x:.4g}' for x in m['type1'])}")
-        print(f"type II det(W)/b^3     : {float(m['type2']):.4g}")
-        print(f"condition number       : {float(m['cond']):.4g}")
+        _print_six(("q_x q_y q_z", "theta1 theta2 theta3"), "m", q, args.deg)
+        print(f"{'type I  n_i.(e3 x u_i)':25s}: {' '.join(f'{x:.4g}' for x in m['type1'])}")
+        print(f"{'type II det(W)/b^3':25s}: {float(m['type2']):.4g}")
+        print(f"{'condition number':25s}: {float(m['cond']):.4g}")
+        try:
+            robot.check_singularity(pose, q=q)
+        except Pp3rssError as exc:
+            print(f"note: {exc}")
         return
     if args.motion is None or args.out is None:
         raise Pp3rssError("ik needs either --pose X Y Z ROLL PITCH YAW, or MOTION.csv --out FILE")
     from .analysis import joint_motion
     from .io import read_motion, write_joints
+    _writable(args.out)
     m = read_motion(args.motion)
-    q, qd, qdd, _ = joint_motion(robot, m, branches=branches)
+    with _about(args.motion):
+        q, qd, qdd, _ = joint_motion(robot, m, branches=args.branches)
     write_joints(args.out, m.t, q, qd, qdd)
     _info(f"wrote {m.t.size} samples of joint coordinates to {args.out}")
 
@@ -101,22 +134,19 @@ def cmd_fk(args):
     robot = _robot(args)
     guess = robot.home if args.guess is None else _parse_vector(args.guess, args.deg, "--guess")
     if args.q is not None:
-        q = np.array(args.q, dtype=float)
-        if args.deg:
-            q[3:] = np.radians(q[3:])
+        q = _parse_vector(args.q, args.deg, "--q")
         pose = robot.forward_kinematics(q, guess=guess, branches=args.branches)
-        ang = np.degrees(pose[3:]) if args.deg else pose[3:]
-        unit = "deg" if args.deg else "rad"
-        print(f"x y z [m]              : {pose[0]:.9g} {pose[1]:.9g} {pose[2]:.9g}")
-        print(f"roll pitch yaw [{unit}]   : {ang[0]:.9g} {ang[1]:.9g} {ang[2]:.9g}")
+        _print_six(("x y z", "roll pitch yaw"), "m", pose, args.deg)
         return
     if args.joints is None or args.out is None:
         raise Pp3rssError("fk needs either --q QX QY QZ TH1 TH2 TH3, or JOINTS.csv --out FILE")
     from .analysis import motion_from_joints
     from .io import read_joints, write_motion
+    _writable(args.out)
     d = read_joints(args.joints)
-    m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
-                           branches=args.branches, source=args.joints)
+    with _about(args.joints):
+        m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
+                               branches=args.branches, source=args.joints)
     write_motion(args.out, m)
     _info(f"wrote {m.t.size} poses to {args.out}")
 
@@ -124,44 +154,35 @@ def cmd_fk(args):
 def cmd_simulate(args):
     from .io import read_actuators, write_motion
     from .simulate import simulate
+    _writable(args.out)
     robot = _robot(args)
     d = read_actuators(args.forces)
     guess = None if args.guess is None else _parse_vector(args.guess, args.deg, "--guess")
-    sim = simulate(robot, d["t"], d["Q"], d["q"][0], d["qdot"][0], rtol=args.rtol,
-                   atol=args.atol, method=args.method, guess=guess)
+    with _about(args.forces):
+        sim = simulate(robot, d["t"], d["Q"], d["q"][0], d["qdot"][0], rtol=args.rtol,
+                       atol=args.atol, method=args.method, guess=guess)
     write_motion(args.out, sim.motion)
     st = sim.stats
     _info(f"simulated {st['simulated_time']:.4g} s in {st['wall_time']:.3g} s "
           f"({st['steps']} steps, {st['rhs_evaluations']} evaluations); wrote {args.out}")
 
 
-def _motions_for(args, robot):
-    """The motions named by --motion (a file or a Table 1 name), default all six."""
-    from .io import read_motion
-    from .motions import TABLE1, test_motion
-    if not args.motion:
-        return [test_motion(n, robot.home, rate=args.rate) for n in TABLE1]
-    out = []
-    for m in args.motion:
-        if m.lower() in TABLE1:
-            out.append(test_motion(m, robot.home, rate=args.rate))
-        else:
-            out.append(read_motion(m))
-    return out
-
-
 def cmd_validate(args):
     import json
     from pathlib import Path
+
     from .analysis import actuator_motion
-    from .io import write_actuators
+    from .io import atomic_write, write_actuators
+    from .motions import motions_named
     from .validation import engine_names, format_comparison, run_engine
+    _writable(args.out, args.json)
     robot = _robot(args)
     engines = engine_names(args.engine)
-    motions = _motions_for(args, robot)
+    motions = motions_named(args.motion, robot.home, rate=args.rate)
     summary = {"robot": robot.params.source, "results": []}
     for m in motions:
-        act = actuator_motion(robot, m)
+        with _about(m.source or m.name):
+            act = actuator_motion(robot, m)
         for e in engines:
             _info(f"running {e} on '{m.name}' ({m.t.size} samples) ...")
             c = run_engine(e, robot.params, m, act.Q, step=args.step)
@@ -170,33 +191,28 @@ def cmd_validate(args):
             if args.out:
                 out = Path(args.out)
                 if len(motions) * len(engines) > 1:
-                    out = out.with_name(f"{out.stem}-{m.name}-{e}{out.suffix}")
+                    out = out.with_name(f"{out.stem}-{Path(m.name).stem}-{e}{out.suffix}")
                 write_actuators(out, act.t, act.q, act.qdot, act.qddot, c.Q_engine)
-            summary["results"].append({"motion": m.name, "engine": e, "peak": c.peak.tolist(),
-                                       "mse": c.mse.tolist(), "max_abs": c.max_abs.tolist(),
-                                       "rel": [None if not np.isfinite(x) else float(x) for x in c.rel],
-                                       **c.info})
+            summary["results"].append({"motion": m.name, **c.to_dict()})
     if args.json:
-        from .io import atomic_write
         with atomic_write(args.json) as fh:
             json.dump(summary, fh, indent=1)
 
 
 def cmd_report(args):
+    from .analysis import peak_table
     from .report import build_report
     from .validation import engine_names
     robot = _robot(args)
     engines = () if args.engine == "none" else engine_names(args.engine)
-    from .analysis import peak_table
     summary = build_report(robot, out=args.out, engines=engines, rate=args.rate,
                            step=args.step, log=_info)
     peaks = {name: v["sizing"]["peak"] for name, v in summary["motions"].items()}
     print(peak_table(peaks, f"peak |actuator force/torque| per Table 1 motion, robot: "
                             f"{robot.params.source}"))
     for e in engines:
-        worst = max(max((x for x in v["engines"][e]["rel"] if x is not None), default=0.0)
-                    for v in summary["motions"].values())
-        print(f"{e}: max error relative to peak over all motions and actuators {worst:.2e}")
+        print(f"{e}: max error relative to peak over all motions and actuators "
+              f"{summary['worst'][e]:.2e}")
     print(f"report: {args.out}/report.md")
 
 

@@ -141,10 +141,11 @@ def _stack(cols, names):
     return np.stack([cols[c] for c in names], axis=-1)
 
 
-def differentiate(t, y):
+def differentiate(t, y, source="motion"):
     """dy/dt (N, ...) by second-order finite differences on a possibly non-uniform grid."""
     if t.size < 3:
-        raise DataFileError("at least 3 samples are needed to differentiate a motion")
+        raise DataFileError(f"{source}: {t.size} sample(s); at least 3 are needed to compute "
+                            "derivatives by finite differences (or give the rate columns)")
     return np.gradient(y, t, axis=0, edge_order=2)
 
 
@@ -163,7 +164,7 @@ def read_motion(path) -> Motion:
         if POSE_DDOT_COLUMNS[0] in cols:
             raise DataFileError(f"{path}: line 1: acceleration columns given without the rate "
                                 "columns x_dot ... yaw_dot")
-        _check_rows(path, t)
+        _check_rows(path, t, "the rate columns")
         warnings.warn(f"{path}: no rate columns; pose_dot and pose_ddot computed from the "
                       "samples by second-order finite differences", DerivedRatesWarning,
                       stacklevel=2)
@@ -172,18 +173,19 @@ def read_motion(path) -> Motion:
         pdd = _stack(cols, POSE_DDOT_COLUMNS)
     else:
         if POSE_DOT_COLUMNS[0] in cols:
-            _check_rows(path, t)
+            _check_rows(path, t, "the acceleration columns")
             warnings.warn(f"{path}: no acceleration columns; pose_ddot computed from the rates "
                           "by second-order finite differences", DerivedRatesWarning,
                           stacklevel=2)
         pdd = differentiate(t, pd)
-    return Motion(t, pose, pd, pdd, name="stdin" if str(path) == "-" else Path(path).stem)
+    return Motion(t, pose, pd, pdd, name="stdin" if str(path) == "-" else Path(path).stem,
+                  source=str(path))
 
 
-def _check_rows(path, t):
+def _check_rows(path, t, columns="the rate columns"):
     if t.size < 3:
         raise DataFileError(f"{path}: {t.size} data row(s); at least 3 are needed to compute "
-                            "rates by finite differences (or give the rate columns)")
+                            f"derivatives by finite differences (or give {columns})")
 
 
 def read_actuators(path, need_rates=True):
@@ -206,25 +208,50 @@ def read_actuators(path, need_rates=True):
 
 # --- writing ------------------------------------------------------------------------------------
 
-@contextlib.contextmanager
-def atomic_write(path):
-    """Open a temporary file next to ``path``; it replaces ``path`` only if the block succeeds.
-
-    ``path`` "-" is standard output (for pipes)."""
+def check_writable(path):
+    """Raise :class:`DataFileError` now if ``path`` cannot be written later (a directory, or in
+    a folder that does not exist), so that a long run does not fail at its end."""
     if str(path) == "-":
-        import sys
-        yield sys.stdout
-        sys.stdout.flush()
         return
     path = Path(path)
+    if path.is_dir():
+        raise DataFileError(f"{path}: is a directory, expected a file name")
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise DataFileError(f"{path}: directory {directory} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+
+
+def current_umask():
+    """The process's file-creation mask (to give temporary files normal permissions)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode="w"):
+    """Open a temporary file next to ``path``; it replaces ``path`` only if the block succeeds
+    (with the permissions a new file would get).  ``path`` "-" is standard output (pipes)."""
+    if str(path) == "-":
+        import sys
+        yield sys.stdout.buffer if "b" in mode else sys.stdout
+        sys.stdout.flush()
+        return
+    check_writable(path)
+    path = Path(path)
     try:
-        with os.fdopen(fd, "w", newline="") as fh:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, mode, **({} if "b" in mode else {"newline": ""})) as fh:
             yield fh
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

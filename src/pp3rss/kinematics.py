@@ -246,17 +246,19 @@ def check_singularity(p, pose, q=None, tol=SINGULARITY_TOL, time=None):
         return m
     idx = np.argwhere(bad) if bad.ndim else np.zeros((1, 0), dtype=int)
     first = tuple(idx[0])
+    kinds = []            # every kind of singularity within tol at the first bad sample
     if np.any(bad1[first]):
         legs = np.flatnonzero(bad1[first]) + 1
-        kind = (f"type I (serial) singularity of leg {', '.join(map(str, legs))}: "
-                f"|n_i . (e3 x u_i)| = {np.abs(m['type1'][first]).min():.3g}")
-    elif bad2[first]:
-        kind = f"type II (parallel) singularity: |det W| / b^3 = {abs(m['type2'][first]):.3g}"
-    else:
-        kind = f"Euler-angle singularity: cos(pitch) = {m['euler'][first]:.3g}"
+        kinds.append(f"type I (serial) singularity of leg {', '.join(map(str, legs))}: "
+                     f"|n_i . (e3 x u_i)| = {np.abs(m['type1'][first]).min():.3g}")
+    if bad2[first]:
+        kinds.append(f"type II (parallel) singularity: |det W| / b^3 = "
+                     f"{abs(m['type2'][first]):.3g}")
+    if bade[first]:
+        kinds.append(f"Euler-angle singularity: cos(pitch) = {m['euler'][first]:.3g}")
     where = "the state" if bad.ndim == 0 else describe_samples(idx, time)
-    raise SingularityError(f"too close to a singularity at {where}: {kind} "
-                           f"< tolerance {tol:g}", samples=idx)
+    raise SingularityError(f"too close to a singularity at {where}: {'; '.join(kinds)} "
+                           f"(tolerance {tol:g})", samples=idx)
 
 
 # --- full state of every body (eqs. 12-14) ------------------------------------------------------
@@ -457,10 +459,11 @@ def forward_kinematics(p, q, guess, branches=None, tol=1e-12, maxiter=50):
     return pose
 
 
-def forward_kinematics_trajectory(p, q, guess=None, branches=None, tol=1e-12):
+def forward_kinematics_trajectory(p, q, guess=None, branches=None, tol=1e-12, time=None):
     """Forward kinematics along a motion: sample k starts from the extrapolation of k-1, k-2.
 
-    q : (N, ..., 6) joint coordinates, axis 0 is time; guess : pose of sample 0 (default home).
+    q : (N, ..., 6) joint coordinates, axis 0 is time; guess : pose of sample 0 (default home);
+    time : (N,) optional sample times [s], to name the failing sample.
     Returns pose (N, ..., 6) with continuous Euler angles.
     """
     q = np.asarray(q, dtype=float)
@@ -471,7 +474,8 @@ def forward_kinematics_trajectory(p, q, guess=None, branches=None, tol=1e-12):
         try:
             out[i] = forward_kinematics(p, q[i], g, branches=branches, tol=tol)
         except ConvergenceError as exc:
-            raise ConvergenceError(f"sample {i}: {exc}") from None
+            when = "" if time is None else f" (t = {float(time[i]):.6g} s)"
+            raise ConvergenceError(f"sample {i}{when}: {exc}") from None
         g = out[i] if prev is None else 2.0 * out[i] - prev
         prev = out[i]
     return out

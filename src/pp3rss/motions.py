@@ -49,6 +49,7 @@ class Motion:
     pose_dot: np.ndarray
     pose_ddot: np.ndarray
     name: str = ""
+    source: str = ""        # the file it was read from, if any
 
 
 # --- piecewise-constant-jerk profiles ---------------------------------------------------------
@@ -106,11 +107,17 @@ def _evaluate(segments, t, sign):
 def move_segments(D, v_max, a_max, profile="trapezoid", j_max=None):
     """Segments of one rest-to-rest move of length |D| (see :func:`_evaluate`)."""
     D = abs(D)
+    for name, value in (("v_max", v_max), ("a_max", a_max)):
+        if not (math.isfinite(value) and value > 0):
+            raise Pp3rssError(f"{name} must be a positive finite number, got {value!r}")
     if profile == "trapezoid":
+        if j_max is not None:
+            raise Pp3rssError("a jerk limit applies to the scurve profile only")
         return _segments_trapezoid(D, v_max, a_max)
     if profile == "scurve":
-        if j_max is None or not j_max > 0:
-            raise Pp3rssError("the S-curve profile needs a jerk limit j_max > 0")
+        if j_max is None or not (math.isfinite(j_max) and j_max > 0):
+            raise Pp3rssError(f"the S-curve profile needs a finite jerk limit j_max > 0, "
+                              f"got {j_max!r}")
         return _segments_scurve(D, v_max, a_max, j_max)
     raise Pp3rssError(f"unknown profile '{profile}' (expected trapezoid or scurve)")
 
@@ -169,3 +176,12 @@ def test_motion(name, home, rate=1000.0, profile="trapezoid", j_max=None) -> Mot
 
 
 test_motion.__test__ = False  # not a pytest test
+
+
+def motions_named(names, home, rate=1000.0):
+    """Motions from a list of Table 1 names and motion-file paths (default: all six)."""
+    from .io import read_motion
+    if not names:
+        return [test_motion(n, home, rate=rate) for n in TABLE1]
+    return [test_motion(n, home, rate=rate) if n.lower() in TABLE1 else read_motion(n)
+            for n in names]

@@ -272,6 +272,10 @@ def validate(p: RobotParams, check_home=True):
         v = getattr(p, attr)
         if not (math.isfinite(v) and v > 0):
             raise RobotFileError(f"{src}: key '{key}' must be > 0, got {v!r}")
+    # The middle link's centre of mass lies on the link (c_a may be negative: a counterweight)
+    if not 0 <= p.c_l <= p.l:
+        raise RobotFileError(f"{src}: key 'inertia.middle_link.com_distance' = {p.c_l!r} m must "
+                             f"lie on the link, between 0 and l = {p.l!r} m")
     # Rotary link: I_a is about the axis through B, so it must hold the CoM's own share m_a c_a^2.
     if p.I_a < p.m_a * p.c_a ** 2 * (1 - 1e-12):
         raise RobotFileError(

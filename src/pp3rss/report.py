@@ -3,16 +3,17 @@ Gibbs-Appell model and the independent engines, with figures, tables and the CSV
 from __future__ import annotations
 
 import json
+import os
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import actuator_motion, power_balance, sizing
-from .io import write_actuators, write_motion, write_table
+from .io import current_umask, write_actuators, write_motion
 from .motions import TABLE1, test_motion
+from .errors import Pp3rssError
 from .validation import ACTUATORS, UNITS, engine_module, run_engine
 
 LABELS = ("F_x [N]", "F_y [N]", "F_z [N]", "tau_1 [N m]", "tau_2 [N m]", "tau_3 [N m]")
@@ -96,24 +97,71 @@ def _fmt(x):
     return f"{x:.3e}"
 
 
+def _prepare_folder(out):
+    """A new temporary folder next to ``out``, where the report is built before it replaces
+    ``out`` whole (a failed run leaves ``out`` as it was)."""
+    import tempfile
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise Pp3rssError(f"{out}: exists and is not a directory")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise Pp3rssError(f"{out}: directory {parent} does not exist")
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    except OSError as exc:
+        raise Pp3rssError(f"{out}: cannot write ({exc.strerror})") from None
+    (tmp / "data").mkdir()
+    return tmp
+
+
+def _replace_folder(tmp, out):
+    """Move the finished report ``tmp`` to ``out``, replacing an older report there."""
+    import shutil
+    out = Path(out)
+    os.chmod(tmp, 0o777 & ~current_umask())
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+        os.replace(tmp, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, out)
+
+
 def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000.0,
                  motions=None, step=None, log=print):
     """Run the Table 1 motions through our model and the engines; write ``out``/report.md,
     figures (PNG) and CSVs.  Exudyn's step is chosen per motion from its own convergence
-    (``step`` None) or fixed.  Returns a summary dict (also written as summary.json)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "data").mkdir(exist_ok=True)
+    (``step`` None) or fixed [s].  The report is built in a temporary folder that replaces
+    ``out`` only when complete.  Returns a summary dict (also written as summary.json)."""
+    import shutil
     names = list(TABLE1) if motions is None else list(motions)
     for e in engines:
         engine_module(e)
+    # check every request before the long work starts
+    motions_ = [test_motion(name, robot.home, rate=rate) for name in names]
+    if step is not None and not (np.isfinite(step) and step > 0):
+        raise Pp3rssError(f"integrator step must be a positive number of seconds, got {step!r}")
+    tmp = _prepare_folder(out)
+    try:
+        summary = _build(robot, tmp, Path(out), engines, motions_, rate, step, log)
+        _replace_folder(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    log(f"wrote {Path(out) / 'report.md'} ({summary['wall_time']:.1f} s)")
+    return summary
+
+
+def _build(robot, out, final, engines, motions, rate, step, log):
     summary = {"robot": robot.params.source, "motions": {}, "engines": list(engines)}
     t_start = time.perf_counter()
     results = {}
-    nsteps = len(names) * (1 + len(engines))
+    nsteps = len(motions) * (1 + len(engines))
     k = 0
-    for name in names:
-        m = test_motion(name, robot.home, rate=rate)
+    for m in motions:
+        name = m.name
         k += 1
         log(f"[{k}/{nsteps}] {name}: Gibbs-Appell inverse dynamics ({m.t.size} samples)")
         act = actuator_motion(robot, m)
@@ -130,8 +178,7 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
                             act.qddot, c.Q_engine)
         pb = power_balance(robot, m, act)
         results[name] = (m, act, comps, pb)
-        fig = f"forces_{name}.png"
-        _plot_forces(out / fig, act, comps,
+        _plot_forces(out / f"forces_{name}.png", act, comps,
                      f"{name}: actuator forces and torques, ours vs "
                      f"{' and '.join(engines) if engines else 'no engine'} (differences in "
                      "the tables)")
@@ -139,10 +186,10 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
             "samples": int(m.t.size), "duration": float(m.t[-1]),
             "sizing": {k2: v.tolist() for k2, v in sizing(act).items()},
             "power_balance": pb["relative"],
-            "engines": {c.engine: {"mse": c.mse.tolist(), "max_abs": c.max_abs.tolist(),
-                                   "rel": [None if not np.isfinite(x) else float(x) for x in c.rel], "peak": c.peak.tolist(),
-                                   **{kk: vv for kk, vv in c.info.items()}}
-                        for c in comps}}
+            "engines": {c.engine: c.to_dict() for c in comps}}
+    summary["worst"] = {e: float(max(np.nanmax(np.append(c.rel, 0.0))
+                                     for (_, _, comps, _) in results.values()
+                                     for c in comps if c.engine == e)) for e in engines}
     if "heave" in results:
         _plot_positions(out / "positions_heave.png", results["heave"][1],
                         "heave: actuator positions (the paper's Fig. 12)")
@@ -152,7 +199,6 @@ def build_report(robot, out="report", engines=("pinocchio", "exudyn"), rate=1000
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     (out / "robot.toml").write_text(robot.params.to_toml())
     _write_markdown(out, robot, results, engines, versions, rate, summary)
-    log(f"wrote {out / 'report.md'} ({summary['wall_time']:.1f} s)")
     return summary
 
 

@@ -5,10 +5,40 @@ import numpy as np
 
 from . import dynamics, kinematics
 from .kinematics import SINGULARITY_TOL
+from .errors import InputError
 from .params import RobotParams, load_toml, paper_params
 
 
 _fast = None   # pp3rss.fast once imported, False if numba is unavailable
+
+
+def _check_shapes(**arrays):
+    """Each argument must broadcast as (..., 6) (a configuration, pose or q, must be (..., 6));
+    raise :class:`InputError` naming it."""
+    for name, a in arrays.items():
+        shape = np.shape(a)
+        if name in ("pose", "q"):
+            ok = len(shape) > 0 and shape[-1] == 6
+        else:
+            ok = len(shape) == 0 or shape[-1] in (1, 6)
+        if not ok:
+            raise InputError(f"{name} must have shape (..., 6), got shape {shape}")
+
+
+def _check_finite(time=None, **arrays):
+    """Raise :class:`InputError` naming the first argument, sample and column that is not
+    finite (a NaN rate or force would otherwise give NaN results silently)."""
+    for name, a in arrays.items():
+        a = np.asarray(a, dtype=float)
+        bad = ~np.isfinite(a)
+        if np.any(bad):
+            idx = np.argwhere(bad)[0]
+            where = ("" if a.ndim == 1 else f" at sample {tuple(int(i) for i in idx[:-1])}"
+                     if a.ndim > 2 else f" at sample {int(idx[0])}")
+            if time is not None and a.ndim >= 2:
+                where += f" (t = {float(time[idx[0]]):.6g} s)"
+            raise InputError(f"{name} is not finite{where}, component {int(idx[-1])}: "
+                             f"{float(a[tuple(idx)])!r}")
 
 
 def _fast_module():
@@ -36,7 +66,10 @@ class Robot:
 
     def __init__(self, params: RobotParams, singularity_tol: float = SINGULARITY_TOL):
         self.params = params
-        self.singularity_tol = float(singularity_tol)
+        tol = float(singularity_tol)
+        if not (np.isfinite(tol) and 0 <= tol < 1):
+            raise InputError(f"singularity tolerance must be a number in [0, 1), got {tol!r}")
+        self.singularity_tol = tol
 
     @classmethod
     def paper(cls, **kw) -> "Robot":
@@ -72,9 +105,11 @@ class Robot:
                                              self.home if guess is None else guess,
                                              branches=branches)
 
-    def forward_kinematics_trajectory(self, q, guess=None, branches=None):
-        """Forward kinematics along a motion q (N, ..., 6), each sample from the previous one."""
-        return kinematics.forward_kinematics_trajectory(self.params, q, guess, branches=branches)
+    def forward_kinematics_trajectory(self, q, guess=None, branches=None, time=None):
+        """Forward kinematics along a motion q (N, ..., 6), each sample from the previous one
+        (``time`` (N,) [s] only names a failing sample)."""
+        return kinematics.forward_kinematics_trajectory(self.params, q, guess, branches=branches,
+                                                        time=time)
 
     def reach_margin(self, pose):
         """sqrt(E1^2 + E2^2) - |E3| per leg (..., 3) [m^2]; negative where unreachable."""
@@ -126,6 +161,13 @@ class Robot:
         agrees with the numpy reference to round-off, and any unreachable or too-singular
         sample goes through the reference, which raises the located error.
         """
+        _check_shapes(pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
+        Q = self._inverse_dynamics(pose, pose_dot, pose_ddot, check, time, backend)
+        if not np.all(np.isfinite(Q)):
+            _check_finite(time, pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
+        return Q
+
+    def _inverse_dynamics(self, pose, pose_dot, pose_ddot, check, time, backend):
         backend = self.backend if backend is None else backend
         if backend != "numpy":
             fast = _fast_module()
@@ -147,6 +189,8 @@ class Robot:
 
     def inverse_dynamics_joint(self, pose, qdot, qddot, check=True):
         """Q (..., 6) from the configuration (pose (..., 6)) and joint rates (..., 6)."""
+        _check_shapes(pose=pose, qdot=qdot, qddot=qddot)
+        _check_finite(qdot=qdot, qddot=qddot)
         q = self.inverse_kinematics(pose)
         if check:
             self.check_singularity(pose, q=q)
@@ -169,6 +213,8 @@ class Robot:
 
         The pose of q is found by forward kinematics from ``guess`` (a pose, default home).
         """
+        _check_shapes(q=q, qdot=qdot, Q=Q)
+        _check_finite(q=q, qdot=qdot, Q=Q)
         pose = self.forward_kinematics(q, guess=guess)
         return dynamics.forward_dynamics(self.params, pose, qdot, Q, q=np.asarray(q, float))
 

@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics, kinematics
-from .errors import ConvergenceError, MissingExtraError, Pp3rssError, SingularityError
+from .errors import (ConvergenceError, InputError, MissingExtraError, Pp3rssError,
+                     SingularityError)
 from .motions import Motion
 
 
@@ -236,14 +237,22 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     t = np.asarray(t, dtype=float)
     Q = np.asarray(Q, dtype=float)
     if t.ndim != 1 or t.size < 2 or Q.shape != (t.size, 6) or not np.all(np.diff(t) > 0):
-        raise Pp3rssError("simulate needs strictly increasing times t (N >= 2) and forces "
-                          "Q (N, 6)")
-    tol = robot.singularity_tol if singularity_tol is None else singularity_tol
+        raise InputError("simulate needs strictly increasing times t (N >= 2) and forces "
+                         "Q (N, 6)")
+    for name, value in (("rtol", rtol), ("atol", atol)):
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a positive number, got {value!r}")
+    bad = np.flatnonzero(~np.all(np.isfinite(Q), axis=-1))
+    if bad.size:
+        raise InputError(f"forces are not finite at sample {bad[0]} (t = {t[bad[0]]:.6g} s)")
     y0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)])
+    if y0.shape != (12,) or not np.all(np.isfinite(y0)):
+        raise InputError("the initial q and q-dot must be 6 finite numbers each")
+    tol = robot.singularity_tol if singularity_tol is None else singularity_tol
     pose0 = robot.home if guess is None else guess
     model = _model(robot, pose0, tol, backend)
     try:
-        model.pose_of(y0[:6])
+        pose_start = np.array(model.pose_of(y0[:6]), dtype=float)
     except ConvergenceError as exc:
         raise Pp3rssError(f"initial state at t = {t[0]:.6g} s: {exc}") from None
     if model.margin(y0[:6]) <= 0:
@@ -282,15 +291,10 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     wall = _time.perf_counter() - wall
 
     q, qd = y[:, :6], y[:, 6:]
-    pose, qdd = model.recover(q, qd, Q, model_guess(robot, q0, guess))
+    pose, qdd = model.recover(q, qd, Q, pose_start)
     s = kinematics.state_from_joint(robot.params, pose, qd, qdd, q=q)
     pd, pdd = kinematics.task_rates(s)
     stats = {"steps": nsteps, "rhs_evaluations": model.nfev, "wall_time": wall,
              "simulated_time": float(t[-1] - t[0]), "rtol": rtol, "atol": atol,
              "method": method, "backend": model.backend}
     return Simulation(t, q, qd, qdd, Motion(t, pose, pd, pdd, name="simulated"), stats)
-
-
-def model_guess(robot, q0, guess):
-    """Pose of the first sample, from ``guess`` (default home)."""
-    return kinematics.forward_kinematics(robot.params, q0, robot.home if guess is None else guess)

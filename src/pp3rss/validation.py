@@ -54,11 +54,18 @@ class Comparison:
     rel: np.ndarray
     info: dict = field(default_factory=dict)
 
+    def to_dict(self):
+        """JSON-ready metrics (NaN relative errors as None) and the engine's info."""
+        return {"engine": self.engine, "peak": self.peak.tolist(), "mse": self.mse.tolist(),
+                "max_abs": self.max_abs.tolist(),
+                "rel": [None if not np.isfinite(x) else float(x) for x in self.rel],
+                **self.info}
+
     @property
     def rel_kind(self):
         """max_abs / the motion's largest peak of the same kind (forces F, torques tau) (6,)."""
-        scale = np.concatenate([np.full(3, self.peak[:3].max()), np.full(3, self.peak[3:].max())])
-        return self.max_abs / np.where(scale > 0, scale, 1.0)
+        top = error_scales(self.peak)[1]
+        return self.max_abs / np.where(top > 0, top, 1.0)
 
 
 def metrics(Q_ours, Q_engine):
@@ -68,11 +75,21 @@ def metrics(Q_ours, Q_engine):
     max_abs = np.abs(diff).max(axis=0)
     # an actuator that this motion does not load (peak at round-off of the others of its kind,
     # e.g. F_y in surge) has no meaningful relative error: NaN, shown as "-"
-    scale = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
-    loaded = peak > 1e-9 * scale
+    _, top, loaded = error_scales(peak)
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.where(loaded, max_abs / np.where(loaded, peak, 1.0), np.nan)
     return peak, (diff ** 2).mean(axis=0), max_abs, rel
+
+
+def error_scales(peak, floor=1e-9):
+    """Per-actuator error scales from peaks |Q| (6,): (scale, top, loaded), each (6,).
+
+    top: the largest peak of the same kind (forces F_x..F_z, torques tau_1..3); loaded: the
+    peak exceeds ``floor`` times top; scale: the peak where loaded, else top."""
+    peak = np.asarray(peak, dtype=float)
+    top = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
+    loaded = peak > floor * top
+    return np.where(loaded, peak, top), top, loaded
 
 
 def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
