@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConvergenceError, SingularityError, UnreachableError, describe_samples
-from .rotation import (euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix, wrap_near)
+from .rotation import (euler_rate_matrix, euler_rates_from_omega, omega_from_euler_rates,
+                       rotation_matrix, wrap_near)
 
 E3 = np.array([0.0, 0.0, 1.0])
 
@@ -55,10 +56,7 @@ def _solve3(A, b):
 
 def _solve3_transposed(A, b):
     """x with A^T x = b."""
-    r0, r1, r2 = A[..., 0, :], A[..., 1, :], A[..., 2, :]
-    c12, c20, c01 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
-    det = _dot(r0, c12)
-    return np.stack([_dot(c12, b), _dot(c20, b), _dot(c01, b)], axis=-1) / det[..., None]
+    return _solve3(np.swapaxes(A, -1, -2), b)
 
 
 # --- position level (eqs. 2-8) ------------------------------------------------------------------
@@ -343,11 +341,8 @@ def state_from_task(p, pose, pose_dot, pose_ddot, q=None):
     R, P, u, t, n = leg_frames(p, pose, q[..., 3:6])
     k = p.a * _dot(n, t)
     W = np.cross(P, n)
-    E = euler_rate_matrix(pose[..., 3:6])
-    Ed = euler_rate_matrix_dot(pose[..., 3:6], pose_dot[..., 3:6])
-    Omega = np.einsum("...ij,...j->...i", E, pose_dot[..., 3:6])
-    Omega_dot = (np.einsum("...ij,...j->...i", E, pose_ddot[..., 3:6])
-                 + np.einsum("...ij,...j->...i", Ed, pose_dot[..., 3:6]))
+    Omega, Omega_dot = omega_from_euler_rates(pose[..., 3:6], pose_dot[..., 3:6],
+                                              pose_ddot[..., 3:6])
     zd, zdd = pose_dot[..., 2], pose_ddot[..., 2]
     # eq. 9-11 row i: k_i theta_i-dot = n_iz z-dot + w_i . Omega
     thd = (n[..., 2] * zd[..., None] + np.einsum("...ij,...j->...i", W, Omega)) / k
@@ -384,11 +379,7 @@ def state_from_joint(p, pose, qd, qdd, q=None):
 
 def task_rates(state):
     """Euler-angle rates of a state: pose_dot, pose_ddot (..., 6) from Omega and Omega-dot."""
-    eta = state.pose[..., 3:6]
-    E = euler_rate_matrix(eta)
-    etad = _solve3(E, state.Omega)
-    Ed = euler_rate_matrix_dot(eta, etad)
-    etadd = _solve3(E, state.Omega_dot - np.einsum("...ij,...j->...i", Ed, etad))
+    etad, etadd = euler_rates_from_omega(state.pose[..., 3:6], state.Omega, state.Omega_dot)
     return (np.concatenate([state.qd[..., 0:3], etad], axis=-1),
             np.concatenate([state.qdd[..., 0:3], etadd], axis=-1))
 

@@ -108,16 +108,24 @@ def omega_from_euler_rates(eta, eta_dot, eta_ddot=None):
 
 
 def euler_rates_from_omega(eta, Omega, Omega_dot=None):
-    """Inverse of :func:`omega_from_euler_rates`.  Singular where cos(pitch) = 0.
+    """Inverse of :func:`omega_from_euler_rates`, in closed form (E^-1 of eq. 2's rates):
+    roll-dot = (c_yaw Omega_x + s_yaw Omega_y) / c_pitch, pitch-dot = -s_yaw Omega_x +
+    c_yaw Omega_y, yaw-dot = Omega_z + s_pitch roll-dot.  Singular where cos(pitch) = 0.
 
     eta, Omega, Omega_dot : (..., 3)  ->  eta_dot (..., 3) [, eta_ddot (..., 3)]
     """
     eta = np.asarray(eta, dtype=float)
-    E = euler_rate_matrix(eta)
-    eta_dot = np.linalg.solve(E, np.asarray(Omega, dtype=float)[..., None])[..., 0]
+    ct, st = np.cos(eta[..., 1]), np.sin(eta[..., 1])
+    cp, sp = np.cos(eta[..., 2]), np.sin(eta[..., 2])
+
+    def solve(w):
+        rolld = (cp * w[..., 0] + sp * w[..., 1]) / ct
+        return np.stack([rolld, -sp * w[..., 0] + cp * w[..., 1], w[..., 2] + st * rolld],
+                        axis=-1)
+    eta_dot = solve(np.asarray(Omega, dtype=float))
     if Omega_dot is None:
         return eta_dot
     Ed = euler_rate_matrix_dot(eta, eta_dot)
-    rhs = np.asarray(Omega_dot, dtype=float) - np.einsum("...ij,...j->...i", Ed, eta_dot)
-    eta_ddot = np.linalg.solve(E, rhs[..., None])[..., 0]
+    eta_ddot = solve(np.asarray(Omega_dot, dtype=float)
+                     - np.einsum("...ij,...j->...i", Ed, eta_dot))
     return eta_dot, eta_ddot
