@@ -216,3 +216,28 @@ def test_auto_step_follows_the_h2_laws(monkeypatch, T, N, expected):
     res, info = ee.simulate_auto(None, None, None, None, None, candidates=steps)
     assert res.step == steps[expected] == info["chosen"]
     assert len(info["changes"]) == 2
+
+
+def test_validate_path_chooses_step_and_matches(robot):
+    """End to end as ``pp3rss validate`` / ``pp3rss report`` run Exudyn: run_engine with
+    step=None (simulate_auto) on the first heave move of Table 1 (and 20 ms of the second) for
+    the anisotropic robot with CoM offset.  Heave has the most truncation error of the Table 1
+    motions, so the coarse candidates are refined (chosen here: 2.5e-4 s)."""
+    from pp3rss import Robot, validation
+    spec = motions.TABLE1["heave"]
+    _, _, _, T1 = motions.waypoint_profile(np.zeros(1), [0.0, spec.A], spec.v_max, spec.a_max)
+    m0 = motions.test_motion("heave", robot.home)
+    k = m0.t <= T1 + 0.02
+    m = motions.Motion(m0.t[k], m0.pose[k], m0.pose_dot[k], m0.pose_ddot[k], name="heave")
+    Q_ours = Robot(robot).inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot, time=m.t)
+    c = validation.run_engine("exudyn", robot, m, Q_ours, step=None)
+    info = c.info
+    steps = info["candidate_steps"]
+    assert np.allclose(steps, [ee.grid_step(m.t, h) for h in ee.AUTO_STEPS], rtol=1e-12)
+    assert len(info["candidate_changes"]) == len(steps) - 1
+    assert all(np.isfinite(x) and x > 0 for x in info["candidate_changes"])
+    assert info["step"] in steps
+    loaded = np.isfinite(c.rel)
+    assert loaded[2:].all()                       # F_z and the three torques are loaded
+    assert np.all(c.rel[loaded] < REL_TOL), c.rel
+    assert info["spin_max"] < 1e-6

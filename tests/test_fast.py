@@ -33,7 +33,7 @@ from pp3rss import Robot, SingularityError, UnreachableError, dynamics, kinemati
 from pp3rss import robot as robot_module
 from pp3rss import simulate as simulate_module
 from pp3rss.analysis import actuator_motion
-from pp3rss.errors import ConvergenceError, MissingExtraError
+from pp3rss.errors import ConvergenceError, InputError, MissingExtraError
 from pp3rss.motions import Motion
 from pp3rss.testing import random_params, smooth_motion
 
@@ -281,8 +281,17 @@ def test_singular_same_error():
     Q = r.inverse_dynamics(pose, pd, pdd, check=False)
     Qref = r.inverse_dynamics(pose, pd, pdd, check=False, backend="numpy")
     assert np.all(np.isfinite(Q))
-    # near the singularity theta-ddot carries 1/k_1^2 ~ 1e7: compare with that conditioning
-    np.testing.assert_allclose(Q, Qref, rtol=0, atol=1e7 * 1e-14 * np.abs(Qref).max())
+    # Conditioning at the singular sample.  Both paths take theta_1 from gamma = acos(E3 / rho)
+    # (eq. 8), and sin(gamma) is proportional to t1 = |n_1 . (e3 x u_1)|: an O(eps) rounding of
+    # E3 / rho moves theta_1 by O(eps / t1) rad, so t1 (computed from theta_1) changes by
+    # O(eps / t1), a relative change of O(eps / t1^2).  Q at that sample is dominated by powers of
+    # 1/k_1 = 1/(a t1) (theta-dot, theta-ddot, the W^-T solve), each carrying that relative
+    # error, so |Q - Qref| ~ C eps / t1^2 of the peak with C of order one (measured C = 0.16 at
+    # t1 = 5e-3 ... 2e-4 on this robot, i.e. the error scales as 1/t1^2 and not as cond, which
+    # grows only as 1/t1).  Allowed: C = 10.
+    t1 = np.abs(m["type1"]).min()
+    rel = 10 * np.finfo(float).eps / t1 ** 2            # 8.9e-9 at t1 = 5e-4
+    np.testing.assert_allclose(Q, Qref, rtol=0, atol=rel * np.abs(Qref).max())
 
 
 @pytest.mark.parametrize("tol", [0.3, 0.6])
@@ -302,24 +311,64 @@ def test_tolerance_trips_same_error(tol):
                      r.inverse_dynamics(pose, pd, pdd, check=False, backend="numpy"))
 
 
-def test_euler_singularity_flagged():
+def test_euler_singularity_named():
+    """Every kind within tolerance is named, Euler angles included, by both backends.
+
+    The Euler-angle singularity (cos(pitch) = 0) is in practice never the nearest one at a
+    reachable pose: cos(pitch) >= cos(tilt) = (R e3)_z, so it needs a nearly vertical platform,
+    far past a type I singularity (on a grid of tilted poses, pitch 0.5 to 1.5 rad, roll 0 and
+    +-0.3, five yaws, of the paper robot and 300 random robots, no reachable pose has
+    |cos(pitch)| below min(|type1|, |type2|)).  So a tolerance that flags it flags type I too:
+    the test checks that the message still names it, and that the kernel's cos(pitch) measure
+    and singular status agree with the reference.
+    """
+    p = ROBOTS["paper"]
+    tol = 0.99
+    pose = np.array(p.home, dtype=float)
+    pose[4] = 0.3                          # reachable tilt, cos(pitch) = 0.955 < tol
+    zero = np.zeros(6)
+    m = kinematics.singularity_measures(p, pose)
+    assert np.cos(0.3) < tol and m["euler"] == pytest.approx(np.cos(0.3), abs=1e-15)
+    ev = fast.evaluate(p, pose, zero, zero, tol=tol)
+    assert ev["euler"] == pytest.approx(np.cos(0.3), abs=1e-15) and ev["euler"] < tol
+    assert ev["status"] == fast.SINGULAR
+    r = Robot(p, singularity_tol=tol)
+    exc = _both(r, pose, zero, zero)
+    assert isinstance(exc, SingularityError)
+    assert "Euler-angle singularity: cos(pitch) = 0.955" in str(exc)
+    # below cos(pitch) the same pose is not Euler-singular
+    exc = _both(Robot(p, singularity_tol=0.9), pose, zero, zero)
+    assert "Euler-angle" not in str(exc)
+
+
+def test_type2_singularity_named():
+    """A tolerance between |det W| / b^3 and the other measures flags type II alone: the kernel's
+    type II check decides the status by itself, and the message names that kind only."""
     p = ROBOTS["paper"]
     pose = np.array(p.home, dtype=float)
-    pose[4] = np.pi / 2                    # cos(pitch) = 6e-17
-    ev = fast.evaluate(p, pose, np.zeros(6), np.zeros(6))
-    assert abs(ev["euler"]) < 1e-15
-    assert ev["status"] != 0               # unreachable or singular: the reference decides
-    with pytest.raises((SingularityError, UnreachableError)):
-        Robot(p).inverse_dynamics(pose, np.zeros(6), np.zeros(6))
+    pose[2] -= 0.28                        # low: |det W| / b^3 = 0.038, min |type1| = 0.099
+    zero = np.zeros(6)
+    m = kinematics.singularity_measures(p, pose)
+    t1, t2 = np.abs(m["type1"]).min(), abs(m["type2"])
+    assert 2 * t2 < t1 and t1 < m["euler"]
+    tol = float(np.sqrt(t1 * t2))          # t2 < tol < t1, cos(pitch)
+    assert fast.evaluate(p, pose, zero, zero, tol=t2 * 0.99)["status"] == 0
+    ev = fast.evaluate(p, pose, zero, zero, tol=tol)
+    assert ev["status"] == fast.SINGULAR and abs(ev["type2"]) == pytest.approx(t2, rel=1e-12)
+    exc = _both(Robot(p, singularity_tol=tol), pose, zero, zero)
+    assert isinstance(exc, SingularityError)
+    msg = str(exc)
+    assert f"type II (parallel) singularity: |det W| / b^3 = {t2:.3g}" in msg
+    assert "type I " not in msg and "Euler" not in msg
 
 
 def test_bad_backend_and_bad_shape():
     r = Robot.paper()
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown backend"):
         r.inverse_dynamics(r.home, np.zeros(6), np.zeros(6), backend="fortran")
-    # shapes that are not (..., 6): the reference path reports them (same error either way)
+    # shapes that are not (..., 6): a located InputError from either backend (not a crash)
     for backend in ("numba", "numpy"):
-        with pytest.raises(Exception):
+        with pytest.raises(InputError, match="shape"):
             r.inverse_dynamics(np.zeros(5), np.zeros(5), np.zeros(5), backend=backend)
 
 

@@ -370,6 +370,23 @@ def _rotation(cf, sf, ct, st, cp, sp):
 
 
 @_jit(inline="always")
+def _adjugate(w1x, w1y, w1z, w2x, w2y, w2z, w3x, w3y, w3z):
+    """Columns c12 = w_2 x w_3, c20 = w_3 x w_1, c01 = w_1 x w_2 of adj(W) (W^-1 = adj / det)
+    and det(W) = w_1 . c12, W with rows w_i: a 10-tuple."""
+    c12x = w2y * w3z - w2z * w3y
+    c12y = w2z * w3x - w2x * w3z
+    c12z = w2x * w3y - w2y * w3x
+    c20x = w3y * w1z - w3z * w1y
+    c20y = w3z * w1x - w3x * w1z
+    c20z = w3x * w1y - w3y * w1x
+    c01x = w1y * w2z - w1z * w2y
+    c01y = w1z * w2x - w1x * w2z
+    c01z = w1x * w2y - w1y * w2x
+    det = w1x * c12x + w1y * c12y + w1z * c12z
+    return c12x, c12y, c12z, c20x, c20y, c20z, c01x, c01y, c01z, det
+
+
+@_jit(inline="always")
 def _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22, Ox, Oy, Oz, Odx, Ody, Odz,
               xdd, ydd, zdd, g0, g1, g2, L1, L2, L3):
     """Q (6) and det(W) of a state: the carriages, piston and platform partials, the sum over
@@ -421,19 +438,8 @@ def _assemble(c, R00, R01, R02, R10, R11, R12, R20, R21, R22, Ox, Oy, Oz, Odx, O
     FOy = FOy + L1[13] + L2[13] + L3[13]
     FOz = FOz + L1[14] + L2[14] + L3[14]
     # chain rule through W Omega-dot = K theta-ddot - n_z z-ddot + ...: mu = W^-T dS/dOmega-dot
-    w1x, w1y, w1z = L1[6], L1[7], L1[8]
-    w2x, w2y, w2z = L2[6], L2[7], L2[8]
-    w3x, w3y, w3z = L3[6], L3[7], L3[8]
-    c12x = w2y * w3z - w2z * w3y
-    c12y = w2z * w3x - w2x * w3z
-    c12z = w2x * w3y - w2y * w3x
-    c20x = w3y * w1z - w3z * w1y
-    c20y = w3z * w1x - w3x * w1z
-    c20z = w3x * w1y - w3y * w1x
-    c01x = w1y * w2z - w1z * w2y
-    c01y = w1z * w2x - w1x * w2z
-    c01z = w1x * w2y - w1y * w2x
-    det = w1x * c12x + w1y * c12y + w1z * c12z
+    c12x, c12y, c12z, c20x, c20y, c20z, c01x, c01y, c01z, det = _adjugate(
+        L1[6], L1[7], L1[8], L2[6], L2[7], L2[8], L3[6], L3[7], L3[8])
     idet = 1.0 / det
     mu1 = (c12x * FOx + c12y * FOy + c12z * FOz) * idet
     mu2 = (c20x * FOx + c20y * FOy + c20z * FOz) * idet
@@ -673,26 +679,6 @@ def _leg_geometry(c, i, R00, R01, R10, R11, R20, R21, z, theta):
 
 
 @_jit(inline="always")
-def _adjugate(G1, G2, G3):
-    """Columns c12 = w_2 x w_3, c20 = w_3 x w_1, c01 = w_1 x w_2 of adj(W) (W^-1 = adj / det)
-    and det(W), W with rows w_i (from the :func:`_leg_geometry` tuples)."""
-    w1x, w1y, w1z = G1[10], G1[11], G1[12]
-    w2x, w2y, w2z = G2[10], G2[11], G2[12]
-    w3x, w3y, w3z = G3[10], G3[11], G3[12]
-    c12x = w2y * w3z - w2z * w3y
-    c12y = w2z * w3x - w2x * w3z
-    c12z = w2x * w3y - w2y * w3x
-    c20x = w3y * w1z - w3z * w1y
-    c20y = w3z * w1x - w3x * w1z
-    c20z = w3x * w1y - w3y * w1x
-    c01x = w1y * w2z - w1z * w2y
-    c01y = w1z * w2x - w1x * w2z
-    c01z = w1x * w2y - w1y * w2x
-    det = w1x * c12x + w1y * c12y + w1z * c12z
-    return c12x, c12y, c12z, c20x, c20y, c20z, c01x, c01y, c01z, det
-
-
-@_jit(inline="always")
 def _wsolve(A, b1, b2, b3):
     """x (3) with W x = b, A = :func:`_adjugate` (as kinematics._solve3)."""
     det = A[9]
@@ -812,7 +798,8 @@ def _joint_geometry(c, roll, pitch, yaw, z, th1, th2, th3):
     G1 = _leg_geometry(c, 0, R[0], R[1], R[3], R[4], R[6], R[7], z, th1)
     G2 = _leg_geometry(c, 1, R[0], R[1], R[3], R[4], R[6], R[7], z, th2)
     G3 = _leg_geometry(c, 2, R[0], R[1], R[3], R[4], R[6], R[7], z, th3)
-    return R, G1, G2, G3, _adjugate(G1, G2, G3), ct
+    A = _adjugate(G1[10], G1[11], G1[12], G2[10], G2[11], G2[12], G3[10], G3[11], G3[12])
+    return R, G1, G2, G3, A, ct
 
 
 @_jit(inline="always")

@@ -87,12 +87,22 @@ piece is about 0.9 h^2 m d^4q/dt^4 (measured on a single driven mass).  Index-3 
 carry round-off noise that grows like 1/h^2: the platform's orientation is fixed by the legs only
 to about 1e-15 (position round-off divided by the smallest singular value of the constraint
 Jacobian, about 0.02: the platform's yaw reaches it through the inclined legs), and that jitter
-is divided by beta h^2 in the angular acceleration and multiplied by the platform inertia.  Both
-were measured on 12 random robots and the paper's robot (0.3 s smooth 6-DOF motion, first
-0.8 s of the yaw test motion): at the default step 2e-4 s the worst sample is within 2.2e-6 of
+is divided by beta h^2 in the angular acceleration and multiplied by the platform inertia.
+:func:`step_refinement` shows both by halving the step.
+
+*Fixed step* (:func:`simulate`, :func:`compare`, :func:`actuator_forces` with ``step=None``:
+:data:`DEFAULT_STEP` = 2e-4 s).  Measured on 12 random robots and the paper's robot (0.3 s
+smooth 6-DOF motion, first 0.8 s of the yaw test motion): the worst sample is within 2.2e-6 of
 each actuator's peak, except one robot whose piston force peaks at only 4 N (8e-6); at 1e-4 s
 round-off dominates (up to 4e-5 on that robot), at 3.3e-4 s truncation (up to 5e-6).
-:func:`step_refinement` shows both by halving the step.
+
+*Step chosen per motion* (:func:`simulate_auto`, which ``pp3rss validate`` and ``pp3rss report``
+use through :func:`pp3rss.validation.run_engine` with ``step=None``): candidate steps
+:data:`AUTO_STEPS` = 1e-3, 5e-4, 2.5e-4 s, the step kept from Exudyn's own convergence (see
+there).  Measured on the six Table 1 motions at 1 kHz, the worst max |Q_exudyn - Q_ours| / peak
+over the loaded actuators is 8.65e-6 for the paper's robot (sway, tau_1, chosen step 1e-3 s)
+and 4.9e-6 for ``random_params(11)`` (heave, 5e-4 s); the paper robot's yaw-motion torque MSE
+is 8.7e-12 (N m)^2 (chosen step 2.5e-4 s), against 3.5e-5 (N m)^2 in the paper's Table 3.
 """
 from __future__ import annotations
 
@@ -639,17 +649,19 @@ def actuator_forces(params, t, pose, pose_dot, pose_ddot, step=None):
 
 # --- comparison helpers ---------------------------------------------------------------------------
 
-def _scales(peak):
-    """Per-actuator error scale: its peak |Q|, or - where that peak is zero to round-off (F_x, F_y
-    of a symmetric robot in pure yaw) - the largest peak of the same unit (forces, torques)."""
-    scale = peak.copy()
-    zero = np.zeros(6, dtype=bool)
-    for sl in (slice(0, 3), slice(3, 6)):
-        top = peak[sl].max()
-        z = peak[sl] <= 1e-9 * top
-        scale[sl] = np.where(z, top, peak[sl])
-        zero[sl] = z
-    return scale, zero
+def _scales(peak, floor=1e-9):
+    """Per-actuator error scale from the peaks |Q| (6,): (scale, zero), each (6,).
+
+    scale is the actuator's own peak, or - where that peak is at most ``floor`` times the
+    largest peak of the same unit (forces F_x..F_z, torques tau_1..3), flagged in ``zero`` (F_x,
+    F_y of a symmetric robot in pure yaw) - that largest peak; 1 where a whole unit is zero.
+    :func:`compare` and :func:`step_refinement` use floor 1e-9 (zero to round-off),
+    :func:`simulate_auto` 1e-6 (too small to judge Exudyn's convergence by)."""
+    peak = np.asarray(peak, dtype=float)
+    top = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
+    zero = peak <= floor * top
+    scale = np.where(zero, top, peak)
+    return np.where(scale > 0, scale, 1.0), zero
 
 
 def compare(params, t, pose, pose_dot, pose_ddot, step=None, result=None):
@@ -695,10 +707,7 @@ def simulate_auto(params, t, pose, pose_dot, pose_ddot, candidates=AUTO_STEPS):
     "wall_time": total [s]}.
     """
     runs = [simulate(params, t, pose, pose_dot, pose_ddot, step=h) for h in candidates]
-    peak = np.abs(runs[-1].Q).max(axis=0)
-    top = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
-    scale = np.where(peak > 1e-6 * top, peak, top)
-    scale = np.where(scale > 0, scale, 1.0)
+    scale, _ = _scales(np.abs(runs[-1].Q).max(axis=0), floor=1e-6)
     changes = np.array([(np.abs(a.Q - b.Q).max(axis=0) / scale).max()
                         for a, b in zip(runs[:-1], runs[1:])])
     k = len(runs) - 1
