@@ -657,11 +657,9 @@ def _scales(peak, floor=1e-9):
     F_y of a symmetric robot in pure yaw) - that largest peak; 1 where a whole unit is zero.
     :func:`compare` and :func:`step_refinement` use floor 1e-9 (zero to round-off),
     :func:`simulate_auto` 1e-6 (too small to judge Exudyn's convergence by)."""
-    peak = np.asarray(peak, dtype=float)
-    top = np.concatenate([np.full(3, peak[:3].max()), np.full(3, peak[3:].max())])
-    zero = peak <= floor * top
-    scale = np.where(zero, top, peak)
-    return np.where(scale > 0, scale, 1.0), zero
+    from ..validation import error_scales
+    scale, _, loaded = error_scales(peak, floor)
+    return np.where(scale > 0, scale, 1.0), ~loaded
 
 
 def compare(params, t, pose, pose_dot, pose_ddot, step=None, result=None):
