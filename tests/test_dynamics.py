@@ -10,6 +10,7 @@ import pytest
 import pp3rss
 from pp3rss import bodies, dynamics, kinematics
 from pp3rss.testing import random_params, smooth_motion
+from helpers import explicit_R  # noqa: E402  (the test-side rotation)
 
 EPS = np.finfo(float).eps
 
@@ -34,12 +35,6 @@ def vee(S):
     return np.array([A[2, 1], A[0, 2], A[1, 0]])
 
 
-def explicit_R(eta):
-    r, p, y = eta
-    Rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
-    Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
-    Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 ROBOTS = {"paper": pp3rss.Robot.paper().params,

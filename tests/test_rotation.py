@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from pp3rss.rotation import (euler_from_matrix, euler_rate_matrix, euler_rate_matrix_dot,
+from helpers import explicit_R  # noqa: E402  (the test-side rotation)
                              euler_rates_from_omega, omega_from_euler_rates, rotation_matrix,
                              wrap_near)
 
@@ -36,13 +37,6 @@ def d2(f, h):
                                   for j, c in _D2.items() if j)) / h ** 2
 
 
-def explicit_R(eta):
-    """Rz(yaw) Ry(pitch) Rx(roll) as a product of the three elementary rotations."""
-    r, p, y = eta
-    Rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
-    Ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
-    Rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 def vee(S):
