@@ -7,10 +7,10 @@ geometry only: it uses the robot's parameters and nothing of pp3rss's kinematics
 import numpy as np
 import pytest
 
+from helpers import explicit_R  # the test-side rotation
 import pp3rss
 from pp3rss import bodies, dynamics, kinematics
 from pp3rss.testing import random_params, smooth_motion
-from helpers import explicit_R  # noqa: E402  (the test-side rotation)
 
 EPS = np.finfo(float).eps
 

@@ -13,8 +13,8 @@ The tests use 1e-9 (25 x that bound; measured: 2.7e-11 for Omega-dot, 1e-12 for 
 import numpy as np
 import pytest
 
+from helpers import explicit_R  # the test-side rotation
 from pp3rss.rotation import (euler_from_matrix, euler_rate_matrix, euler_rate_matrix_dot,
-from helpers import explicit_R  # noqa: E402  (the test-side rotation)
                              euler_rates_from_omega, omega_from_euler_rates, rotation_matrix,
                              wrap_near)
 
