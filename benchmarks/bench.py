@@ -353,7 +353,6 @@ def main(argv=None):
     npin = 2_000 if quick else 5_000
     rep = 5 if quick else 20
 
-    rows = []          # (label, ours_sps, pin_sps, ratio text, target text, met)
 
     # correctness on the timed samples
     Q = robot.inverse_dynamics(pose, pd, pdd)

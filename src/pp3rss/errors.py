@@ -57,7 +57,7 @@ class MissingExtraError(Pp3rssError, ImportError):
 def describe_samples(index_tuples, time=None, limit=5):
     """Format batch indices (and times, if given) of offending samples for an error message."""
     parts = []
-    for k, idx in enumerate(index_tuples[:limit]):
+    for idx in index_tuples[:limit]:
         idx = tuple(int(i) for i in idx)
         label = f"sample {idx[0]}" if len(idx) == 1 else f"sample {idx}"
         if time is not None and len(idx) >= 1:

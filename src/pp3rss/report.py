@@ -229,7 +229,7 @@ def _write_markdown(out, robot, results, engines, versions, rate, summary):
         for name, (_, _, comps, _) in results.items():
             c = next(c for c in comps if c.engine == e)
             L.append(f"| {name} | MSE | " + " | ".join(_fmt(x) for x in c.mse) + " |")
-            L.append(f"| | max abs error | " + " | ".join(_fmt(x) for x in c.max_abs) + " |")
+            L.append("| | max abs error | " + " | ".join(_fmt(x) for x in c.max_abs) + " |")
             L.append("| | max error / peak | " + " | ".join(
                 "-" if not np.isfinite(x) else _fmt(x) for x in c.rel) + " |")
             L.append("| | max error / largest peak of its kind | " + " | ".join(
