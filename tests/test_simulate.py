@@ -168,3 +168,22 @@ def test_bad_simulation_inputs():
         simulate(robot, t, Qn, q0, np.zeros(6))
     with pytest.raises(InputError, match="initial q and q-dot"):
         simulate(robot, t, Q, q0, [np.nan] * 6)
+
+
+def test_round_trip_of_the_jerk_limited_yaw_test_motion():
+    """The Table 1 yaw motion with the S-curve profile (jerk 10 a_max per second), 1 kHz: the
+    forces are continuous, so linear interpolation leaves O(dt^2) and the pose comes back to
+    better than 1e-6 (measured 6.0e-7 rad, 4.8e-7 m).  With the default trapezoid the forces
+    jump between samples and the round trip is off by ~ a_max dt T (measured 6e-3 rad): that
+    is the sampling of the forces, not the model, and it shrinks with the sample interval."""
+    from pp3rss.motions import TABLE1, test_motion
+    robot = Robot.paper()
+    j = 10 * TABLE1["yaw"].a_max
+    m = test_motion("yaw", robot.home, rate=1000, profile="scurve", j_max=j)
+    act = actuator_motion(robot, m)
+    sim = simulate(robot, m.t, act.Q, act.q[0], act.qdot[0])
+    assert np.abs(sim.motion.pose - m.pose).max() < 1e-6
+    trap = test_motion("yaw", robot.home, rate=1000)
+    act = actuator_motion(robot, trap)
+    coarse = simulate(robot, trap.t, act.Q, act.q[0], act.qdot[0])
+    assert np.abs(coarse.motion.pose - trap.pose).max() > 1e-4
