@@ -70,6 +70,7 @@ except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
 #: status bits of a sample
 UNREACHABLE = 1
 SINGULAR = 2
+NONFINITE = 4
 #: status bit of a joint-space state: forward kinematics found no pose of the working mode
 NO_FK = 4
 
@@ -493,6 +494,8 @@ def _core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     if check and (abs(t1) < tol or abs(t2) < tol or abs(t3) < tol or abs(type2) < tol
                   or abs(ct) < tol):
         status |= SINGULAR
+    if not isfinite(Q0 + Q1 + Q2 + Q3 + Q4 + Q5):
+        status |= NONFINITE      # a NaN/inf input: the reference path names it
     return (status, Q0, Q1, Q2, Q3, Q4, Q5, t1, t2, t3, type2, ct,
             L1[1], L1[2], L2[1], L2[2], L3[1], L3[2])
 

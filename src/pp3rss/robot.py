@@ -161,13 +161,6 @@ class Robot:
         agrees with the numpy reference to round-off, and any unreachable or too-singular
         sample goes through the reference, which raises the located error.
         """
-        _check_shapes(pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
-        Q = self._inverse_dynamics(pose, pose_dot, pose_ddot, check, time, backend)
-        if not np.all(np.isfinite(Q)):
-            _check_finite(time, pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
-        return Q
-
-    def _inverse_dynamics(self, pose, pose_dot, pose_ddot, check, time, backend):
         backend = self.backend if backend is None else backend
         if backend != "numpy":
             fast = _fast_module()
@@ -182,10 +175,16 @@ class Robot:
             elif backend == "numba":
                 from .errors import MissingExtraError
                 raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
+        # the reference path; the compiled one flags bad shapes and non-finite results, so only
+        # here are the inputs checked, to name a bad argument instead of crashing or NaN
+        _check_shapes(pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
         q = self.inverse_kinematics(pose, time=time)
         if check:
             self.check_singularity(pose, q=q, time=time)
-        return dynamics.inverse_dynamics(self.params, pose, pose_dot, pose_ddot, q=q)
+        Q = dynamics.inverse_dynamics(self.params, pose, pose_dot, pose_ddot, q=q)
+        if not np.all(np.isfinite(Q)):
+            _check_finite(time, pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
+        return Q
 
     def inverse_dynamics_joint(self, pose, qdot, qddot, check=True):
         """Q (..., 6) from the configuration (pose (..., 6)) and joint rates (..., 6)."""
