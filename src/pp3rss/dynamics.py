@@ -47,19 +47,27 @@ def inverse_dynamics_joint(p, pose, qdot, qddot, q=None, gravity=None):
     return generalized_forces(p, state_from_joint(p, pose, qdot, qddot, q=q), gravity=gravity)
 
 
+def _stacked_forces(p, pose, q, qdot_rows, qddot_rows, gravity_rows, batch=()):
+    """Q (..., K, 6) of one configuration per sample at K rows of (qdot, qddot, gravity).
+
+    The configuration (pose, q) gets a row axis; qdot_rows (..., K, 6) or (K, 6), qddot_rows
+    (K, 6), gravity_rows (K, 3).  ``batch`` adds leading batch dimensions of other arguments.
+    """
+    pose = np.asarray(pose, dtype=float)
+    if q is None:
+        # IK before the rows are stacked, so errors name the caller's samples
+        q = inverse_kinematics(p, pose)
+    K = np.shape(qddot_rows)[-2]
+    shape = np.broadcast_shapes(pose.shape[:-1], np.shape(q)[:-1], np.shape(qdot_rows)[:-2],
+                                tuple(batch)) + (K, 6)
+    stack = lambda x: np.broadcast_to(np.asarray(x, dtype=float)[..., None, :], shape)  # noqa
+    return inverse_dynamics_joint(p, stack(pose), np.broadcast_to(qdot_rows, shape), qddot_rows,
+                                  q=stack(q), gravity=gravity_rows)
+
+
 def mass_matrix(p, pose, q=None):
     """M(q) (..., 6, 6): column j is Q at qddot = e_j, qdot = 0, g = 0."""
-    pose = np.asarray(pose, dtype=float)
-    eye = np.eye(6)
-    pose6 = pose[..., None, :]
-    if q is None:
-        # IK before the 6 columns are stacked, so errors name the caller's samples
-        q = inverse_kinematics(p, pose)
-    q6 = np.asarray(q)[..., None, :]
-    cols = inverse_dynamics_joint(p, np.broadcast_to(pose6, pose.shape[:-1] + (6, 6)),
-                                  np.zeros(6), eye,
-                                  q=np.broadcast_to(q6, pose.shape[:-1] + (6, 6)),
-                                  gravity=_ZERO_G)
+    cols = _stacked_forces(p, pose, q, np.zeros((6, 6)), np.eye(6), np.zeros((6, 3)))
     return np.swapaxes(cols, -1, -2)
 
 
@@ -79,22 +87,16 @@ def forward_dynamics(p, pose, qdot, Q, q=None):
     M and h come from one batched evaluation of the body functions: h at qddot = 0, and the
     columns of M at the unit accelerations with no velocity and no gravity.
     """
-    pose = np.asarray(pose, dtype=float)
-    if q is None:
-        q = inverse_kinematics(p, pose)
-    shape = np.broadcast_shapes(pose.shape, np.shape(qdot), np.shape(Q), np.shape(q))[:-1]
-    stack = lambda x: np.broadcast_to(np.asarray(x, dtype=float)[..., None, :],  # noqa: E731
-                                      shape + (7, 6))
-    qd7 = np.array(stack(qdot))
-    qd7[..., 1:, :] = 0.0
+    Q = np.asarray(Q, dtype=float)
+    qdot = np.asarray(qdot, dtype=float)
+    qd7 = np.zeros(qdot.shape[:-1] + (7, 6))
+    qd7[..., 0, :] = qdot
     g7 = np.zeros((7, 3))
     g7[0] = p.gravity
-    cols = inverse_dynamics_joint(p, stack(pose), qd7, np.concatenate([np.zeros((1, 6)),
-                                                                        np.eye(6)]),
-                                  q=stack(q), gravity=g7)
+    cols = _stacked_forces(p, pose, q, qd7, np.concatenate([np.zeros((1, 6)), np.eye(6)]), g7,
+                           batch=Q.shape[:-1])
     M = np.swapaxes(cols[..., 1:, :], -1, -2)
     h = cols[..., 0, :]
-    Q = np.asarray(Q, dtype=float)
     return np.linalg.solve(M, (Q - h)[..., None])[..., 0]
 
 
