@@ -563,7 +563,7 @@ def test_simulate_compiled_equals_numpy(seed, monkeypatch):
     pose, act = _round_trip_forces(robot, t, seed)
     sim = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])
     assert sim.stats["backend"] == "numba"
-    monkeypatch.setattr(simulate_module, "_fast_module", lambda: None)
+    monkeypatch.setattr(robot_module, "_fast_module", lambda: None)
     ref = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])
     assert ref.stats["backend"] == "numpy"
     assert sim.stats["steps"] == ref.stats["steps"]

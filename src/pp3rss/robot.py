@@ -53,6 +53,18 @@ def _fast_module():
     return _fast or None
 
 
+def backend_module(backend):
+    """The compiled module for ``backend`` ("auto", "numba" or "numpy"), or None for the numpy
+    reference ("numpy", or "auto" without numba); "numba" without numba is an error."""
+    if backend not in ("auto", "numba", "numpy"):
+        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
+    fast = None if backend == "numpy" else _fast_module()
+    if fast is None and backend == "numba":
+        from .errors import MissingExtraError
+        raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
+    return fast
+
+
 class Robot:
     """A PP-(3RSS-PS) robot.
 
@@ -161,20 +173,13 @@ class Robot:
         agrees with the numpy reference to round-off, and any unreachable or too-singular
         sample goes through the reference, which raises the located error.
         """
-        backend = self.backend if backend is None else backend
-        if backend != "numpy":
-            fast = _fast_module()
-            if fast is not None and backend in ("auto", "numba"):
-                Q = fast.inverse_dynamics(self.params, pose, pose_dot, pose_ddot,
-                                          tol=self.singularity_tol, check=check)
-                if Q is not None:
-                    return Q
-                # a flagged sample (or bad input): the reference below raises the exact error
-            elif backend not in ("auto", "numba"):
-                raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
-            elif backend == "numba":
-                from .errors import MissingExtraError
-                raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
+        fast = backend_module(self.backend if backend is None else backend)
+        if fast is not None:
+            Q = fast.inverse_dynamics(self.params, pose, pose_dot, pose_ddot,
+                                      tol=self.singularity_tol, check=check)
+            if Q is not None:
+                return Q
+            # a flagged sample (or bad input): the reference below raises the exact error
         # the reference path; the compiled one flags bad shapes and non-finite results, so only
         # here are the inputs checked, to name a bad argument instead of crashing or NaN
         _check_shapes(pose=pose, pose_dot=pose_dot, pose_ddot=pose_ddot)

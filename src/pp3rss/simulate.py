@@ -23,8 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics, kinematics
-from .errors import (ConvergenceError, InputError, MissingExtraError, Pp3rssError,
-                     SingularityError)
+from .errors import ConvergenceError, InputError, Pp3rssError, SingularityError
 from .motions import Motion
 
 
@@ -42,12 +41,6 @@ class Simulation:
     qddot: np.ndarray
     motion: Motion
     stats: dict
-
-
-def _fast_module():
-    """The compiled kernels (:mod:`pp3rss.fast`), imported on first use; None without numba."""
-    from .robot import _fast_module as fast_module
-    return fast_module()
 
 
 class _Model:
@@ -198,13 +191,9 @@ class _CompiledModel(_Model):
 
 def _model(robot, pose0, tol, backend):
     """The compiled model if ``backend`` allows it and numba imports, else the numpy one."""
-    backend = getattr(robot, "backend", "auto") if backend is None else backend
-    if backend not in ("auto", "numba", "numpy"):
-        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
-    fast = None if backend == "numpy" else _fast_module()
+    from .robot import backend_module
+    fast = backend_module(getattr(robot, "backend", "auto") if backend is None else backend)
     if fast is None:
-        if backend == "numba":
-            raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
         return _Model(robot, pose0, tol)
     return _CompiledModel(robot, pose0, tol, fast)
 
