@@ -105,23 +105,34 @@ def test_an_exact_type2_singularity_is_named(name):
     assert m["type2"] == 0.0 and np.all(np.abs(m["type1"]) > 0.1)
     v = np.full(6, 0.1)
     call = dict(CALLS)[name]
-    if name.startswith("inverse_dynamics"):
-        call = {"inverse_dynamics (numba)": lambda r, x, v, q: r.inverse_dynamics(
-                    x, v, v, check=False),
-                "inverse_dynamics (numpy)": lambda r, x, v, q: r.inverse_dynamics(
-                    x, v, v, check=False, backend="numpy"),
-                "inverse_dynamics_joint": lambda r, x, v, q: r.inverse_dynamics_joint(
-                    x, v, v, check=False)}[name]
-    if name == "forward_dynamics":
-        call = lambda r, x, v, q: r.forward_dynamics(q, v, v, guess=x)  # noqa: E731
+    unchecked = {
+        "inverse_dynamics (numba)": lambda r, x, v, q: r.inverse_dynamics(x, v, v, check=False),
+        "inverse_dynamics (numpy)": lambda r, x, v, q: r.inverse_dynamics(
+            x, v, v, check=False, backend="numpy"),
+        "inverse_dynamics_joint": lambda r, x, v, q: r.inverse_dynamics_joint(x, v, v,
+                                                                              check=False),
+        "forward_dynamics": lambda r, x, v, q: r.forward_dynamics(q, v, v, guess=x,
+                                                                  check=False),
+        "jacobian": lambda r, x, v, q: r.jacobian(x, check=False),
+        "task_rates": lambda r, x, v, q: np.concatenate(r.task_rates(x, v, v, check=False)),
+        "mass_matrix": lambda r, x, v, q: r.mass_matrix(x, check=False),
+        "bias_forces": lambda r, x, v, q: r.bias_forces(x, v, check=False),
+        "gravity_forces": lambda r, x, v, q: r.gravity_forces(x, check=False)}[name]
+    # checked (the default): too close to a singularity, before any arithmetic
+    if not name.startswith("inverse_dynamics") and name != "forward_dynamics":
+        with pytest.raises(SingularityError, match=r"too close to a singularity at the "
+                                                   r"state: type II \(parallel\)"):
+            call(robot, pose, v, q)
+    # unchecked: the non-finite result is named as a singular configuration
     with pytest.raises(SingularityError, match=r"not finite at the state, a singular "
                                                r"configuration: type II \(parallel\)"):
-        call(robot, pose, v, q)
+        unchecked(robot, pose, v, q)
     # in a batch the sample is named
     poses = np.stack([robot.home, pose, robot.home])
     if name == "jacobian":
-        with pytest.raises(SingularityError, match=r"the Jacobian: not finite at sample 1, a singular"):
-            robot.jacobian(poses)
+        with pytest.raises(SingularityError, match=r"the Jacobian: not finite at sample 1, a "
+                                                   r"singular"):
+            robot.jacobian(poses, check=False)
         J = robot.jacobian(poses[[0, 2]])
         assert np.all(np.isfinite(J))
 
@@ -155,3 +166,100 @@ def test_robot_errors_are_project_errors():
     """Every error above is a Pp3rssError (the CLI prints those on one line)."""
     for cls in (InputError, SingularityError):
         assert issubclass(cls, pp3rss.Pp3rssError)
+
+
+# --- a singular but finite configuration (issue 8, defect 4: finite nonsense) -----------------
+
+def _near_type2(level=1e-13):
+    """The paper robot in working mode [1, 1, -1] at a pose with |det W| / b^3 below level,
+    found by bisection on the pitch from a pose a review found (|det W| / b^3 = 3e-9 there):
+    reachable, with type I and Euler measures far from 0.  There W^-1 and k^-1 give finite
+    numbers of 1e20 .. 1e60 that mean nothing."""
+    r0 = Robot.paper()
+    robot = Robot(r0.params.replace(branches=[1, 1, -1]))
+    x = np.array([0.0, 0.0, 0.57528193, -0.30020097, -0.35873229, 1.25262048])
+
+    def det(pitch):
+        y = x.copy()
+        y[4] = pitch
+        return float(robot.singularity_measures(y)["type2"])
+    lo, hi = x[4] - 1e-4, x[4] + 1e-4
+    assert np.sign(det(lo)) != np.sign(det(hi))
+    while abs(det(0.5 * (lo + hi))) > level:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if np.sign(det(mid)) == np.sign(det(lo)) else (lo, mid)
+    x[4] = 0.5 * (lo + hi)
+    m = robot.singularity_measures(x)
+    assert abs(m["type2"]) <= level and np.all(np.abs(m["type1"]) > 0.1) and m["euler"] > 0.9
+    return robot, x
+
+
+#: every Robot method that maps through W^-1, k_i^-1 or E^-1, called at (robot, pose, q, v)
+NEAR_CALLS = [
+    ("mass_matrix", lambda r, x, q, v, **k: r.mass_matrix(x, **k)),
+    ("bias_forces", lambda r, x, q, v, **k: r.bias_forces(x, v, **k)),
+    ("gravity_forces", lambda r, x, q, v, **k: r.gravity_forces(x, **k)),
+    ("forward_dynamics", lambda r, x, q, v, **k: r.forward_dynamics(q, v, v, guess=x, **k)),
+    ("jacobian", lambda r, x, q, v, **k: r.jacobian(x, **k)),
+    ("joint_rates", lambda r, x, q, v, **k: np.concatenate(r.joint_rates(x, v, v, **k))),
+    ("task_rates", lambda r, x, q, v, **k: np.concatenate(r.task_rates(x, v, v, **k))),
+    ("energy", lambda r, x, q, v, **k: np.array(r.energy(x, v, **k))),
+    ("state", lambda r, x, q, v, **k: r.state(x, v, v, **k).qd),
+    ("joint_state", lambda r, x, q, v, **k: r.joint_state(x, v, v, **k).Omega),
+    ("inverse_dynamics_joint", lambda r, x, q, v, **k: r.inverse_dynamics_joint(x, v, v, **k)),
+    ("inverse_dynamics", lambda r, x, q, v, **k: r.inverse_dynamics(x, v, v, **k)),
+]
+
+
+@pytest.mark.parametrize("name, call", NEAR_CALLS, ids=[c[0] for c in NEAR_CALLS])
+def test_a_singular_finite_configuration_raises_unless_check_false(name, call):
+    """At |det W| / b^3 < 1e-13 (finite results: M up to ~1e34) every method raises the
+    located SingularityError with the robot's tolerance, in a batch naming the sample;
+    check=False answers finite numbers (for users who study singularities) that blow up
+    against the ordinary state's."""
+    robot, x = _near_type2()
+    q = robot.inverse_kinematics(x)
+    v = np.full(6, 0.1)
+    with pytest.raises(SingularityError, match=r"too close to a singularity at the state: "
+                                               r"type II \(parallel\).*tolerance 0\.001"):
+        call(robot, x, q, v)
+    xs = np.stack([robot.home, x])
+    qs = robot.inverse_kinematics(xs)
+    if name != "forward_dynamics":
+        with pytest.raises(SingularityError, match=r"at sample 1\b"):
+            call(robot, xs, qs, v)
+    if name == "forward_dynamics":
+        # M is numerically singular there (its solve overflows): unchecked, that is the
+        # located "not finite" error; a pose at |det W| / b^3 ~ 1e-7 still answers
+        with pytest.raises(SingularityError, match=r"not finite at the state, a singular "
+                                                   r"configuration: type II"):
+            call(robot, x, q, v, check=False)
+        robot, x = _near_type2(1e-7)
+        q = robot.inverse_kinematics(x)
+        with pytest.raises(SingularityError, match=r"too close to a singularity"):
+            call(robot, x, q, v)
+    out = call(robot, x, q, v, check=False)
+    ordinary = call(robot, robot.home, robot.inverse_kinematics(robot.home), v, check=False)
+    assert np.all(np.isfinite(out)) and np.all(np.isfinite(ordinary))
+    if name in ("mass_matrix", "jacobian", "task_rates", "joint_state"):
+        # these solve with W: |det W| ~ 1e-13 blows them up (the task -> joint rates divide by
+        # k_i only, which is far from 0 here, so joint_rates and state stay ordinary)
+        assert np.abs(out).max() > 1e6 * np.abs(ordinary).max()
+    # a looser tolerance than the distance lets it pass
+    loose = Robot(robot.params, singularity_tol=0.0)
+    assert np.all(np.isfinite(call(loose, x, q, v)))
+
+
+@pytest.mark.parametrize("name", ["joint_rates", "task_rates", "inverse_dynamics (numba)",
+                                  "inverse_dynamics (numpy)", "inverse_dynamics_joint",
+                                  "bias_forces", "forward_dynamics", "energy"])
+def test_rates_of_another_batch_shape_are_named(name):
+    """Poses of batch (4,) with rates of batch (3,) raise InputError naming both arguments
+    and their shapes (a bare numpy ValueError before)."""
+    call = dict(CALLS)[name]
+    x = np.tile(HOME, (4, 1))
+    q = np.tile(Q_HOME, (4, 1))
+    v = np.full((3, 6), 0.1)
+    with pytest.raises(InputError, match=r"the batch shapes of .*\(4, 6\).*\(3, 6\).* do not "
+                                         r"broadcast together"):
+        call(ROBOT, x, v, q)

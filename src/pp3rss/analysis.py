@@ -12,7 +12,10 @@ from .trajectory import Motion
 class ActuatorMotion:
     """Actuator positions, rates, accelerations and forces along a motion.
 
-    t (N,) [s]; q, qdot, qddot (N, 6) [m, rad; m/s, rad/s; m/s^2, rad/s^2]; Q (N, 6) [N, N m].
+    t (N,) [s]; q, qdot, qddot (N, 6) [m, rad; m/s, rad/s; m/s^2, rad/s^2]; Q (N, 6) [N, N m];
+    measures : None, or (from the compiled kernel, :func:`actuator_motion` with ``measures``)
+    the singularity measures and reach margins of every sample, as
+    :func:`pp3rss.fast.joint_motion` gives them.
     """
 
     t: np.ndarray
@@ -21,6 +24,7 @@ class ActuatorMotion:
     qddot: np.ndarray
     Q: np.ndarray
     name: str = ""
+    measures: dict = None
 
     @property
     def power(self):
@@ -28,15 +32,17 @@ class ActuatorMotion:
         return self.Q * self.qdot
 
 
-def _compiled_motion(robot, motion, theta_ref, backend):
-    """(q, qdot, qddot, Q) by the compiled kernel (:func:`pp3rss.fast.joint_motion`), or None
-    where it is not available or flags a sample (the reference then names the error)."""
+def _compiled_motion(robot, motion, theta_ref, backend, measures=False):
+    """(q, qdot, qddot, Q) (and with ``measures`` the measures dict) by the compiled kernel
+    (:func:`pp3rss.fast.joint_motion`), or None where it is not available or flags a sample
+    (the reference then names the error)."""
     from .robot import backend_module
     fast = backend_module(robot.backend if backend is None else backend)
     if fast is None:
         return None
     return fast.joint_motion(robot.params, motion.pose, motion.pose_dot, motion.pose_ddot,
-                             tol=robot.singularity_tol, check=True, theta_ref=theta_ref)
+                             tol=robot.singularity_tol, check=True, theta_ref=theta_ref,
+                             measures=measures)
 
 
 def _reference_motion(robot, motion, branches=None, theta_ref=None):
@@ -72,15 +78,20 @@ def joint_motion(robot, motion: Motion, branches=None, theta_ref=None, backend=N
     return _reference_motion(robot, motion, branches, theta_ref)[:3]
 
 
-def actuator_motion(robot, motion: Motion, theta_ref=None, backend=None) -> ActuatorMotion:
+def actuator_motion(robot, motion: Motion, theta_ref=None, backend=None,
+                    measures=False) -> ActuatorMotion:
     """Inverse kinematics (continuous theta_i) and Gibbs-Appell inverse dynamics of a motion.
 
     One backend for every command (``dynamics``, ``report``, ``peaks``, ``validate``): the
     compiled kernel (:func:`pp3rss.fast.joint_motion`) where numba imports (``backend`` None
     follows ``robot.backend``), with the numpy reference as the fallback, which also raises the
-    located error of any flagged sample.  Both agree to round-off.
+    located error of any flagged sample.  Both agree to round-off.  With ``measures`` the
+    compiled path also fills :attr:`ActuatorMotion.measures` (the reference leaves it None).
     """
-    r = _compiled_motion(robot, motion, theta_ref, backend)
+    r = _compiled_motion(robot, motion, theta_ref, backend, measures)
+    meas = None
+    if r is not None and measures:
+        r, meas = r[:4], r[4]
     if r is None:
         from .dynamics import generalized_forces
         from .robot import answer
@@ -90,7 +101,7 @@ def actuator_motion(robot, motion: Motion, theta_ref=None, backend=None) -> Actu
         r = q, qd, qdd, answer(robot.params, "the inverse dynamics", Q, motion.pose, q, motion.t,
                                pose=motion.pose, pose_dot=motion.pose_dot,
                                pose_ddot=motion.pose_ddot)
-    return ActuatorMotion(motion.t, *r, name=motion.name)
+    return ActuatorMotion(motion.t, *r, name=motion.name, measures=meas)
 
 
 def motion_from_joints(robot, t, q, qdot=None, qddot=None, guess=None, branches=None,

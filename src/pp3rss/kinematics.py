@@ -222,10 +222,18 @@ def inverse_kinematics(p, pose, branches=None, theta_ref=None, continuous=False,
 
 def continuous_angles(theta, theta_ref=None):
     """Angles theta (N, ..., 3) [rad] along a motion (axis 0 is time) without 2 pi jumps
-    (``np.unwrap``), shifted by a whole number of turns so that the first sample is the
+    (as ``np.unwrap``: where a sample differs from the previous one by more than pi, the whole
+    turns of that step are removed; here as an integer count of turns, which is exact and
+    cheaper), shifted by a whole number of turns so that the first sample is the
     2 pi-equivalent nearest to ``theta_ref`` (..., 3) (default 0): unlimited yaw gives steadily
     growing theta_i."""
-    theta = np.unwrap(np.asarray(theta, dtype=float), axis=0)
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape[0] > 1:
+        d = np.diff(theta, axis=0)
+        jump = np.abs(d) > np.pi
+        if np.any(jump):
+            turns = np.cumsum(np.where(jump, np.round(d / (2.0 * np.pi)), 0.0), axis=0)
+            theta = np.concatenate([theta[:1], theta[1:] - (2.0 * np.pi) * turns])
     ref = 0.0 if theta_ref is None else np.asarray(theta_ref, dtype=float)
     return theta + (wrap_near(theta[:1], ref) - theta[:1])
 

@@ -20,8 +20,8 @@ import numpy as np
 from . import kinematics
 from .analysis import ActuatorMotion
 from .errors import Pp3rssError
-from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, TableWriter, actuator_block,
-                 actuator_columns, iter_motion)
+from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
+                 JOINT_DOT_COLUMNS, TableWriter, actuator_block, actuator_columns, iter_motion)
 from .trajectory import Motion
 
 
@@ -51,22 +51,23 @@ def pieces_of(source, rows=CHUNK_ROWS, check=True):
     yield from iter_motion(source, rows=rows, check=check)
 
 
-def actuators_of(robot, m, theta_ref=None) -> ActuatorMotion:
+def actuators_of(robot, m, theta_ref=None, measures=False) -> ActuatorMotion:
     """Actuator positions, rates, accelerations and forces along a motion (piece) ``m``:
     :func:`pp3rss.analysis.actuator_motion` (one compiled kernel for q with theta_i continuous
     in time, the first sample's theta_i nearest to ``theta_ref`` (3,) [rad] (the previous
-    piece's last), q-dot, q-ddot and Q; reach and singularity checked, located errors)."""
+    piece's last), q-dot, q-ddot and Q; reach and singularity checked, located errors; with
+    ``measures`` the kernel's singularity measures and reach margins too)."""
     from .analysis import actuator_motion
-    return actuator_motion(robot, m, theta_ref=theta_ref)
+    return actuator_motion(robot, m, theta_ref=theta_ref, measures=measures)
 
 
-def iter_actuators(robot, pieces):
+def iter_actuators(robot, pieces, measures=False):
     """(motion piece, :class:`ActuatorMotion` piece) for consecutive motion pieces; errors
     name the sample by its index in the whole motion."""
     offset, theta_ref = 0, None
     for m in pieces:
         try:
-            act = actuators_of(robot, m, theta_ref)
+            act = actuators_of(robot, m, theta_ref, measures)
         except Pp3rssError as exc:
             raise _relocate(exc, offset) from None
         theta_ref = act.q[-1, 3:6]
@@ -112,12 +113,16 @@ def _prefetch(iterable, depth=2):
 
 
 def _warm_up(robot):
-    """Load the compiled kernels in the background while the first chunk is read."""
+    """Load the compiled kernel the chunks use (:func:`pp3rss.fast.joint_motion`) in the
+    background while the first chunk is read."""
     def run():
         try:
-            h = np.asarray(robot.home, dtype=float)
-            robot.inverse_dynamics(np.tile(h, (2, 1)), np.zeros((2, 6)), np.zeros((2, 6)),
-                                   check=False)
+            from .robot import backend_module
+            fast = backend_module(robot.backend)
+            if fast is not None:
+                h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
+                fast.joint_motion(robot.params, h, np.zeros((2, 6)), np.zeros((2, 6)),
+                                  tol=robot.singularity_tol, check=False)
         except Exception:       # the real call reports any problem
             pass
     th = threading.Thread(target=run, daemon=True)
@@ -158,29 +163,17 @@ class _BackgroundWriter:
             raise self.error
 
 
-def dynamics_file(robot, motion, out, rows=CHUNK_ROWS, sizing=None):
-    """Inverse dynamics of a motion file into an actuator file, chunk by chunk.
-
-    motion : motion file path (``-`` standard input) or a :class:`Motion`; out : actuator file
-    (``-`` standard output; ``.parquet`` for Parquet), with the motor columns of the driven
-    actuators when the robot has drives (:func:`pp3rss.io.actuator_columns`).  The output appears only if the whole
-    motion succeeds (atomic).  ``sizing`` : an optional :class:`SizingAccumulator` fed with
-    every chunk.  Returns dict(samples, duration [s], wall [s]).
-    """
-    wall = _time.perf_counter()
-    _warm_up(robot)
-    n, t0, t1 = 0, None, None
-    p = robot.params
-    with TableWriter(out, actuator_columns(p)) as w:
+def _stream(out, columns, blocks):
+    """Write the row blocks (n, len(columns)) of the iterable ``blocks`` to ``out`` through a
+    background writer (atomic: the file appears only if every block is written).  Returns the
+    number of rows."""
+    n = 0
+    with TableWriter(out, columns) as w:
         bg = _BackgroundWriter(w)
         try:
-            for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows))):
-                bg.put(actuator_block(act.t, act.q, act.qdot, act.qddot, act.Q, p))
-                if sizing is not None:
-                    sizing.update(robot, m, act)
-                n += act.t.size
-                t0 = act.t[0] if t0 is None else t0
-                t1 = act.t[-1]
+            for block in blocks:
+                bg.put(block)
+                n += block.shape[0]
         except BaseException:
             try:
                 bg.close()
@@ -188,7 +181,72 @@ def dynamics_file(robot, motion, out, rows=CHUNK_ROWS, sizing=None):
                 pass
             raise
         bg.close()
-    return {"samples": n, "duration": float(t1 - t0), "wall": _time.perf_counter() - wall}
+    return n
+
+
+def dynamics_file(robot, motion, out, rows=CHUNK_ROWS, sizing=None):
+    """Inverse dynamics of a motion file into an actuator file, chunk by chunk.
+
+    motion : motion file path (``-`` standard input) or a :class:`Motion`; out : actuator file
+    (``-`` standard output; ``.parquet`` for Parquet), with the motor columns of the driven
+    actuators when the robot has drives (:func:`pp3rss.io.actuator_columns`).  The output
+    appears only if the whole motion succeeds (atomic; on standard output the rows of the
+    chunks before a failing one have already been sent).  ``sizing`` : an optional
+    :class:`SizingAccumulator` fed with every chunk.  Returns dict(samples, duration [s],
+    wall [s]).
+    """
+    wall = _time.perf_counter()
+    _warm_up(robot)
+    span = [None, None]
+    p = robot.params
+
+    def blocks():
+        for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows)),
+                                     measures=sizing is not None):
+            if sizing is not None:
+                sizing.update(robot, m, act)
+            span[0] = act.t[0] if span[0] is None else span[0]
+            span[1] = act.t[-1]
+            yield actuator_block(act.t, act.q, act.qdot, act.qddot, act.Q, p)
+
+    n = _stream(out, actuator_columns(p), blocks())
+    return {"samples": n, "duration": float(span[1] - span[0]),
+            "wall": _time.perf_counter() - wall}
+
+
+def joints_file(robot, motion, out, branches=None, rows=CHUNK_ROWS):
+    """Inverse kinematics of a motion file into a joint file (t, q, q-dot, q-ddot: the
+    actuator-file columns without forces), chunk by chunk, theta_i continuous across chunks.
+
+    motion : motion file path (``-`` standard input) or a :class:`Motion`; out : joint file
+    (``-`` standard output, ``.parquet`` for Parquet); branches : working mode (3,) (default
+    the robot's: the compiled kernel; another mode goes through the numpy reference).  Memory
+    is that of a few chunks; the output appears only if the whole motion succeeds (atomic).
+    Returns dict(samples, duration [s], wall [s]).
+    """
+    from .analysis import joint_motion
+    wall = _time.perf_counter()
+    own = branches is None or np.array_equal(np.asarray(branches, float), robot.params.branches)
+    if own:
+        _warm_up(robot)
+    span = [None, None]
+
+    def blocks():
+        offset, theta_ref = 0, None
+        for m in _prefetch(pieces_of(motion, rows)):
+            try:
+                q, qd, qdd = joint_motion(robot, m, branches=branches, theta_ref=theta_ref)
+            except Pp3rssError as exc:
+                raise _relocate(exc, offset) from None
+            theta_ref = q[-1, 3:6]
+            offset += m.t.size
+            span[0] = m.t[0] if span[0] is None else span[0]
+            span[1] = m.t[-1]
+            yield np.column_stack([m.t, q, qd, qdd])
+
+    n = _stream(out, ["t"] + JOINT_COLUMNS + JOINT_DOT_COLUMNS + JOINT_DDOT_COLUMNS, blocks())
+    return {"samples": n, "duration": float(span[1] - span[0]),
+            "wall": _time.perf_counter() - wall}
 
 
 # --- sizing -------------------------------------------------------------------------------------
@@ -244,13 +302,16 @@ class SizingAccumulator:
             p = robot.params
             self.motors.update(t, motor_speed(p, act.qdot),
                                motor_torque(p, act.qdot, act.qddot, Q))
-        meas = kinematics.singularity_measures(robot.params, m.pose, act.q)
+        meas = act.measures         # the compiled kernel's, or the numpy reference's
+        if meas is None:
+            meas = kinematics.singularity_measures(robot.params, m.pose, act.q)
+            meas["reach"] = kinematics.leg_reach(robot.params, m.pose)["margin"]
         for i in range(3):
             self._min(f"type1 {i + 1}", np.abs(meas["type1"][:, i]), t)
         self._min("type2", np.abs(meas["type2"]), t)
         self._min("euler", np.abs(meas["euler"]), t)
         self._min("cond", meas["cond"], t, largest=True)
-        reach = kinematics.leg_reach(robot.params, m.pose)["margin"]
+        reach = meas["reach"]
         for i in range(3):
             self._min(f"reach {i + 1}", reach[:, i], t)
 
@@ -284,7 +345,7 @@ def sizing_of(robot, motion, rows=CHUNK_ROWS):
     chunks (bounded memory)."""
     acc = SizingAccumulator(robot.params)
     _warm_up(robot)
-    for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows))):
+    for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows)), measures=True):
         acc.update(robot, m, act)
     return acc.result()
 

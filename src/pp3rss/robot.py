@@ -13,8 +13,9 @@ _fast = None   # pp3rss.fast once imported, False if numba is unavailable
 
 
 def _check_shapes(**arrays):
-    """Each argument must broadcast as (..., 6) (a configuration, pose or q, must be (..., 6));
-    raise :class:`InputError` naming it."""
+    """Each argument must broadcast as (..., 6) (a configuration, pose or q, must be (..., 6))
+    and all must broadcast together; raise :class:`InputError` naming them and their
+    shapes."""
     for name, a in arrays.items():
         shape = np.shape(a)
         if name in ("pose", "q"):
@@ -23,6 +24,15 @@ def _check_shapes(**arrays):
             ok = len(shape) == 0 or shape[-1] in (1, 6)
         if not ok:
             raise InputError(f"{name} must have shape (..., 6), got shape {shape}")
+    shapes = {name: np.shape(a) for name, a in arrays.items()}
+    if len(shapes) > 1:
+        try:
+            np.broadcast_shapes(*shapes.values())
+        except ValueError:
+            raise InputError("the batch shapes of " + ", ".join(
+                f"{n} {s}" for n, s in shapes.items()) + " do not broadcast together (give "
+                "the same leading dimensions, or 1 where one value serves every sample)") \
+                from None
 
 
 def _check_finite(time=None, **arrays):
@@ -154,7 +164,13 @@ class Robot:
     #
     # Every method checks its arguments (shape (..., 6), finite: InputError naming the argument,
     # sample and component) and answers finite numbers or raises the located error (see
-    # :func:`answer`): no NaN is ever returned silently.
+    # :func:`answer`): no NaN is ever returned silently.  Every method that maps through W^-1,
+    # k_i^-1 or E^-1 (the Jacobian, rates, mass matrix, bias and gravity forces, forward
+    # dynamics, energies, states) takes ``check=True``: configurations within
+    # ``singularity_tol`` of a type I, type II or Euler-angle singularity raise
+    # :class:`~pp3rss.errors.SingularityError` naming the sample and the kind (there the
+    # results are finite but meaningless, e.g. M with entries of 1e34); ``check=False``
+    # answers anyway (for studying singularities) and still never returns NaN silently.
 
     @property
     def home(self):
@@ -196,12 +212,20 @@ class Robot:
         self._inputs(pose=pose)
         return kinematics.reach_margin(self.params, pose)
 
+    def _singular(self, check, pose, q, time=None):
+        """With ``check``: raise the located SingularityError for configurations (pose, q)
+        within ``singularity_tol`` of a singularity (:meth:`check_singularity`)."""
+        if check:
+            self.check_singularity(pose, q=q, time=time)
+
     @_quiet
-    def jacobian(self, pose, branches=None, time=None):
+    def jacobian(self, pose, branches=None, time=None, check=True):
         """J (..., 6, 6) with [x-dot, y-dot, z-dot, Omega] = J q-dot (eqs. 9-11), in the working
         mode ``branches`` (default the robot's).  Raises :class:`SingularityError` at a type II
-        singularity (J2 singular), naming the sample."""
+        singularity (J2 singular), naming the sample, and with ``check`` within
+        ``singularity_tol`` of any singularity."""
         q = self.inverse_kinematics(pose, branches=branches, time=time)
+        self._singular(check, pose, q, time)
         J1, J2 = kinematics.jacobian_matrices(self.params, pose, q=q)
         singular = np.linalg.det(J2) == 0          # LU with a zero pivot: solve would raise
         J = np.linalg.solve(np.where(singular[..., None, None], np.eye(6), J2), J1)
@@ -220,36 +244,43 @@ class Robot:
         return kinematics.singularity_measures(self.params, pose, q)
 
     @_quiet
-    def joint_rates(self, pose, pose_dot, pose_ddot, time=None):
-        """(q, qdot, qddot), each (..., 6), of a platform motion (eqs. 9-13)."""
-        s = self.state(pose, pose_dot, pose_ddot, time=time)
+    def joint_rates(self, pose, pose_dot, pose_ddot, time=None, check=True):
+        """(q, qdot, qddot), each (..., 6), of a platform motion (eqs. 9-13); ``check`` as
+        :meth:`state`."""
+        s = self.state(pose, pose_dot, pose_ddot, time=time, check=check)
         return s.q, s.qd, s.qdd
 
     @_quiet
-    def task_rates(self, pose, qdot, qddot, time=None):
-        """(pose_dot, pose_ddot) (..., 6) in Euler-angle rates from joint rates at a pose."""
-        s = self.joint_state(pose, qdot, qddot, time=time)
+    def task_rates(self, pose, qdot, qddot, time=None, check=True):
+        """(pose_dot, pose_ddot) (..., 6) in Euler-angle rates from joint rates at a pose;
+        ``check`` as :meth:`state`."""
+        s = self.joint_state(pose, qdot, qddot, time=time, check=check)
         out = kinematics.task_rates(s)
         answer(self.params, "the Euler-angle rates", np.concatenate(out, axis=-1), pose, s.q,
                time, pose=pose, qdot=qdot, qddot=qddot)
         return out
 
-    def state(self, pose, pose_dot, pose_ddot, time=None):
-        """Motion of every body (:class:`pp3rss.kinematics.State`) from a platform motion."""
+    def state(self, pose, pose_dot, pose_ddot, time=None, check=True):
+        """Motion of every body (:class:`pp3rss.kinematics.State`) from a platform motion.
+        With ``check``, configurations within ``singularity_tol`` of a singularity raise
+        :class:`SingularityError` naming the sample (the rates divide by k_i and solve with
+        W)."""
         return self._state(kinematics.state_from_task, "the joint rates", ("qd", "qdd"), time,
-                           pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
+                           check, pose, pose_dot=pose_dot, pose_ddot=pose_ddot)
 
-    def joint_state(self, pose, qdot, qddot, time=None):
-        """Motion of every body from the configuration (pose) and joint rates."""
+    def joint_state(self, pose, qdot, qddot, time=None, check=True):
+        """Motion of every body from the configuration (pose) and joint rates; ``check`` as
+        :meth:`state`."""
         return self._state(kinematics.state_from_joint, "the platform's angular velocity",
-                           ("Omega", "Omega_dot"), time, pose, qdot=qdot, qddot=qddot)
+                           ("Omega", "Omega_dot"), time, check, pose, qdot=qdot, qddot=qddot)
 
     @_quiet
-    def _state(self, build, what, fields, time, pose, **rates):
+    def _state(self, build, what, fields, time, check, pose, **rates):
         """A :class:`~pp3rss.kinematics.State` by ``build`` (state_from_task or _joint) from the
         pose and two rates, checked: its ``fields`` must come out finite (:func:`answer`)."""
         self._inputs(time, pose=pose, **rates)
         q = self.inverse_kinematics(pose, time=time)
+        self._singular(check, pose, q, time)
         s = build(self.params, pose, *rates.values(), q=q)
         answer(self.params, what, np.concatenate([getattr(s, f) for f in fields], axis=-1),
                pose, q, time, pose=pose, **rates)
@@ -299,45 +330,53 @@ class Robot:
         """Q (..., 6) from the configuration (pose (..., 6)) and joint rates (..., 6)."""
         self._inputs(pose=pose, qdot=qdot, qddot=qddot)
         q = self.inverse_kinematics(pose)
-        if check:
-            self.check_singularity(pose, q=q)
+        self._singular(check, pose, q)
         Q = dynamics.inverse_dynamics_joint(self.params, pose, qdot, qddot, q=q)
         return answer(self.params, "the inverse dynamics", Q, pose, q, pose=pose, qdot=qdot,
                       qddot=qddot)
 
     @_quiet
-    def mass_matrix(self, pose):
-        """Joint-space mass matrix M(q) (..., 6, 6), configuration given by the pose."""
+    def mass_matrix(self, pose, check=True):
+        """Joint-space mass matrix M(q) (..., 6, 6), configuration given by the pose; with
+        ``check`` a configuration within ``singularity_tol`` of a singularity raises
+        :class:`SingularityError` (M divides by k_i and solves with W)."""
         q = self.inverse_kinematics(pose)
+        self._singular(check, pose, q)
         return answer(self.params, "the mass matrix", dynamics.mass_matrix(self.params, pose, q=q),
                       pose, q, trail=2, pose=pose)
 
     @_quiet
-    def bias_forces(self, pose, qdot):
-        """h(q, qdot) (..., 6) with Q = M qddot + h (velocity terms and gravity)."""
+    def bias_forces(self, pose, qdot, check=True):
+        """h(q, qdot) (..., 6) with Q = M qddot + h (velocity terms and gravity); ``check`` as
+        :meth:`mass_matrix`."""
         self._inputs(pose=pose, qdot=qdot)
         q = self.inverse_kinematics(pose)
+        self._singular(check, pose, q)
         return answer(self.params, "the bias forces",
                       dynamics.bias_forces(self.params, pose, qdot, q=q), pose, q, pose=pose,
                       qdot=qdot)
 
     @_quiet
-    def gravity_forces(self, pose):
-        """Actuator forces (..., 6) that hold the robot at rest at a pose."""
+    def gravity_forces(self, pose, check=True):
+        """Actuator forces (..., 6) that hold the robot at rest at a pose; ``check`` as
+        :meth:`mass_matrix`."""
         q = self.inverse_kinematics(pose)
+        self._singular(check, pose, q)
         return answer(self.params, "the gravity forces",
                       dynamics.gravity_forces(self.params, pose, q=q), pose, q, pose=pose)
 
     @_quiet
-    def forward_dynamics(self, q, qdot, Q, guess=None):
+    def forward_dynamics(self, q, qdot, Q, guess=None, check=True):
         """Joint accelerations qddot (..., 6) under actuator forces Q (..., 6) at state (q, qdot).
 
         The pose of q is found by forward kinematics from ``guess`` (a pose, default home with
-        the yaw read from theta_i).  Raises :class:`SingularityError` where M is singular.
+        the yaw read from theta_i).  Raises :class:`SingularityError` where M is singular, and
+        with ``check`` within ``singularity_tol`` of any singularity.
         """
         self._inputs(q=q, qdot=qdot, Q=Q)
         pose = self.forward_kinematics(q, guess=guess)
         q = np.asarray(q, dtype=float)
+        self._singular(check, pose, q)
         try:
             qdd = dynamics.forward_dynamics(self.params, pose, qdot, Q, q=q)
         except np.linalg.LinAlgError:     # M exactly singular somewhere in the batch
@@ -345,10 +384,11 @@ class Robot:
         return answer(self.params, "the forward dynamics", qdd, pose, q, q=q, qdot=qdot, Q=Q)
 
     @_quiet
-    def energy(self, pose, pose_dot):
-        """(T, V) (...) [J]: kinetic and potential energy of a moving robot."""
+    def energy(self, pose, pose_dot, check=True):
+        """(T, V) (...) [J]: kinetic and potential energy of a moving robot; ``check`` as
+        :meth:`state`."""
         pose = np.asarray(pose, dtype=float)
-        s = self.state(pose, pose_dot, np.zeros(pose.shape))
+        s = self.state(pose, pose_dot, np.zeros(pose.shape), check=check)
         T, V = dynamics.kinetic_energy(self.params, s), dynamics.potential_energy(self.params, s)
         answer(self.params, "the energy", np.stack(np.broadcast_arrays(T, V), axis=-1), s.pose,
                s.q, pose=pose, pose_dot=pose_dot)

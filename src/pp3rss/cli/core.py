@@ -118,17 +118,14 @@ def cmd_ik(args):
         return
     if args.motion is None or args.out is None:
         raise Pp3rssError("ik needs either --pose X Y Z ROLL PITCH YAW, or MOTION.csv --out FILE")
-    from ..analysis import joint_motion
-    from ..io import read_motion, write_joints
-    _writable(args.out)
-    m = read_motion(args.motion)
-    with _about(args.motion):
-        q, qd, qdd = joint_motion(robot, m, branches=args.branches)
-    write_joints(args.out, m.t, q, qd, qdd)
+    from ..pipeline import joints_file
     from ..provenance import write_meta
+    _writable(args.out)
+    with _about(args.motion):
+        r = joints_file(robot, args.motion, args.out, branches=args.branches)
     write_meta(args.out, robot.params, "joints", branches=args.branches,
-                       command=_command(args))
-    _info(f"wrote {m.t.size} samples of joint coordinates to {args.out}")
+               command=_command(args))
+    _info(f"wrote {r['samples']} samples of joint coordinates to {args.out} ({r['wall']:.3g} s)")
 
 
 def cmd_fk(args):

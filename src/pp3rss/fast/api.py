@@ -71,18 +71,22 @@ def inverse_dynamics(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=Tr
     return Q.reshape(shape)
 
 
-def _full(p, pose, pose_dot, pose_ddot, tol, check):
-    """Every output of :func:`pp3rss.fast.task.batch_full`, flattened to N samples."""
+def _full(p, pose, pose_dot, pose_ddot, tol, check, margins=False):
+    """Every output of :func:`pp3rss.fast.task.batch_full`, flattened to N samples (the
+    margins (N, 4) only with ``margins``, else None)."""
     shape, (X, Xd, Xdd) = _as_batch(*_floats(pose, pose_dot, pose_ddot))
     n = X.shape[0]
     Q, q, qd, qdd = (np.empty((n, 6)) for _ in range(4))
     meas = np.empty((n, 5))
+    more = np.empty((n if margins else 0, 4))
     status = np.empty(n, dtype=np.int8)
-    nbad = task.batch_full(constants(p), X, Xd, Xdd, tol, check, Q, status, q, qd, qdd, meas)
-    return shape, nbad, status, Q, q, qd, qdd, meas
+    nbad = task.batch_full(constants(p), X, Xd, Xdd, tol, check, Q, status, q, qd, qdd, meas,
+                           more)
+    return shape, nbad, status, Q, q, qd, qdd, meas, (more if margins else None)
 
 
-def joint_motion(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True, theta_ref=None):
+def joint_motion(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True, theta_ref=None,
+                 measures=False):
     """Joint motion and actuator forces along a platform motion, compiled: the inverse
     kinematics with continuous theta_i, the joint rates (eqs. 9-13) and Q (eq. 16).
 
@@ -90,22 +94,27 @@ def joint_motion(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True, 
     theta_ref : (3,) [rad] optional: theta_i of the first sample is the 2 pi-equivalent nearest
     to it (default 0), later samples follow without 2 pi jumps (as
     ``kinematics.inverse_kinematics(..., continuous=True)``).
-    Returns (q, qdot, qddot, Q), each (N, 6) [m, rad; m/s, rad/s; m/s^2, rad/s^2; N, N m], or
-    ``None`` if a sample is flagged (unreachable, within ``tol`` of a singularity with
-    ``check``, not finite) or the inputs are not (N, 6): the reference path then raises the
-    located error.
+    Returns (q, qdot, qddot, Q), each (N, 6) [m, rad; m/s, rad/s; m/s^2, rad/s^2; N, N m], and
+    with ``measures`` a fifth item, the dict of :func:`pp3rss.kinematics.singularity_measures`
+    (type1 (N, 3), type2, cond, euler (N,)) plus reach (N, 3) [m] (``margin`` of
+    :func:`pp3rss.kinematics.leg_reach`); or ``None`` if a sample is flagged (unreachable,
+    within ``tol`` of a singularity with ``check``, not finite) or the inputs are not (N, 6):
+    the reference path then raises the located error.
     """
     try:
         arrs = _floats(pose, pose_dot, pose_ddot)
         if any(a.ndim != 2 or a.shape[1] != 6 or a.shape != arrs[0].shape for a in arrs):
             return None
-        _, nbad, _, Q, q, qd, qdd, _ = _full(p, *arrs, tol, check)
+        _, nbad, _, Q, q, qd, qdd, meas, more = _full(p, *arrs, tol, check, measures)
     except (ValueError, TypeError):
         return None
     if nbad:
         return None
     q[:, 3:6] = continuous_angles(q[:, 3:6], theta_ref)
-    return q, qd, qdd, Q
+    if not measures:
+        return q, qd, qdd, Q
+    return q, qd, qdd, Q, {"type1": meas[:, 0:3], "type2": meas[:, 3], "euler": meas[:, 4],
+                           "cond": more[:, 0], "reach": more[:, 1:4]}
 
 
 def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
@@ -118,7 +127,8 @@ def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
       :func:`pp3rss.kinematics.singularity_measures`; status (...) int8 (bits UNREACHABLE,
       SINGULAR with ``check``, NONFINITE).
     """
-    shape, _, status, Q, q, qd, qdd, meas = _full(p, pose, pose_dot, pose_ddot, tol, check)
+    shape, _, status, Q, q, qd, qdd, meas, _ = _full(p, pose, pose_dot, pose_ddot, tol,
+                                                     check)
     b = shape[:-1]
     return {"Q": Q.reshape(shape), "q": q.reshape(shape), "qdot": qd.reshape(shape),
             "qddot": qdd.reshape(shape), "type1": meas[:, 0:3].reshape(b + (3,)),

@@ -60,6 +60,27 @@ if numba is not None:
 
             def _index_key(self, sig, codegen):
                 return super()._index_key(sig, codegen) + (STAMP,)
+
+            def load_overload(self, sig, target_context):
+                """Load a cached kernel without numba's full context refresh.
+
+                numba's ``Cache.load_overload`` first calls ``target_context.refresh()``,
+                which imports and installs every lowering registry of numba (arraymath,
+                linalg and with it scipy, random, typed containers, ...): about 0.3 s of
+                every command's start-up, although running code that is already compiled
+                needs none of it, only numba's runtime (NRT: the kernels allocate their
+                chunk buffers), which ``rtsys.initialize`` sets up.  On a cache miss numba
+                compiles, and its compiler refreshes the context itself.
+                """
+                try:
+                    from numba.core.runtime import rtsys
+                    guard, load = self._guard_against_spurious_io_errors, self._load_overload
+                except (ImportError, AttributeError):   # pragma: no cover - other numba
+                    return super().load_overload(sig, target_context)
+                rtsys.initialize(target_context)
+                with guard():
+                    return load(sig, target_context)
+                return None     # pragma: no cover - the guard swallowed an error (Windows)
     except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numba
         _PackageCache = None
 

@@ -19,7 +19,7 @@ equal.  (Q does not depend on x, y, x-dot, y-dot: the XY table only translates.)
 from __future__ import annotations
 
 from collections import namedtuple
-from math import atan2, isfinite
+from math import atan2, isfinite, sqrt
 
 import numpy as np
 
@@ -204,13 +204,80 @@ def batch(cst, pose, pd, pdd, tol, check, Q, status):
     return nbad
 
 
+@jit(inline="always")
+def _orthogonalise(ax, ay, az, bx, by, bz):
+    """One Hestenes (one-sided Jacobi) rotation of the vectors a, b (3,): the pair
+    (c a - s b, s a + c b) with c, s chosen so that the two are orthogonal.  Returns (rotated,
+    a', b'); no rotation (False) when a . b is already below eps |a| |b|."""
+    alpha = ax * ax + ay * ay + az * az
+    beta = bx * bx + by * by + bz * bz
+    gamma = ax * bx + ay * by + az * bz
+    if not (abs(gamma) > 2.220446049250313e-16 * sqrt(alpha * beta)):
+        return False, ax, ay, az, bx, by, bz
+    zeta = (beta - alpha) / (2.0 * gamma)
+    if abs(zeta) > 1e150:          # t ~ 1/(2 zeta) (zeta^2 would overflow)
+        t = 0.5 / zeta
+    else:
+        t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + sqrt(1.0 + zeta * zeta))
+    cs = 1.0 / sqrt(1.0 + t * t)
+    sn = cs * t
+    return (True, cs * ax - sn * bx, cs * ay - sn * by, cs * az - sn * bz,
+            sn * ax + cs * bx, sn * ay + cs * by, sn * az + cs * bz)
+
+
+@jit(inline="always")
+def condition(G1, G2, G3):
+    """cond(W^-1 diag(k_i)) = cond(diag(k_i)^-1 W) (a matrix and its inverse share it) of the
+    legs' frames (:class:`~pp3rss.fast.legs.LegGeometry`), as
+    :func:`pp3rss.kinematics.singularity_measures` computes it by an SVD: here by one-sided
+    Jacobi (Hestenes) on the rows w_i / k_i until they are orthogonal to eps (at most 30
+    sweeps), the singular values being the lengths of the rotated rows; inf where some k_i is
+    0 or the smallest singular value is 0; NaN for NaN input."""
+    if G1.k == 0.0 or G2.k == 0.0 or G3.k == 0.0:
+        return np.inf
+    i1, i2, i3 = 1.0 / G1.k, 1.0 / G2.k, 1.0 / G3.k
+    ax, ay, az = G1.wx * i1, G1.wy * i1, G1.wz * i1
+    bx, by, bz = G2.wx * i2, G2.wy * i2, G2.wz * i2
+    cx, cy, cz = G3.wx * i3, G3.wy * i3, G3.wz * i3
+    for _ in range(30):
+        r1, ax, ay, az, bx, by, bz = _orthogonalise(ax, ay, az, bx, by, bz)
+        r2, ax, ay, az, cx, cy, cz = _orthogonalise(ax, ay, az, cx, cy, cz)
+        r3, bx, by, bz, cx, cy, cz = _orthogonalise(bx, by, bz, cx, cy, cz)
+        if not (r1 or r2 or r3):
+            break
+    s1 = ax * ax + ay * ay + az * az
+    s2 = bx * bx + by * by + bz * bz
+    s3 = cx * cx + cy * cy + cz * cz
+    hi = max(s1, max(s2, s3))
+    lo = min(s1, min(s2, s3))
+    if lo == 0.0:
+        return np.inf
+    return sqrt(hi) / sqrt(lo)
+
+
+@jit(inline="always")
+def reach(c, G, z):
+    """How far the middle link of a leg is from closing [m], as
+    :func:`pp3rss.kinematics.leg_reach`: min(l - d_min, d_max - l) with d_min, d_max =
+    sqrt((r_i -+ a)^2 + h_i^2), r_i the horizontal distance of B_i from the rotary axis and
+    h_i = z + p_iz its height (needs p_i only, not theta_i)."""
+    h = G.pz + z
+    r = sqrt(G.px * G.px + G.py * G.py)
+    dmin = sqrt((r - c.a) * (r - c.a) + h * h)
+    dmax = sqrt((r + c.a) * (r + c.a) + h * h)
+    return min(c.l - dmin, dmax - c.l)
+
+
 @jit()
-def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas):
+def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas, margins):
     """As :func:`batch`, and also the joint motion q, qd, qdd (N, 6) [m, rad; m/s, rad/s;
     m/s^2, rad/s^2] (theta_i = atan2(sin, cos) in (-pi, pi]) and meas (N, 5) = type1 (3),
-    type2, euler.  (Not vectorised: the atan2 calls stay in the loop.)"""
+    type2, euler; if ``margins`` has N rows (else give it 0 rows), also margins (N, 4) =
+    cond(W^-1 diag(k_i)) (:func:`condition`) and the reach margin of each leg [m]
+    (:func:`reach`).  (Not vectorised: the atan2 calls stay in the loop.)"""
     c = unpack(cst)
     n = pose.shape[0]
+    more = margins.shape[0] == n
     buf = np.empty((len(_R), CHUNK))
     nbad = 0
     for j0 in range(0, n, CHUNK):
@@ -233,6 +300,13 @@ def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas):
                 q[k, 3 + i] = atan2(L.geometry.sth, L.geometry.cth)
                 qd[k, 3 + i] = L.thd
                 qdd[k, 3 + i] = L.thdd
+            if more:
+                G1, G2, G3 = r.leg1.geometry, r.leg2.geometry, r.leg3.geometry
+                z = pose[k, 2]
+                margins[k, 0] = condition(G1, G2, G3)
+                margins[k, 1] = reach(c, G1, z)
+                margins[k, 2] = reach(c, G2, z)
+                margins[k, 3] = reach(c, G3, z)
     return nbad
 
 
