@@ -377,6 +377,117 @@ print(json.dumps({"rc": r.returncode, "wall": wall, "out": r.stdout, "err": r.st
 """
 
 
+_PEER_IO = r"""
+import sys, time, numpy as np
+src, data, out = sys.argv[1:4]
+b = np.load(data) if data != "-" else None
+t0 = time.perf_counter()
+a = np.loadtxt(src, delimiter=",", skiprows=1)
+if b is not None:
+    np.savetxt(out, b, delimiter=",", fmt="%.17g", header=",".join(["c"] * b.shape[1]),
+               comments="")
+print(time.perf_counter() - t0, a.shape[0])
+"""
+
+
+def _measured(cmd, cpus, env):
+    """Run ``cmd`` under _MEASURE on ``cpus``: (wall [s], peak RSS [bytes], stdout)."""
+    import json
+    r = subprocess.run([sys.executable, "-c", _MEASURE, json.dumps(cpus)] + cmd,
+                       capture_output=True, text=True, env=env)
+    res = json.loads(r.stdout)
+    if res["rc"] not in (0, 3):          # 3: check's "infeasible"
+        raise RuntimeError(f"{cmd[:4]} failed: {res['err']}")
+    return res["wall"], res["rss"], res["out"]
+
+
+def file_command_rows(quick, cpu, env, d, src, n):
+    """Issue 9 item 7: every file command end to end (a new process: start-up, reading,
+    computing, writing) against its naive numpy peer on the same data, alternately, on one
+    core: the peer is np.loadtxt of the command's input plus np.savetxt('%.17g') of the
+    command's own output data (for sizing and check, whose output is a table, loadtxt alone),
+    timed inside its process (its start-up not counted).  ik and fk: the motion <-> joint file
+    of the dynamics row's motion; sizing: the same motion; check: that motion on the example
+    rig (23 limit columns); simulate: its reading and writing only (read_actuators of the
+    dynamics output + write_motion of a motion of that length, in this process; the
+    integration is not I/O).  Returns rows for :func:`print_file_rows`."""
+    from pp3rss.io import read_actuators, read_joints, read_motion, write_motion
+    from pp3rss.rig import EXAMPLE_RIG
+    rig = os.path.join(os.path.dirname(pp3rss.__file__), EXAMPLE_RIG)
+    pp = [sys.executable, "-m", "pp3rss"]
+    j, fm = os.path.join(d, "j.csv"), os.path.join(d, "fm.csv")
+    jd, fd = os.path.join(d, "j.npy"), os.path.join(d, "fm.npy")
+    peer_out = os.path.join(d, "peer_io.csv")
+    cmds = {"ik": pp + ["ik", src, "--out", j], "fk": pp + ["fk", j, "--out", fm],
+            "sizing": pp + ["sizing", src], "check": pp + ["check", src, "--robot", rig]}
+    _measured(cmds["ik"], [cpu], env)           # warm-up and the files the peers write
+    _measured(cmds["fk"], [cpu], env)
+    a = read_joints(j)
+    np.save(jd, np.column_stack([a["t"], a["q"], a["qdot"], a["qddot"]]))
+    m = read_motion(fm)
+    np.save(fd, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+    peers = {"ik": (src, jd), "fk": (j, fd), "sizing": (src, "-"), "check": (src, "-")}
+    rows = {}
+    reps = 2 if quick else 3
+    for name, cmd in cmds.items():
+        _measured(cmd, [cpu], env)              # warm-up (numba cache, page cache)
+        to, tp, ro, rp = [], [], 0, 0
+        for _ in range(reps):
+            w, r_, _ = _measured(cmd, [cpu], env)
+            to.append(w)
+            ro = max(ro, r_)
+            pin, pdata = peers[name]
+            _, r_, out = _measured([sys.executable, "-c", _PEER_IO, pin, pdata, peer_out],
+                                   [cpu], env)
+            tp.append(float(out.split()[0]))
+            rp = max(rp, r_)
+        rows[name] = (min(to), float(np.median(to)), ro, min(tp), float(np.median(tp)), rp)
+    # simulate: reading the actuator file and writing a motion file of the same length
+    act = os.path.join(d, "a.csv")
+    data_out = os.path.join(d, "sim_peer.npy")
+    np.save(data_out, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+
+    def ours_sim():
+        r = read_actuators(act)
+        write_motion(os.path.join(d, "sim.csv"), m)
+        return r
+
+    def peer_sim():
+        subprocess.run([sys.executable, "-c", _PEER_IO, act, data_out, peer_out], check=True,
+                       capture_output=True, text=True, env=env)
+
+    to, tp = [], []
+    ours_sim()
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        ours_sim()
+        to.append(time.perf_counter() - t0)
+        r = subprocess.run([sys.executable, "-c", _PEER_IO, act, data_out, peer_out],
+                           check=True, capture_output=True, text=True, env=env)
+        tp.append(float(r.stdout.split()[0]))
+    rows["simulate I/O"] = (min(to), float(np.median(to)), None, min(tp), float(np.median(tp)),
+                            None)
+    return rows
+
+
+def print_file_rows(rows, n):
+    """The table of :func:`file_command_rows`."""
+    print(f"  every file command on one core, {n:,} samples, against its naive peer (np.loadtxt "
+          "of the input + np.savetxt('%.17g') of the output; sizing, check: loadtxt alone):")
+    w = (16, 26, 24, 9, 8, 5, 22)
+    head = ("", "pp3rss (whole process)", "naive peer", "ratio", "target", "met",
+            "peak memory ours/peer")
+    print("  " + "".join(h.ljust(k) for h, k in zip(head, w)))
+    for label, (bo, mo, ro, bp, mp, rp) in rows.items():
+        ratio = bp / bo
+        mem = "-" if ro is None else f"{ro / 1e6:.0f} / {rp / 1e6:.0f} MB"
+        cells = (label, f"{n / bo:,.0f}/s [{n / mo:,.0f}]", f"{n / bp:,.0f}/s [{n / mp:,.0f}]",
+                 f"{ratio:.2f}x", ">= 2x", "yes" if ratio >= 2 else "NO", mem)
+        print("  " + "".join(str(c).ljust(k) for c, k in zip(cells, w)))
+    print("  (simulate I/O: read_actuators + write_motion in this process, without the "
+          "integration; the other rows include start-up: interpreter, numpy, pyarrow, numba)")
+
+
 def end_to_end(quick, cpu, allcpu):
     """The end-to-end row: ``pp3rss dynamics`` against loadtxt + savetxt (see the doc)."""
     import json
@@ -439,6 +550,7 @@ def end_to_end(quick, cpu, allcpu):
                 rss_p = max(rss_p, r_)
             rows[label] = (min(ts_o), float(np.median(ts_o)), rss_o, min(ts_p),
                            float(np.median(ts_p)), rss_p, min(ws_p))
+        others = file_command_rows(quick, cpu, env, d, src, n)
         # the output is the numpy reference's (compiled vs numpy inverse dynamics: round-off)
         ref = robot.inverse_dynamics(pose[:2000], pd[:2000], pdd[:2000], backend="numpy")
         err = float(np.abs(a["Q"][:2000] - ref).max() / np.abs(ref).max())
@@ -469,6 +581,7 @@ def end_to_end(quick, cpu, allcpu):
     print("  memory: pp3rss reads, computes and writes in chunks of 8,192 samples (its peak "
           "is start-up (numba, pyarrow) plus a few chunks, whatever the length); the peer holds "
           "both files' data")
+    print_file_rows(others, n)
 
 
 def control_bench(robot, quick):

@@ -125,3 +125,21 @@ def raise_nonfinite(name, a, sample=None, time=None):
     comp = f"component {j}" + (f" ({names[j]})" if names else "")
     raise InputError(f"{name} is not finite{where}, {comp}: {float(a[sample + (j,)])!r}")
 
+
+def relocated(exc, offset):
+    """The same error with the sample numbers of its message ("sample 12") and its
+    ``samples`` attribute shifted by ``offset`` (an error of a piece of a motion, named in the
+    whole motion)."""
+    import re
+
+    import numpy as np
+    if offset == 0:
+        return exc
+    msg = re.sub(r"\bsample (\d+)\b", lambda m: f"sample {int(m.group(1)) + offset}", str(exc))
+    new = exc.__class__.__new__(exc.__class__)
+    new.__dict__.update(exc.__dict__)
+    new.args = (msg,)
+    samples = getattr(exc, "samples", None)
+    if samples is not None and np.size(samples):
+        new.samples = np.asarray(samples) + np.array([offset] + [0] * (np.shape(samples)[1] - 1))
+    return new

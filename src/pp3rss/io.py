@@ -140,15 +140,22 @@ _ALIASES = {"phi": "roll", "psi": "yaw", "theta": "pitch", "tau_1": "tau1", "tau
 
 
 def _guess(name, allowed):
-    """The contract name a user probably meant by an unknown column name, or None."""
-    if name in _ALIASES:
-        return _ALIASES[name]
+    """The contract name a user probably meant by an unknown column name, or None.  Case is
+    ignored in the guess (``T`` -> ``t``, ``Roll_Dot`` -> ``roll_dot``), not in the names a
+    file may use: those are the contract's, exactly."""
+    lower = {a.lower(): a for a in allowed}
+    if name.lower() in lower:
+        return lower[name.lower()]
+    key = name.lower()
+    if key in _ALIASES:
+        return _ALIASES[key]
     for pattern, suffix in ((r"_(rate|vel|velocity|d)$", "_dot"),
                             (r"_(acc|accel|acceleration|dd)$", "_ddot")):
-        if re.search(pattern, name):
-            return re.sub(pattern, suffix, name)
-    close = difflib.get_close_matches(name, sorted(allowed), n=1, cutoff=0.7)
-    return close[0] if close else None
+        if re.search(pattern, key):
+            guess = re.sub(pattern, suffix, key)
+            return lower.get(guess, guess)
+    close = difflib.get_close_matches(key, sorted(lower), n=1, cutoff=0.7)
+    return lower[close[0]] if close else None
 
 
 def _parse_name(raw, where, allowed):
@@ -862,12 +869,28 @@ def read_actuators(path, need_rates=True):
             "qddot": get(JOINT_DDOT_COLUMNS), "Q": get(FORCE_COLUMNS), **_motors(cols)}
 
 
+def _joint_groups():
+    return [["t"], JOINT_COLUMNS], ([JOINT_DOT_COLUMNS, JOINT_DDOT_COLUMNS, FORCE_COLUMNS]
+                                    + _motor_groups())
+
+
+def iter_joints(path, rows=CHUNK_ROWS):
+    """Read a joint file chunk by chunk (bounded memory): yields dicts like
+    :func:`read_joints` of consecutive rows (t (n,), q, qdot, qddot (n, 6); an absent group
+    None in every chunk)."""
+    groups, optional = _joint_groups()
+    with DataTable(path, groups, optional=optional) as table:
+        for cols in table.chunks(rows):
+            get = lambda names: _stack(cols, names) if names[0] in cols else None  # noqa: E731
+            yield {"t": cols["t"], "q": get(JOINT_COLUMNS), "qdot": get(JOINT_DOT_COLUMNS),
+                   "qddot": get(JOINT_DDOT_COLUMNS)}
+
+
 def read_joints(path):
     """Read a joint file (t, q_x ... theta3 and optionally the rate columns): dict like
     :func:`read_actuators` without Q."""
-    cols = read_table(path, [["t"], JOINT_COLUMNS],
-                      optional=[JOINT_DOT_COLUMNS, JOINT_DDOT_COLUMNS, FORCE_COLUMNS]
-                      + _motor_groups())
+    groups, optional = _joint_groups()
+    cols = read_table(path, groups, optional=optional)
     get = lambda names: _stack(cols, names) if names[0] in cols else None  # noqa: E731
     return {"t": cols["t"], "q": get(JOINT_COLUMNS), "qdot": get(JOINT_DOT_COLUMNS),
             "qddot": get(JOINT_DDOT_COLUMNS)}
@@ -886,6 +909,34 @@ def check_writable(path):
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         raise DataFileError(f"{path}: directory {directory} does not exist")
+
+
+#: extensions of the data files pp3rss writes: CSV (``.csv``, or ``.txt`` for CSV text) and
+#: Parquet; a name without an extension, and ``-`` (standard output), are CSV
+DATA_SUFFIXES = {".csv": "csv", ".txt": "csv", ".parquet": "parquet"}
+
+
+def data_format(path):
+    """"csv" or "parquet", the format a data file ``path`` is written in (by its extension,
+    :data:`DATA_SUFFIXES`); any other extension (``.xlsx``, ``.tsv``, ``.gz`` ...) raises
+    :class:`DataFileError` instead of silently writing CSV under that name."""
+    if str(path) == "-":
+        return "csv"
+    suffix = Path(path).suffix
+    if not suffix:
+        return "csv"
+    fmt = DATA_SUFFIXES.get(suffix.lower())
+    if fmt is None:
+        raise DataFileError(f"{path}: unknown data file extension '{suffix}' (pp3rss writes "
+                            "CSV as .csv (or .txt) and Parquet as .parquet)")
+    return fmt
+
+
+def check_data_output(path):
+    """:func:`check_writable` and :func:`data_format` of a data file to be written, before
+    the work starts."""
+    data_format(path)
+    check_writable(path)
 
 
 def check_folder(path):
@@ -980,7 +1031,7 @@ class TableWriter:
 
     def __init__(self, path, columns):
         self.path, self.columns = path, list(columns)
-        self.parquet = str(path) != "-" and str(path).lower().endswith(".parquet")
+        self.parquet = data_format(path) == "parquet"
         self.rows = 0
 
     def __enter__(self):

@@ -11,7 +11,6 @@ computation.  Errors name the sample by its index in the whole motion and its ti
 from __future__ import annotations
 
 import queue
-import re
 import threading
 import time as _time
 
@@ -19,24 +18,16 @@ import numpy as np
 
 from . import kinematics
 from .analysis import ActuatorMotion
-from .errors import Pp3rssError
+from .errors import Pp3rssError, relocated
 from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
                  JOINT_DOT_COLUMNS, TableWriter, actuator_block, actuator_columns, iter_motion)
 from .trajectory import Motion
 
 
 def _relocate(exc, offset):
-    """The same error with chunk-local sample numbers ("sample 12") shifted by ``offset``."""
-    if offset == 0:
-        return exc
-    msg = re.sub(r"\bsample (\d+)\b", lambda m: f"sample {int(m.group(1)) + offset}", str(exc))
-    new = exc.__class__.__new__(exc.__class__)
-    new.__dict__.update(exc.__dict__)
-    new.args = (msg,)
-    samples = getattr(exc, "samples", None)
-    if samples is not None and np.size(samples):
-        new.samples = np.asarray(samples) + np.array([offset] + [0] * (np.shape(samples)[1] - 1))
-    return new
+    """The same error with chunk-local sample numbers shifted by ``offset``
+    (:func:`pp3rss.errors.relocated`)."""
+    return relocated(exc, offset)
 
 
 def pieces_of(source, rows=CHUNK_ROWS, check=True):
@@ -245,6 +236,64 @@ def joints_file(robot, motion, out, branches=None, rows=CHUNK_ROWS):
             yield np.column_stack([m.t, q, qd, qdd])
 
     n = _stream(out, ["t"] + JOINT_COLUMNS + JOINT_DOT_COLUMNS + JOINT_DDOT_COLUMNS, blocks())
+    return {"samples": n, "duration": float(span[1] - span[0]),
+            "wall": _time.perf_counter() - wall}
+
+
+def poses_file(robot, joints, out, guess=None, branches=None, rows=CHUNK_ROWS):
+    """Forward kinematics of a joint file into a motion file, chunk by chunk.
+
+    joints : joint file path (``-`` standard input; t, q_x .. theta3 and optionally the rate
+    columns, as ``pp3rss ik`` writes them); out : motion file (``-``, ``.parquet``); guess :
+    pose near the first sample (default: home with the yaw read from its theta_i); branches :
+    working mode.  Each sample starts Newton from the extrapolation of the two before, across
+    chunks too (:meth:`pp3rss.robot.Robot.forward_kinematics_trajectory`); the Euler-angle
+    rates come from the joint rates (:meth:`~pp3rss.robot.Robot.task_rates`).  A file
+    without rate columns is read whole (the rates are then finite differences of the poses,
+    :func:`pp3rss.analysis.motion_from_joints`); with them memory is that of a few chunks.
+    The output appears only if every sample succeeds (atomic).  Returns dict(samples,
+    duration [s], wall [s]).
+    """
+    from .analysis import motion_from_joints
+    from .io import MOTION_COLUMNS, iter_joints
+    wall = _time.perf_counter()
+    label = "<stdin>" if str(joints) == "-" else str(joints)
+    span = [None, None]
+    it = iter_joints(joints, rows)
+    first = next(it)
+    if first["qdot"] is None or first["qddot"] is None:
+        parts = [first] + list(it)         # finite differences need the whole motion
+        d = {k: None if first[k] is None else np.concatenate([c[k] for c in parts])
+             for k in first}
+        m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
+                               branches=branches, source=label)
+        pieces = iter([m])
+    else:
+        def chunks():
+            yield first
+            yield from it
+
+        def solve():
+            offset, g = 0, guess
+            for d in _prefetch(chunks()):
+                try:
+                    m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"],
+                                           guess=g, branches=branches, source=label)
+                except Pp3rssError as exc:
+                    raise _relocate(exc, offset) from None
+                offset += m.t.size
+                # the next chunk's first sample starts from the extrapolation of the last two
+                g = m.pose[-1] if m.t.size < 2 else 2.0 * m.pose[-1] - m.pose[-2]
+                yield m
+        pieces = solve()
+
+    def blocks():
+        for m in pieces:
+            span[0] = m.t[0] if span[0] is None else span[0]
+            span[1] = m.t[-1]
+            yield np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot])
+
+    n = _stream(out, MOTION_COLUMNS, blocks())
     return {"samples": n, "duration": float(span[1] - span[0]),
             "wall": _time.perf_counter() - wall}
 

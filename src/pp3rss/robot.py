@@ -5,7 +5,8 @@ import numpy as np
 
 from . import dynamics, kinematics
 from .kinematics import SINGULARITY_TOL
-from .errors import InputError, SingularityError, describe_samples
+from .errors import (ConvergenceError, InputError, SingularityError, describe_samples,
+                     relocated)
 from .params import RobotParams, load_toml, paper_params
 
 
@@ -204,8 +205,28 @@ class Robot:
         self._inputs(time, q=q)
         if guess is not None:
             _check_finite(guess=guess)
-        return kinematics.forward_kinematics_trajectory(self.params, q, guess, branches=branches,
-                                                        time=time)
+        q = np.asarray(q, dtype=float)
+        own = branches is None or np.array_equal(np.asarray(branches, float), self.params.branches)
+        fast = backend_module(self.backend) if own and q.ndim == 2 else None
+        if fast is None or q.shape[0] == 0:
+            return kinematics.forward_kinematics_trajectory(self.params, q, guess,
+                                                            branches=branches, time=time)
+        # compiled, each sample from the extrapolation of the two before (the reference's
+        # rule); from a failing sample k on, the reference takes over from the same guess and
+        # names the sample (or, converging where the kernel did not, carries on)
+        pose, k = fast.forward_kinematics_trajectory(self.params, q, guess)
+        if k < 0:
+            return pose
+        g = (guess if guess is not None else None) if k == 0 else \
+            (pose[0] if k == 1 else 2.0 * pose[k - 1] - pose[k - 2])
+        try:
+            rest = kinematics.forward_kinematics_trajectory(
+                self.params, q[k:], g, branches=branches,
+                time=None if time is None else np.asarray(time)[k:])
+        except ConvergenceError as exc:
+            raise relocated(exc, k) from None
+        pose[k:] = rest
+        return pose
 
     def reach_margin(self, pose):
         """sqrt(E1^2 + E2^2) - |E3| per leg (..., 3) [m^2]; negative where unreachable."""
@@ -254,6 +275,12 @@ class Robot:
     def task_rates(self, pose, qdot, qddot, time=None, check=True):
         """(pose_dot, pose_ddot) (..., 6) in Euler-angle rates from joint rates at a pose;
         ``check`` as :meth:`state`."""
+        fast = backend_module(self.backend) if check else None
+        if fast is not None:
+            r = fast.task_rates(self.params, pose, qdot, qddot, tol=self.singularity_tol)
+            if r is not None:
+                return r
+            # not (N, 6), or a flagged state: the reference below names it
         s = self.joint_state(pose, qdot, qddot, time=time, check=check)
         out = kinematics.task_rates(s)
         answer(self.params, "the Euler-angle rates", np.concatenate(out, axis=-1), pose, s.q,

@@ -66,6 +66,15 @@ def _writable(*paths):
             check_writable(p)
 
 
+def _writable_data(*paths):
+    """Refuse unwritable data-file outputs, and extensions that are not a data format (.csv,
+    .txt, .parquet), before the work starts."""
+    from ..io import check_data_output
+    for p in paths:
+        if p is not None:
+            check_data_output(p)
+
+
 def parse_vector(values, deg, what):
     """Six numbers typed by the user; with ``deg`` the last three are degrees."""
     v = np.array(values, dtype=float)
@@ -76,11 +85,13 @@ def parse_vector(values, deg, what):
     return v
 
 
-def print_six(labels, unit_lin, v, deg):
+def print_six(labels, unit_lin, v, deg, file=None):
     ang = np.degrees(v[3:]) if deg else v[3:]
     unit = "deg" if deg else "rad"
-    print(f"{labels[0] + ' [' + unit_lin + ']':25s}: {v[0]:.9g} {v[1]:.9g} {v[2]:.9g}")
-    print(f"{labels[1] + ' [' + unit + ']':25s}: {ang[0]:.9g} {ang[1]:.9g} {ang[2]:.9g}")
+    print(f"{labels[0] + ' [' + unit_lin + ']':25s}: {v[0]:.9g} {v[1]:.9g} {v[2]:.9g}",
+          file=file)
+    print(f"{labels[1] + ' [' + unit + ']':25s}: {ang[0]:.9g} {ang[1]:.9g} {ang[2]:.9g}",
+          file=file)
 
 
 
@@ -93,10 +104,11 @@ def one_stdout(**outputs):
                           "them a file name")
 
 
-def table_stream(json_path):
-    """Where a command's readable table goes: standard output, or standard error when the
-    JSON is written to standard output (``--json -``), so that stdout stays parseable."""
-    return sys.stderr if json_path is not None and str(json_path) == "-" else sys.stdout
+def table_stream(*outputs):
+    """Where a command's readable table goes: standard output, or standard error when one of
+    its machine outputs (``--json -``, ``--out -``) is written to standard output, so that
+    stdout stays parseable."""
+    return sys.stderr if any(p is not None and str(p) == "-" for p in outputs) else sys.stdout
 
 
 def write_json(path, data):

@@ -4,32 +4,35 @@ from __future__ import annotations
 import argparse
 
 from ..errors import Pp3rssError
-from .common import CONVENTIONS, _about, _add_robot, _info, _robot, _writable
+from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
+                     _writable_data, one_stdout, table_stream, write_json)
 
 #: exit status of ``pp3rss track`` when the plant stopped early (motion up to the stop written)
 EXIT_PARTIAL = 3
 
 
-def _print_metrics(res):
+def _print_metrics(res, file=None):
+    """The metrics table, on ``file`` (default standard output)."""
     m = res.metrics
-    print(f"{'DOF':6s}{'RMS error':>14s}{'max error':>14s}")
+
+    def out(text):
+        print(text, file=file)
+    out(f"{'DOF':6s}{'RMS error':>14s}{'max error':>14s}")
     for dof, v in m["pose_error"].items():
         unit = "m" if dof in ("x", "y", "z") else "rad"
-        print(f"{dof:6s}{v['rms']:14.4g}{v['max']:14.4g}  {unit}")
-    print(f"{'joint':7s}{'RMS error':>13s}{'max error':>14s}{'peak |u|':>14s}{'RMS u':>14s}")
+        out(f"{dof:6s}{v['rms']:14.4g}{v['max']:14.4g}  {unit}")
+    out(f"{'joint':7s}{'RMS error':>13s}{'max error':>14s}{'peak |u|':>14s}{'RMS u':>14s}")
     for a, v in m["joint_error"].items():
         eff = m.get("effort", {}).get(a, {"peak": float("nan"), "rms": float("nan")})
-        print(f"{a:7s}{v['rms']:13.4g}{v['max']:14.4g}{eff['peak']:14.5g}{eff['rms']:14.5g}")
+        out(f"{a:7s}{v['rms']:13.4g}{v['max']:14.4g}{eff['peak']:14.5g}{eff['rms']:14.5g}")
     if "saturation" in m:
         s = m["saturation"]
-        print(f"saturated {s['time']:.4g} s ({100 * s['fraction']:.3g} % of the run)"
-              + ("; " + ", ".join(f"{a} {v:.4g} s" for a, v in s["per_actuator"].items() if v)
-                 if s["time"] else ""))
+        out(f"saturated {s['time']:.4g} s ({100 * s['fraction']:.3g} % of the run)"
+            + ("; " + ", ".join(f"{a} {v:.4g} s" for a, v in s["per_actuator"].items() if v)
+               if s["time"] else ""))
 
 
 def cmd_track(args):
-    import json
-
     from ..control import CONTROLLERS, parse_gains, parse_noise, plot_tracking, track
     from ..io import atomic_write, read_motion, write_motion
     from ..robot import Robot
@@ -37,7 +40,9 @@ def cmd_track(args):
         raise Pp3rssError(f"--controller: unknown controller {args.controller!r} (expected one "
                           f"of {', '.join(CONTROLLERS)})")
     gains, noise = parse_gains(args.gains), parse_noise(args.noise)    # messages name them
-    _writable(args.out, args.json, args.plot)
+    _writable(args.json, args.plot)
+    _writable_data(args.out)
+    one_stdout(out=args.out, json=args.json, plot=args.plot)
     model = _robot(args)
     plant = None
     if args.plant:
@@ -60,7 +65,7 @@ def cmd_track(args):
     for note in res.notes:
         _info(f"pp3rss: note: {note}")
     write_motion(args.out, res.motion)
-    _print_metrics(res)
+    _print_metrics(res, table_stream(args.json, args.out))
     st = res.stats
     _info(f"tracked {res.t[-1] - res.t[0]:.4g} s with {args.controller} at {args.rate:g} Hz in "
           f"{st['wall_time']:.3g} s ({1e6 * st['controller_time_per_step']:.3g} us per "
@@ -70,10 +75,9 @@ def cmd_track(args):
                "robot": model.params.source,
                "plant": (plant or model).params.source, "notes": res.notes, **res.metrics,
                "stats": st}
-        with atomic_write(args.json) as fh:
-            json.dump(out, fh, indent=1, allow_nan=False)
-            fh.write("\n")
-        _info(f"wrote {args.json}")
+        write_json(args.json, out)
+        if str(args.json) != "-":
+            _info(f"wrote {args.json}")
     if args.plot:
         with atomic_write(args.plot, "wb") as fh:
             plot_tracking(res, fh)

@@ -4,8 +4,9 @@ from __future__ import annotations
 import argparse
 
 from ..errors import Pp3rssError
-from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable, parse_vector,
-                     print_six)
+from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
+                     _writable_data, one_stdout, parse_vector, print_six, table_stream,
+                     write_json)
 
 def _command(args):
     """The command line, for the provenance sidecars."""
@@ -52,7 +53,7 @@ def _custom_parts(args):
 def cmd_motion(args):
     from ..io import write_motion
     from ..motions import custom_motion, test_motion
-    _writable(args.out)
+    _writable_data(args.out)
     if args.profile == "scurve" and args.jerk is None:
         raise Pp3rssError("--profile scurve needs --jerk J (the jerk limit, m/s^3 or rad/s^3)")
     robot = _robot(args)
@@ -79,7 +80,7 @@ def cmd_motion(args):
 def cmd_dynamics(args):
     from ..pipeline import dynamics_file
     from ..provenance import write_meta
-    _writable(args.out)
+    _writable_data(args.out)
     robot = _robot(args)
     with _about(args.motion):
         r = dynamics_file(robot, args.motion, args.out)
@@ -93,19 +94,21 @@ def cmd_ik(args):
     if args.pose is not None:
         if args.motion is not None:
             raise Pp3rssError("give either --pose or a motion file, not both")
-        _writable(args.out)
+        _writable_data(args.out)
         pose = parse_vector(args.pose, args.deg, "--pose")
         q = robot.inverse_kinematics(pose, branches=args.branches)
         m = robot.singularity_measures(pose, q=q)          # of the chosen working mode
-        print_six(("q_x q_y q_z", "theta1 theta2 theta3"), "m", q, args.deg)
-        print(f"{'type I  n_i.(e3 x u_i)':25s}: {' '.join(f'{x:.4g}' for x in m['type1'])}")
-        print(f"{'type II det(W)/b^3':25s}: {float(m['type2']):.4g}")
+        table = table_stream(args.out)      # stderr when the joint row goes to stdout
+        print_six(("q_x q_y q_z", "theta1 theta2 theta3"), "m", q, args.deg, file=table)
+        print(f"{'type I  n_i.(e3 x u_i)':25s}: {' '.join(f'{x:.4g}' for x in m['type1'])}",
+              file=table)
+        print(f"{'type II det(W)/b^3':25s}: {float(m['type2']):.4g}", file=table)
         print(f"{'cond(W^-1 diag(k_i))':25s}: {float(m['cond']):.4g}  (condition number of the "
-              "orientation part theta-dot -> Omega at fixed z, not of J)")
+              "orientation part theta-dot -> Omega at fixed z, not of J)", file=table)
         try:
             robot.check_singularity(pose, q=q)
         except Pp3rssError as exc:
-            print(f"note: {exc}")
+            print(f"note: {exc}", file=table)
         if args.out is not None:
             import numpy as np
 
@@ -120,7 +123,7 @@ def cmd_ik(args):
         raise Pp3rssError("ik needs either --pose X Y Z ROLL PITCH YAW, or MOTION.csv --out FILE")
     from ..pipeline import joints_file
     from ..provenance import write_meta
-    _writable(args.out)
+    _writable_data(args.out)
     with _about(args.motion):
         r = joints_file(robot, args.motion, args.out, branches=args.branches)
     write_meta(args.out, robot.params, "joints", branches=args.branches,
@@ -138,20 +141,16 @@ def cmd_fk(args):
         return
     if args.joints is None or args.out is None:
         raise Pp3rssError("fk needs either --q QX QY QZ TH1 TH2 TH3, or JOINTS.csv --out FILE")
-    from ..analysis import motion_from_joints
-    from ..io import read_joints, write_motion
+    from ..pipeline import poses_file
     from ..provenance import check_meta
-    _writable(args.out)
+    _writable_data(args.out)
     branches = args.branches if args.ignore_meta else \
         check_meta(args.joints, robot.params, args.branches)
     if branches is not None and args.branches is None:
         _info(f"{args.joints}: working mode {branches} (from its sidecar)")
-    d = read_joints(args.joints)
     with _about(args.joints):
-        m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
-                               branches=branches, source=args.joints)
-    write_motion(args.out, m)
-    _info(f"wrote {m.t.size} poses to {args.out}")
+        r = poses_file(robot, args.joints, args.out, guess=guess, branches=branches)
+    _info(f"wrote {r['samples']} poses to {args.out} ({r['wall']:.3g} s)")
 
 
 #: exit status of `pp3rss simulate` when the simulation stopped early and the motion up to the
@@ -176,7 +175,7 @@ def cmd_simulate(args):
     from ..provenance import check_meta
     from ..robot import Robot
     from ..simulate import simulate
-    _writable(args.out)
+    _writable_data(args.out)
     robot = _robot(args)
     if not args.ignore_meta:
         mode = check_meta(args.forces, robot.params)
@@ -210,15 +209,17 @@ def cmd_simulate(args):
 
 
 def cmd_validate(args):
-    import json
     from pathlib import Path
 
     from ..analysis import actuator_motion
-    from ..io import atomic_write, write_actuators
+    from ..io import write_actuators
     from ..motions import motions_named
     from ..provenance import write_meta
     from ..validation import engine_names, format_comparison, run_engine
-    _writable(args.out, args.json)
+    _writable(args.json)
+    _writable_data(args.out)
+    one_stdout(out=args.out, json=args.json)
+    table = table_stream(args.json, args.out)
     robot = _robot(args)
     engines = engine_names(args.engine)
     motions = motions_named(args.motion, robot.home, rate=args.rate)
@@ -234,15 +235,15 @@ def cmd_validate(args):
             for e in engines:
                 outs[i, e] = out if len(motions) * len(engines) == 1 else \
                     out.with_name(f"{out.stem}-{stem}-{e}{out.suffix}")
-        _writable(*outs.values())
+        _writable_data(*outs.values())
     for i, m in enumerate(motions):
         with _about(m.source or m.name):
             act = actuator_motion(robot, m)
         for e in engines:
             _info(f"running {e} on '{m.name}' ({m.t.size} samples) ...")
             c = run_engine(e, robot.params, m, act.Q, step=args.step)
-            print(format_comparison(c, m.name))
-            print()
+            print(format_comparison(c, m.name), file=table)
+            print(file=table)
             if args.out:
                 write_actuators(outs[i, e], act.t, act.q, act.qdot, act.qddot, c.Q_engine,
                                 params=robot.params)
@@ -250,8 +251,7 @@ def cmd_validate(args):
                 _info(f"wrote {e}'s actuator forces for {m.source or m.name} to {outs[i, e]}")
             summary["results"].append({"motion": m.name, **c.to_dict()})
     if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(args.json, summary)
 
 
 def cmd_report(args):
@@ -282,6 +282,12 @@ def cmd_peaks(args):
                             f"{robot.params.source}"))
 
 # --- parser -------------------------------------------------------------------------------------
+
+#: what the chunked commands (dynamics, ik, fk) say about --out -
+STREAMED = ("  With --out - (standard output) rows are sent as they are computed: an error "
+            "further on in the file (a NaN, an unreachable or singular sample) stops the output "
+            "part-way, with exit status 1 and the error on stderr (standard output cannot be "
+            "taken back); a file appears only when every sample succeeds.")
 
 def register(sub):
     """Add the core commands to the subparsers ``sub``."""
@@ -330,9 +336,10 @@ def register(sub):
                                    "a motion.  Motion files without rate columns are "
                                    "differentiated numerically (a warning says so).  Read, "
                                    "computed and written in chunks (memory does not grow with "
-                                   "the motion); .parquet in or out by extension.  The actuator "
+                                   "the motion); .parquet in or out by extension (.csv or .txt "
+                                   "CSV; other extensions are refused).  The actuator "
                                    "file gets a sidecar FILE.meta.json (robot, working mode, "
-                                   "version) that fk and simulate check.",
+                                   "version) that fk and simulate check." + STREAMED,
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("motion", metavar="motion.csv")
     _add_robot(p, singular=True)
@@ -346,7 +353,8 @@ def register(sub):
                                    "files get a sidecar FILE.meta.json (robot, working mode).  "
                                    "The condition number printed is that of W^-1 diag(k_i), "
                                    "the orientation part (theta-dot -> Omega at fixed z), not "
-                                   "that of J.",
+                                   "that of J.  A motion file is read, computed and written in "
+                                   "chunks (bounded memory)." + STREAMED,
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("motion", nargs="?", metavar="motion.csv")
     p.add_argument("--pose", nargs=6, type=float, metavar="V",
@@ -361,8 +369,12 @@ def register(sub):
     p = sub.add_parser("fk", help="forward kinematics of joint values or a joint file",
                        description="Platform pose from actuator coordinates, by Newton's method "
                                    "from --guess (default: home turned by the yaw that the "
-                                   "theta_i have turned) or, along a file, from the previous "
-                                   "sample.",
+                                   "theta_i have turned) or, along a file, from the "
+                                   "extrapolation of the two samples before.  A joint file with "
+                                   "its rate columns (as ik writes it) is read, computed and "
+                                   "written in chunks (bounded memory); one without them is "
+                                   "read whole (its rates are finite differences of the poses)."
+                                   + STREAMED,
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("joints", nargs="?", metavar="joints.csv",
                    help="CSV with t, q_x ... theta3 (and optionally the rate columns)")
@@ -449,7 +461,9 @@ def register(sub):
                         "each: engine-MOTION-ENGINE.csv; motion files of the same name get "
                         "their position in the list: engine-m-1-exudyn.csv, "
                         "engine-m-2-exudyn.csv; each file written is named on stderr)")
-    p.add_argument("--json", metavar="summary.json", help="write the metrics as JSON")
+    p.add_argument("--json", metavar="summary.json",
+                   help="write the metrics as JSON (- for standard output; the tables then go "
+                        "to standard error)")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("report", help="the analysis report: six motions, engines, figures",

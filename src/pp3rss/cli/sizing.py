@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import argparse
 
-from .common import CONVENTIONS, _about, _add_robot, _info, _robot, _writable
+from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
+                     table_stream, write_json)
 
 
 def _source(name, home, rate):
@@ -51,11 +52,12 @@ def envelope(results):
 
 
 def cmd_sizing(args):
-    import json
-
-    from ..io import atomic_write
+    from ..errors import Pp3rssError
     from ..pipeline import sizing_of, sizing_table
     _writable(args.json)
+    if args.motion.count("-") > 1:
+        raise Pp3rssError("standard input (-) can be given once")
+    out = table_stream(args.json)       # the table on stderr when the JSON is on stdout
     robot = _robot(args)
     results = {}
     for name in args.motion:
@@ -63,21 +65,20 @@ def cmd_sizing(args):
         label = name if name not in results else f"{name} ({len(results) + 1})"
         with _about(name):
             results[label] = sizing_of(robot, src)
-        print(sizing_table(label, results[label]))
-        print()
+        print(sizing_table(label, results[label]), file=out)
+        print(file=out)
     env = envelope(results)
     if len(results) > 1:
         print(f"worst over the {len(results)} motions: peak |Q| "
               + ", ".join(f"{k} {v:.5g}" for k, v in env["peak"].items())
               + "; smallest reach margin "
               + ", ".join(f"{k} {v['min']:.4g} m ({v['motion']})"
-                          for k, v in env["margins"]["reach"].items()))
+                          for k, v in env["margins"]["reach"].items()), file=out)
     if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump({**env, "robot": robot.params.source,
-                       "singularity_tol": robot.singularity_tol, "motions": results}, fh,
-                      indent=1)
-        _info(f"wrote {args.json}")
+        write_json(args.json, {**env, "robot": robot.params.source,
+                               "singularity_tol": robot.singularity_tol, "motions": results})
+        if str(args.json) != "-":
+            _info(f"wrote {args.json}")
 
 
 def register(sub):
@@ -106,5 +107,7 @@ def register(sub):
     _add_robot(p, singular=True)
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
                    help="sample rate of Table 1 motions [Hz] (default 1000)")
-    p.add_argument("--json", metavar="OUT.json", help="write the figures as JSON")
+    p.add_argument("--json", metavar="OUT.json",
+                   help="write the figures as JSON (- for standard output; the table then "
+                        "goes to standard error)")
     p.set_defaults(func=cmd_sizing)

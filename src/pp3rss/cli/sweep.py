@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from .common import _info, _writable
+from .common import _info, _writable, table_stream, write_json
 
 EPILOG = """\
 sweep file (TOML; paths relative to it):
@@ -31,8 +31,6 @@ each worker machine (pp3rss installed), then --scheduler tcp://HOST:8786.
 
 
 def cmd_sweep(args):
-    import json
-
     from ..errors import Pp3rssError
     from ..sweep import load_sweep, run_sweep, spellings_table
     if args.keys:
@@ -47,12 +45,9 @@ def cmd_sweep(args):
           f"{len(sw.params)} parameters")
     res = run_sweep(sw, args.out, workers=args.workers, scheduler=args.scheduler,
                     progress=not args.no_progress)
-    print(res.summary(sw.names))
+    print(res.summary(sw.names), file=table_stream(args.json))
     if args.json:
-        from ..io import atomic_write
-        with atomic_write(args.json) as fh:
-            json.dump(res.to_dict(), fh, indent=1, allow_nan=False)
-            fh.write("\n")
+        write_json(args.json, res.to_dict())
     return 0
 
 
@@ -75,7 +70,9 @@ def register(sub):
                    help="local processes (default: every core; 1 runs in this process); with "
                         "--scheduler: wait until N workers are connected")
     p.add_argument("--json", metavar="OUT.json", help="write the summary (counts, Pareto front, "
-                                                      "timing) as JSON")
+                                                      "timing) as JSON (- for standard output; "
+                                                      "the summary table then goes to standard "
+                                                      "error)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.add_argument("--keys", action="store_true",
                    help="list every parameter spelling a sweep file accepts, and exit")

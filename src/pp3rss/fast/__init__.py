@@ -31,7 +31,7 @@ error.
 """
 from .api import (evaluate, forward_dynamics, forward_kinematics, forward_kinematics_trajectory,
                   inverse_dynamics, joint_accelerations, joint_motion, joint_state,
-                  singularity_margin)
+                  singularity_margin, task_rates)
 from .layout import constants
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .joint import FK_MAXITER, FK_TOL
@@ -40,5 +40,5 @@ from .task import CHUNK
 
 __all__ = ["available", "constants", "evaluate", "forward_dynamics", "forward_kinematics",
            "forward_kinematics_trajectory", "inverse_dynamics", "joint_accelerations",
-           "joint_motion", "joint_state", "singularity_margin", "UNREACHABLE", "SINGULAR",
+           "joint_motion", "joint_state", "singularity_margin", "task_rates", "UNREACHABLE", "SINGULAR",
            "NONFINITE", "NO_FK", "FK_TOL", "FK_MAXITER", "CHUNK", "trig"]

@@ -239,3 +239,29 @@ def forward_dynamics(p, pose, q, qdot, Q):
     status = np.zeros(shape[0], dtype=np.int64)
     joint.fd_batch(constants(p), *arrs, qdd, status)
     return qdd, status
+
+
+def task_rates(p, pose, qdot, qddot, tol=SINGULARITY_TOL):
+    """Euler-angle rates (pose_dot, pose_ddot) (N, 6) of joint rates at N poses, compiled:
+    the configuration by the inverse kinematics of :func:`pp3rss.fast.task.batch_full` (the
+    robot's working mode), then :func:`pp3rss.fast.joint.task_rates_batch` (as
+    :func:`pp3rss.kinematics.task_rates` of :func:`~pp3rss.kinematics.state_from_joint`).
+
+    pose, qdot, qddot : (N, 6) [m, rad; m/s, rad/s; m/s^2, rad/s^2].  Returns ``None`` if some
+    pose is unreachable, within ``tol`` of a singularity (|n_i . (e3 x u_i)|, |det W| / b^3,
+    |cos pitch|) or a result is not finite: the caller then runs the reference, which raises
+    the located error.
+    """
+    arrs = [np.ascontiguousarray(x, dtype=np.float64) for x in (pose, qdot, qddot)]
+    shape = arrs[0].shape
+    if len(shape) != 2 or shape[1] != 6 or any(a.shape != shape for a in arrs):
+        return None
+    zero = np.zeros(shape)
+    _, nbad, _, _, q, _, _, _, _ = _full(p, arrs[0], zero, zero, tol, True)
+    if nbad:
+        return None
+    pd, pdd = np.empty(shape), np.empty(shape)
+    joint.task_rates_batch(constants(p), arrs[0], q, arrs[1], arrs[2], pd, pdd)
+    if not (np.all(np.isfinite(pd)) and np.all(np.isfinite(pdd))):
+        return None
+    return pd, pdd

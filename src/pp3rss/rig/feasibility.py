@@ -193,10 +193,8 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
     nan = np.full((n, 6), np.nan)
     qd, qdd, Q = nan.copy(), nan.copy(), nan.copy()
     if np.any(ok):
-        s = state_from_task(p, pose[ok], motion.pose_dot[ok], motion.pose_ddot[ok], q=ev.q[ok])
-        qd[ok], qdd[ok] = s.qd, s.qdd
-        Q[ok] = robot.inverse_dynamics(pose[ok], motion.pose_dot[ok], motion.pose_ddot[ok],
-                                       check=False)
+        qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
+                                                  motion.pose_ddot[ok], ev.q[ok])
     # RMS over the intervals whose two ends are defined (the whole motion when all are)
     if n > 1:
         both = ok[1:] & ok[:-1]
@@ -223,6 +221,22 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
             rms_limits[(effort + "_rms", act)] = (float(rms[j]), float(lim), rms[j] > lim)
     curves = _motor_limits(p, t, ok, qd, qdd, Q, rms_limits)
     return _MotionLimits(t, ev, closed, ok, Q, series, rms_limits, curves)
+
+
+def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
+    """(q-dot, q-ddot, Q) (n, 6) at samples where the actuator motion is defined (every leg
+    closes, no singularity within tolerance): the compiled kernel (one pass, as
+    :func:`pp3rss.fast.evaluate`) where numba imports and q is the robot's working mode, else
+    (or for a flagged sample, e.g. an overflow) the numpy reference, which names the error."""
+    from ..robot import backend_module
+    fast = backend_module(robot.backend)
+    if fast is not None and pose.ndim == 2:
+        r = fast.evaluate(robot.params, pose, pose_dot, pose_ddot, tol=robot.singularity_tol,
+                          check=False)
+        if not np.any(r["status"]):
+            return r["qdot"], r["qddot"], r["Q"]
+    s = state_from_task(robot.params, pose, pose_dot, pose_ddot, q=q)
+    return s.qd, s.qdd, robot.inverse_dynamics(pose, pose_dot, pose_ddot, check=False)
 
 
 def _motor_limits(p, t, ok, qd, qdd, Q, rms_limits):

@@ -1,0 +1,299 @@
+"""The fast file commands (issue 9 item 7) and small CLI defects (review of issues 8 and 9).
+
+The speed itself is measured by benchmarks/bench.py (``make bench``, rows "end to end" and
+"every file command"); here: that the fast paths compute the same numbers as the references
+(the kernel's condition number and reach margins against the numpy SVD and explicit geometry,
+the chunked ik and fk against the whole-array reference, the compiled forward kinematics and
+Euler-angle rates against the numpy path, check's compiled actuator motion against the
+reference), that chunking changes nothing but round-off, that numba's cached kernels load
+without its full context refresh, and the CLI defects: ``--json -`` keeps stdout parseable,
+case-insensitive column suggestions, unknown output extensions refused, a stream that fails
+part-way.
+"""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import pp3rss.io as pio
+from pp3rss import DataFileError, Robot, fast
+from pp3rss.cli import main
+from pp3rss.io import (MOTION_COLUMNS, read_joints, read_motion, write_joints, write_table)
+from pp3rss.kinematics import leg_reach, singularity_measures
+from pp3rss.pipeline import joints_file, poses_file
+from pp3rss.testing import random_params, smooth_motion
+from pp3rss.trajectory import Motion
+
+pytestmark = pytest.mark.skipif(not fast.available(), reason="numba not installed")
+
+
+def _motion(p, n=400, seed=3, rate=200.0):
+    t = np.arange(n) / rate
+    pose, pd, pdd = smooth_motion(p, t, seed=seed)
+    return Motion(t, pose, pd, pdd, name="m")
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# --- the kernel's margins ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", [0, 4, 7])
+def test_kernel_condition_and_reach_equal_the_numpy_reference(seed):
+    """cond(W^-1 diag(k_i)) by one-sided Jacobi in the kernel against numpy's SVD, the reach
+    margin against kinematics.leg_reach, type I/II/Euler measures against
+    singularity_measures, on random robots (anisotropic inertias, CoM offsets) along a smooth
+    motion: both are backward stable, so they agree to a few eps times cond."""
+    p = random_params(seed)
+    m = _motion(p)
+    r = fast.joint_motion(p, m.pose, m.pose_dot, m.pose_ddot, measures=True)
+    assert r is not None
+    meas = r[4]
+    ref = singularity_measures(p, m.pose, r[0])
+    np.testing.assert_allclose(meas["cond"], ref["cond"], rtol=1e-13 * ref["cond"].max())
+    np.testing.assert_allclose(meas["type1"], ref["type1"], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(meas["type2"], ref["type2"], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(meas["euler"], ref["euler"], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(meas["reach"], leg_reach(p, m.pose)["margin"], rtol=0,
+                               atol=1e-15)
+
+
+def test_kernel_condition_of_an_ill_conditioned_leg_set():
+    """Near a type II singularity (cond ~ 1e8 .. 1e12) the Jacobi condition number still agrees
+    with the SVD's to their common backward error, eps cond relative; at k_i = 0 it is inf."""
+    from pp3rss.fast.task import condition
+    from pp3rss.fast.legs import LegGeometry
+    rng = np.random.default_rng(5)
+    for scale in (1e-4, 1e-8, 1e-12):
+        W = rng.normal(size=(3, 3))
+        W[2] = W[0] + scale * rng.normal(size=3)          # nearly dependent rows
+        k = rng.uniform(0.5, 2.0, 3)
+        G = [LegGeometry(0, 0, 0, 1, 0, 0, 0, 0, 0, k[i], *W[i]) for i in range(3)]
+        sv = np.linalg.svd(W / k[:, None], compute_uv=False)
+        ref = sv[0] / sv[-1]
+        # both backward stable: the relative difference is within eps cond (measured
+        # 0.03 .. 0.2 eps cond)
+        assert condition(*G) == pytest.approx(ref, rel=2.2e-16 * ref + 1e-15)
+    G0 = [LegGeometry(0, 0, 0, 1, 0, 0, 0, 0, 0, 0.0, 1, 0, 0)] + G[1:]
+    assert condition(*G0) == np.inf
+
+
+def test_cached_kernels_load_without_numbas_full_refresh(tmp_path):
+    """pp3rss.fast.jit loads a cached kernel without numba's target-context refresh (which
+    imports every lowering registry: numba.np.linalg, arraymath, ... ~0.3 s of start-up): in a
+    new process (the second: the first writes the cache) the kernel runs and those modules
+    are not imported.  A cache miss still compiles (the first process)."""
+    code = ("import sys, numpy as np\n"
+            "from pp3rss import Robot\nfrom pp3rss.fast import api\n"
+            "r = Robot.paper()\nX = np.tile(r.home, (2, 1)); Z = np.zeros((2, 6))\n"
+            "out = api.joint_motion(r.params, X, Z, Z)\n"
+            "print(float(out[3][0, 2]), 'numba.np.linalg' in sys.modules)\n")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.split() for _ in range(2)]
+    ref = Robot.paper().inverse_dynamics(Robot.paper().home, np.zeros(6), np.zeros(6),
+                                         backend="numpy")
+    for value, _ in runs:
+        assert float(value) == pytest.approx(ref[2], rel=1e-14)
+    assert runs[1][1] == "False"
+
+
+# --- chunked ik and fk -------------------------------------------------------------------------
+
+def test_ik_file_in_chunks_equals_the_whole_reference(tmp_path):
+    """joints_file in chunks of 37 rows (theta_i continuous across chunks through a 3-turn
+    yaw) equals the numpy reference's joint motion of the whole motion, to round-off."""
+    p = random_params(6)
+    robot = Robot(p)
+    m = _motion(p, n=300)
+    m.pose[:, 5] += np.linspace(0, 6 * np.pi, 300)           # three turns of yaw
+    m.pose_dot[:, 5] += 6 * np.pi / m.t[-1]
+    src = tmp_path / "m.csv"
+    write_table(src, MOTION_COLUMNS, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+    out = tmp_path / "j.csv"
+    r = joints_file(robot, str(src), str(out), rows=37)
+    assert r["samples"] == 300
+    d = read_joints(out)
+    from pp3rss.analysis import joint_motion
+    q, qd, qdd = joint_motion(robot, read_motion(src), backend="numpy")
+    np.testing.assert_allclose(d["q"], q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d["qdot"], qd, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(d["qddot"], qdd, rtol=1e-12, atol=1e-10)
+    assert d["q"][-1, 3] - d["q"][0, 3] > 5 * np.pi                 # no 2 pi jumps
+
+
+def test_ik_file_error_names_the_sample_in_the_whole_motion(tmp_path):
+    p = Robot.paper().params
+    m = _motion(p, n=120)
+    m.pose[100, 2] = 5.0                                           # out of reach
+    src = tmp_path / "m.csv"
+    write_table(src, MOTION_COLUMNS, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+    with pytest.raises(Exception, match=r"sample 100\b"):
+        joints_file(Robot.paper(), str(src), str(tmp_path / "j.csv"), rows=32)
+    assert not (tmp_path / "j.csv").exists()
+
+
+def test_fk_file_in_chunks_equals_the_motion_it_came_from(tmp_path):
+    """ik then fk (chunks of 29, the compiled forward kinematics and Euler-angle rates) gives
+    back the motion: poses to the FK tolerance (1e-12 m of closure), rates to round-off; and
+    the compiled path equals the numpy reference (Robot.backend = "numpy")."""
+    p = random_params(8)
+    robot = Robot(p)
+    m = _motion(p, n=200)
+    jf = tmp_path / "j.csv"
+    q, qd, qdd = robot.joint_rates(m.pose, m.pose_dot, m.pose_ddot)
+    q = robot.inverse_kinematics(m.pose, continuous=True)
+    write_joints(jf, m.t, q, qd, qdd)
+    out = tmp_path / "back.csv"
+    poses_file(robot, str(jf), str(out), rows=29)
+    back = read_motion(out)
+    np.testing.assert_allclose(back.pose, m.pose, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(back.pose_dot, m.pose_dot, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(back.pose_ddot, m.pose_ddot, rtol=0, atol=1e-8)
+    ref = Robot(p)
+    ref.backend = "numpy"
+    poses_file(ref, str(jf), str(tmp_path / "ref.csv"))
+    r = read_motion(tmp_path / "ref.csv")
+    # both stop Newton at a closure residual of 1e-12 m, from other starting points at the
+    # chunk boundaries (the reference reads the file whole): the poses agree to that residual
+    # through the inverse closure Jacobian, ~1e-11 here, not to round-off
+    np.testing.assert_allclose(back.pose, r.pose, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(back.pose_dot, r.pose_dot, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(back.pose_ddot, r.pose_ddot, rtol=0, atol=1e-8)
+
+
+def test_compiled_task_rates_and_fk_trajectory_equal_the_reference():
+    """Robot.task_rates and forward_kinematics_trajectory (compiled) against the numpy
+    reference on a random robot; a singular sample still raises the located error."""
+    p = random_params(9)
+    robot, ref = Robot(p), Robot(p)
+    ref.backend = "numpy"
+    m = _motion(p, n=100)
+    q = robot.inverse_kinematics(m.pose, continuous=True)
+    _, qd, qdd = robot.joint_rates(m.pose, m.pose_dot, m.pose_ddot)
+    a, b = robot.task_rates(m.pose, qd, qdd), ref.task_rates(m.pose, qd, qdd)
+    np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a[1], b[1], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(a[0], m.pose_dot, rtol=0, atol=1e-11)
+    fk_a = robot.forward_kinematics_trajectory(q)
+    fk_b = ref.forward_kinematics_trajectory(q)
+    np.testing.assert_allclose(fk_a, fk_b, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fk_a, m.pose, rtol=0, atol=1e-10)
+
+
+# --- check's actuator motion -----------------------------------------------------------------
+
+def test_check_compiled_actuator_motion_equals_the_reference():
+    """The feasibility check takes q-dot, q-ddot and Q from the compiled kernel: the same
+    result (violations, usage) as with the numpy reference."""
+    from pp3rss.rig import check, example_robot
+    robot = example_robot()
+    m = _motion(robot.params, n=300, seed=11)
+    m.pose_ddot[150:160] *= 40.0                  # some accelerations beyond the rig's limits
+    a = check(robot, m)
+    robot.backend = "numpy"
+    b = check(robot, m)
+    assert a.violations, "the test motion must violate some limit"
+    assert [(v.limit, v.item, v.first_sample, v.worst_t) for v in a.violations] == \
+        [(v.limit, v.item, v.first_sample, v.worst_t) for v in b.violations]
+    for va, vb in zip(a.violations, b.violations):
+        assert va.worst_value == pytest.approx(vb.worst_value, rel=1e-10)
+    assert a.usage.keys() == b.usage.keys()
+    for key in a.usage:
+        assert a.usage[key] == pytest.approx(b.usage[key], rel=1e-10)
+
+
+# --- CLI defects -------------------------------------------------------------------------------
+
+def test_sizing_json_on_stdout_is_parseable(tmp_path, capsys):
+    code, out, err = _run(capsys, "sizing", "heave", "--rate", "100", "--json", "-")
+    assert code == 0
+    s = json.loads(out)                          # the whole of stdout is the JSON
+    assert set(s["peak"]) == set(pio.FORCE_COLUMNS)
+    assert "peak |Q| [N, N m]" in err            # the table went to stderr
+
+
+def test_ik_pose_with_the_joint_row_on_stdout(capsys):
+    code, out, err = _run(capsys, "ik", "--pose", 0.01, 0, 0.5, 0.02, 0.01, 0.3, "--out", "-")
+    assert code == 0
+    lines = out.strip().splitlines()
+    assert lines[0].startswith("t,q_x,q_y") and len(lines) == 2     # CSV only
+    assert "type II det(W)/b^3" in err
+
+
+def test_track_json_on_stdout_is_parseable(tmp_path, capsys):
+    from pp3rss.motions import test_motion
+    from pp3rss.io import write_motion
+    f = tmp_path / "m.csv"
+    m = test_motion("heave", Robot.paper().home, rate=200.0)
+    n = 60
+    write_motion(f, Motion(m.t[:n], m.pose[:n], m.pose_dot[:n], m.pose_ddot[:n]))
+    code, out, err = _run(capsys, "track", f, "--rate", "200", "--out", tmp_path / "s.csv",
+                          "--json", "-")
+    assert code == 0
+    assert "pose_error" in json.loads(out) and "RMS error" in err
+
+
+def test_two_outputs_on_stdout_are_refused(tmp_path, capsys):
+    code, _, err = _run(capsys, "track", tmp_path / "m.csv", "--out", "-", "--json", "-")
+    assert code == 1 and "both write to standard output" in err
+
+
+@pytest.mark.parametrize("header, guess", [("T,X,Y,Z,Roll,Pitch,Yaw", "t"),
+                                           ("t,x,y,Z,roll,pitch,yaw", "z"),
+                                           ("t,x,y,z,roll,pitch,YAW", "yaw")])
+def test_unknown_column_suggestion_ignores_case(tmp_path, capsys, header, guess):
+    f = tmp_path / "m.csv"
+    f.write_text(header + "\n0,0,0,0.5,0,0,0\n0.1,0,0,0.5,0,0,0\n0.2,0,0,0.5,0,0,0\n")
+    code, _, err = _run(capsys, "dynamics", f, "--out", tmp_path / "a.csv")
+    assert code == 1
+    assert f"did you mean '{guess}'?" in err
+
+
+@pytest.mark.parametrize("name", ["a.xlsx", "a.tsv", "a.csv.gz", "a.json"])
+def test_unknown_output_extensions_are_refused_before_the_work(tmp_path, capsys, name):
+    out = tmp_path / name
+    code, _, err = _run(capsys, "motion", "heave", "--rate", "50", "--out", out)
+    assert code == 1 and not out.exists()
+    assert f"unknown data file extension '{out.suffix}'" in err
+    with pytest.raises(DataFileError, match="unknown data file extension"):
+        write_table(out, ["t"], np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize("name, parquet", [("a.csv", False), ("a.txt", False), ("a", False),
+                                           ("a.PARQUET", True), ("a.parquet", True)])
+def test_data_output_extensions_that_are_written(tmp_path, name, parquet):
+    out = tmp_path / name
+    write_table(out, ["t", "x"], np.array([[0.0, 1.5], [1.0, 2.5]]))
+    head = out.read_bytes()[:4]
+    assert (head == b"PAR1") == parquet
+    if not parquet:
+        assert out.read_text().splitlines()[0] == "t,x"
+
+
+def test_dynamics_to_stdout_that_fails_part_way(tmp_path, capfd):
+    """--out -: the chunks before a bad sample have been sent; the error (exit 1) names the
+    sample's line, and the help says so.  With a file name nothing is written."""
+    p = Robot.paper().params
+    m = _motion(p, n=20000, rate=1000.0)
+    rows = np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot])
+    f = tmp_path / "m.csv"
+    write_table(f, MOTION_COLUMNS, rows)
+    lines = f.read_text().splitlines()
+    lines[18001] = lines[18001].replace(lines[18001].split(",")[3], "nan", 1)
+    f.write_text("\n".join(lines) + "\n")
+    r = subprocess.run([sys.executable, "-m", "pp3rss", "dynamics", str(f), "--out", "-"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1
+    assert "line 18002" in r.stderr and "finite" in r.stderr
+    sent = r.stdout.splitlines()
+    assert sent[0].startswith("t,q_x") and 1 < len(sent) <= 18001
+    assert main(["dynamics", str(f), "--out", str(tmp_path / "a.csv")]) == 1
+    assert not (tmp_path / "a.csv").exists()
+    r = subprocess.run([sys.executable, "-m", "pp3rss", "dynamics", "--help"],
+                       capture_output=True, text=True)
+    assert "standard output cannot be taken back" in " ".join(r.stdout.split())
