@@ -297,3 +297,42 @@ def test_dynamics_to_stdout_that_fails_part_way(tmp_path, capfd):
     r = subprocess.run([sys.executable, "-m", "pp3rss", "dynamics", "--help"],
                        capture_output=True, text=True)
     assert "standard output cannot be taken back" in " ".join(r.stdout.split())
+
+
+@pytest.mark.parametrize("robot_file", ["example_rig.toml", "example_drives.toml"])
+def test_check_in_chunks_equals_the_whole_motion(tmp_path, robot_file):
+    """check() in pieces of 37 samples (CheckAccumulator) gives the result of one piece: the
+    same violations (first and worst samples, values), usage, checked limits and undefined
+    samples; RMS values and the motors' thermal point to round-off (sums split across the
+    pieces).  The motion leaves the workspace for a while (unreachable and undefined samples,
+    the RMS over the defined intervals only) and exceeds accelerations and forces."""
+    import os
+
+    import pp3rss
+    robot = Robot.from_toml(os.path.join(os.path.dirname(pp3rss.__file__), "data", robot_file))
+    from pp3rss.rig import check
+    m = _motion(robot.params, n=500, seed=12)
+    m.pose_ddot[200:230] *= 60.0
+    m.pose[300:320, 2] += 0.5                                  # out of reach for a while
+    whole = check(robot, m, rows=10 ** 9)
+    parts = check(robot, m, rows=37)
+    assert not whole.feasible and whole.undefined == 20
+    kinds = {v.limit for v in whole.violations}
+    assert "reach" in kinds and ({"accel", "force", "torque", "motor_peak"} & kinds)
+    assert parts.checked == whole.checked and parts.undefined == whole.undefined
+    assert len(parts.violations) == len(whole.violations)
+    for a, b in zip(parts.violations, whole.violations):
+        assert (a.limit, a.item, a.first_t, a.first_sample, a.worst_t) == \
+            (b.limit, b.item, b.first_t, b.first_sample, b.worst_t)
+        assert a.worst_value == pytest.approx(b.worst_value, rel=1e-12)
+        assert a.limit_value == pytest.approx(b.limit_value, rel=1e-12)
+    assert parts.usage.keys() == whole.usage.keys()
+    for key in whole.usage:
+        assert parts.usage[key] == pytest.approx(whole.usage[key], rel=1e-12)
+    # pieces as a file reader gives them
+    from pp3rss.io import iter_motion
+    f = tmp_path / "m.csv"
+    pio.write_motion(f, m)
+    res = check(robot, iter_motion(f, rows=53))
+    assert [(v.limit, v.item, v.first_sample, v.worst_t) for v in res.violations] == \
+        [(v.limit, v.item, v.first_sample, v.worst_t) for v in whole.violations]

@@ -321,7 +321,7 @@ class SizingAccumulator:
         self.peak_speed = np.zeros(6)
         self.peak_power = np.zeros(6)
         self.sq = np.zeros(6)
-        self.first = self.last = None          # (t, Q) of the first and last sample
+        self.first = self.last = None          # (t, Q) of the first, (t, Q^2) of the last sample
         self.mins = {}                          # key -> (value, t)
 
     def _min(self, key, values, t, largest=False):
@@ -337,14 +337,16 @@ class SizingAccumulator:
         self.peak = np.maximum(self.peak, np.abs(Q).max(axis=0))
         self.peak_speed = np.maximum(self.peak_speed, np.abs(act.qdot).max(axis=0))
         self.peak_power = np.maximum(self.peak_power, np.abs(Q * act.qdot).max(axis=0))
+        Q2 = Q * Q
+        # trapezoidal rule of Q^2 over t: the interval from the previous piece's last sample,
+        # then this piece's intervals
         if self.last is not None:
-            tt, QQ = np.concatenate([[self.last[0]], t]), np.concatenate([self.last[1][None], Q])
+            self.sq += 0.5 * (t[0] - self.last[0]) * (self.last[1] + Q2[0])
         else:
-            tt, QQ = t, Q
             self.first = (float(t[0]), Q[0].copy())
-        if tt.size > 1:
-            self.sq += np.trapezoid(QQ ** 2, tt, axis=0)
-        self.last = (float(t[-1]), Q[-1].copy())
+        if t.size > 1:
+            self.sq += 0.5 * (np.diff(t) @ (Q2[1:] + Q2[:-1]))
+        self.last = (float(t[-1]), Q2[-1].copy())
         self.n += t.size
         if self.motors is not None:
             from .drives import motor_speed, motor_torque

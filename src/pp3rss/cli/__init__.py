@@ -63,6 +63,29 @@ def main(argv=None):
     return status if isinstance(status, int) else 0
 
 
+#: commands whose work is done when :func:`main` returns (files closed, no threads or worker
+#: processes left): :func:`run` ends them without the interpreter's teardown
+QUICK_EXIT = frozenset({"motion", "dynamics", "ik", "fk", "simulate", "sizing", "check"})
+
+
+def run(argv=None):
+    """The ``pp3rss`` program (console script and ``python -m pp3rss``): :func:`main`, then
+    exit.  For the file commands (:data:`QUICK_EXIT`) the exit skips the interpreter's
+    teardown (module clean-up with numba and pyarrow loaded, ~0.05-0.1 s of every run) by
+    ``os._exit`` once standard output and error are flushed: their outputs are written and
+    closed by then (atomically), and nothing else is pending."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    status = main(argv)
+    if argv and argv[0] in QUICK_EXIT:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):   # a closed pipe: main already reported it
+                pass
+        os._exit(status)
+    sys.exit(status)
+
+
 def _silence_stdout():
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
@@ -72,4 +95,4 @@ def _silence_stdout():
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

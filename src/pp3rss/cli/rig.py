@@ -11,16 +11,15 @@ INFEASIBLE = 3
 
 
 def cmd_check(args):
-    from ..io import read_motion
+    from ..io import iter_motion
     from ..rig import check
     _writable(args.json)
     robot = _robot(args)
-    m = read_motion(args.motion)
     if not robot.params.has_limits:
         _info(f"pp3rss: note: {robot.params.source} gives no limits: only reach and "
               "singularity are checked")
     with _about(args.motion):
-        res = check(robot, m)
+        res = check(robot, iter_motion(args.motion))      # in chunks: bounded memory
     print(res.table(), file=table_stream(args.json))
     if args.json:
         write_json(args.json, res.to_dict())
@@ -72,7 +71,9 @@ def register(sub):
                                    "motor_continuous the RMS motor torque at the mean motor "
                                    "speed) and for reach and "
                                    "singularities; every violated limit once with its first "
-                                   "and worst sample.  Exit status 0 when feasible, 3 when a "
+                                   "and worst sample (the motion is read and checked in "
+                                   "chunks: bounded memory).  Exit status 0 when feasible, 3 "
+                                   "when a "
                                    "limit is violated, 1 for bad input.",
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("motion", metavar="motion.csv", help="motion file (- for standard input)")

@@ -176,6 +176,8 @@ class _MotionLimits:
     #                             RMS limits (motor_continuous included)
     curves: dict = field(default_factory=dict)  # ("motor_peak", item) -> (margin (N,), |tau_m|
     #                             (N,), curve torque (N,)), NaN where undefined
+    qd: np.ndarray = None       # (N, 6) q-dot, NaN where undefined
+    qdd: np.ndarray = None      # (N, 6) q-ddot, NaN where undefined
 
 
 def _evaluate_motion(robot, motion) -> _MotionLimits:
@@ -220,7 +222,7 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
         if lim is not None and np.isfinite(rms[j]):
             rms_limits[(effort + "_rms", act)] = (float(rms[j]), float(lim), rms[j] > lim)
     curves = _motor_limits(p, t, ok, qd, qdd, Q, rms_limits)
-    return _MotionLimits(t, ev, closed, ok, Q, series, rms_limits, curves)
+    return _MotionLimits(t, ev, closed, ok, Q, series, rms_limits, curves, qd, qdd)
 
 
 def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
@@ -291,59 +293,227 @@ def margins(robot, motion):
     return out
 
 
-def check(robot, motion) -> CheckResult:
-    """The feasibility of a motion (:class:`~pp3rss.trajectory.Motion`: t (N,), pose,
-    pose_dot, pose_ddot (N, 6), Euler-angle rates) for a robot with limits; see the module doc.
-    A robot without limits is checked for reach and singularity only."""
-    p = robot.params
-    m = _evaluate_motion(robot, motion)
-    t, ev, n = m.t, m.ev, m.t.size
-    viol, checked = [], list(ev.names)
-    for k, (limit, item) in enumerate(ev.names):
-        mk = ev.margin[:, k]
-        bad = mk < 0.0
-        if limit in NEED_CONFIGURATION:
-            bad &= m.closed
-            mk = np.where(m.closed, mk, np.inf)
-        if np.any(bad):
-            first, worst = int(np.argmax(bad)), int(np.argmin(mk))
-            viol.append(Violation(limit, item, float(t[first]), first, float(t[worst]),
-                                  float(ev.value[worst, k]), float(ev.limit[worst, k])))
-    usage = {}                   # the largest used fraction of every limit (1 = on it)
-    for k, (limit, item) in enumerate(ev.names):
-        keep = m.closed if limit in NEED_CONFIGURATION else np.ones(n, bool)
-        if not np.any(keep):
-            continue
-        if limit == "clearance" or limit == "singularity":
-            with np.errstate(divide="ignore"):
-                used = ev.limit[keep, k] / ev.value[keep, k]
+class _Integral:
+    """int y dt (k,) by the trapezoidal rule over the intervals whose two ends are valid, fed
+    in consecutive pieces (the interval between two pieces included), with the total length
+    of those intervals (``span``)."""
+
+    def __init__(self, k):
+        self.sum, self.span, self.last = np.zeros(k), 0.0, None
+
+    def update(self, t, y, valid):
+        y0 = np.where(valid[:, None], y, 0.0)
+        if self.last is None:
+            tt, yy, vv = t, y0, valid
         else:
-            used = 1.0 - ev.margin[keep, k] / ev.scale[k]
-        usage[(limit, item)] = float(np.max(used))
-    for (name, act), (value, lim) in m.series.items():
-        checked.append((name, act))
-        _series(t, value, lim, name, act, viol)
-        if np.any(np.isfinite(value)):
-            usage[(name, act)] = float(np.nanmax(value) / lim)
-    for (name, act), (margin, value, lim) in m.curves.items():
-        checked.append((name, act))
-        with np.errstate(invalid="ignore"):
-            bad = margin < 0.0
-        if np.any(bad):
-            first, worst = int(np.argmax(bad)), int(np.nanargmin(margin))
-            viol.append(Violation(name, act, float(t[first]), first, float(t[worst]),
-                                  float(value[worst]), float(lim[worst])))
-        if np.any(np.isfinite(margin)):
-            usage[(name, act)] = float(1.0 - np.nanmin(margin))
-    rms_viol = []
-    for (name, act), (value, lim, bad) in m.rms.items():
-        checked.append((name, act))
-        usage[(name, act)] = value / lim if lim > 0 else float("inf")
-        if bad:
-            rms_viol.append(Violation(name, act, None, None, None, value, lim))
-    viol.sort(key=lambda v: v.first_sample)
-    viol += rms_viol
-    return CheckResult(feasible=not viol, violations=viol, samples=n,
-                       duration=float(t[-1] - t[0]) if n else 0.0, checked=checked,
-                       undefined=int(n - m.ok.sum()), motion=motion.source or motion.name,
-                       robot=p.source, usage=usage)
+            tl, yl, vl = self.last
+            tt, yy = np.concatenate([[tl], t]), np.concatenate([yl[None], y0])
+            vv = np.concatenate([[vl], valid])
+        if tt.size > 1:
+            dt = np.diff(tt) * (vv[1:] & vv[:-1])
+            self.sum += (0.5 * (yy[1:] + yy[:-1]) * dt[:, None]).sum(axis=0)
+            self.span += float(dt.sum())
+        self.last = (float(t[-1]), y0[-1].copy(), bool(valid[-1]))
+
+    def mean(self):
+        return self.sum / self.span if self.span > 0 else np.full(self.sum.shape, np.nan)
+
+
+class _Extreme:
+    """The first sample beyond a limit and the worst sample of one per-sample quantity, over
+    consecutive pieces: ``first`` (t, sample) and ``worst`` (key, t, value, limit value), the
+    smallest key (strictly: the first such sample), with the largest used fraction."""
+
+    def __init__(self):
+        self.first, self.worst, self.used = None, None, None
+
+    def bad(self, t, bad, offset):
+        if self.first is None and np.any(bad):
+            j = int(np.argmax(bad))
+            self.first = (float(t[j]), offset + j)
+
+    def candidate(self, key, t, value, limit):
+        if self.worst is None or key < self.worst[0]:
+            self.worst = (key, t, value, limit)
+
+    def use(self, used):
+        self.used = used if self.used is None else max(self.used, used)
+
+
+class CheckAccumulator:
+    """The feasibility of a motion fed in consecutive pieces (:meth:`update`, each a
+    :class:`~pp3rss.trajectory.Motion` piece in time order), read by :meth:`result`: the same
+    :class:`CheckResult` as :func:`check` of the whole motion (RMS and the motors' thermal
+    point integrated across the pieces), in the memory of one piece."""
+
+    def __init__(self, robot):
+        self.robot, self.p = robot, robot.params
+        self.n, self.t0, self.t1, self.defined, self.name = 0, None, None, 0, ""
+        self.names, self.adm, self.series, self.curves = None, {}, {}, {}
+        self.rms = _Integral(6)
+        self.first_sample = None              # (|Q| (6,), ok) of sample 0 (a 1-sample motion)
+        from ..drives import driven
+        self.driven = driven(self.p)
+        self.motor_w, self.motor_tau = _Integral(len(self.driven)), _Integral(len(self.driven))
+        self.any_ok = False
+
+    def update(self, motion):
+        """Add the next piece (its samples follow the previous piece's)."""
+        from ..errors import Pp3rssError, relocated
+        try:
+            m = _evaluate_motion(self.robot, motion)
+        except Pp3rssError as exc:
+            raise relocated(exc, self.n) from None
+        t, ev, off = m.t, m.ev, self.n
+        if t.size == 0:
+            return
+        if self.names is None:
+            self.names, self.scale = list(ev.names), ev.scale
+            self.name = motion.source or motion.name
+            self.first_sample = (np.abs(m.Q[0]), bool(m.ok[0]))
+        self.t0 = float(t[0]) if self.t0 is None else self.t0
+        self.t1 = float(t[-1])
+        self.n += t.size
+        self.defined += int(m.ok.sum())
+        self.any_ok |= bool(np.any(m.ok))
+        for k, (limit, item) in enumerate(ev.names):
+            e = self.adm.setdefault((limit, item), _Extreme())
+            mk = ev.margin[:, k]
+            bad = mk < 0.0
+            keep = np.ones(t.size, bool)
+            if limit in NEED_CONFIGURATION:
+                bad &= m.closed
+                mk = np.where(m.closed, mk, np.inf)
+                keep = m.closed
+            e.bad(t, bad, off)
+            j = int(np.argmin(mk))
+            e.candidate(mk[j], float(t[j]), float(ev.value[j, k]), float(ev.limit[j, k]))
+            if np.any(keep):
+                if limit == "clearance" or limit == "singularity":
+                    with np.errstate(divide="ignore"):
+                        used = ev.limit[keep, k] / ev.value[keep, k]
+                else:
+                    used = 1.0 - ev.margin[keep, k] / ev.scale[k]
+                e.use(float(np.max(used)))
+        for key, (value, lim) in m.series.items():
+            e = self.series.setdefault(key, [_Extreme(), lim])[0]
+            with np.errstate(invalid="ignore"):
+                e.bad(t, value > lim, off)
+            if np.any(np.isfinite(value)):
+                j = int(np.nanargmax(value))
+                e.candidate(-value[j], float(t[j]), float(value[j]), lim)
+                e.use(float(value[j] / lim))
+        for key, (margin, value, lim) in m.curves.items():
+            e = self.curves.setdefault(key, _Extreme())
+            with np.errstate(invalid="ignore"):
+                e.bad(t, margin < 0.0, off)
+            if np.any(np.isfinite(margin)):
+                j = int(np.nanargmin(margin))
+                e.candidate(margin[j], float(t[j]), float(value[j]), float(lim[j]))
+                e.use(float(1.0 - margin[j]))
+        self.rms.update(t, np.where(m.ok[:, None], m.Q, 0.0) ** 2, m.ok)
+        if self.driven:
+            from ..drives import motor_speed, motor_torque
+            with np.errstate(invalid="ignore"):
+                w = motor_speed(self.p, m.qd)
+                tau = motor_torque(self.p, m.qd, m.qdd, m.Q)
+            self.motor_w.update(t, np.abs(w), m.ok)
+            self.motor_tau.update(t, tau ** 2, m.ok)
+            if self.n == t.size:
+                self.first_motor = (np.abs(w[0]), np.abs(tau[0]))
+
+    def _rms_limits(self):
+        """(limit, item) -> (RMS value, limit value, violated), as :func:`_evaluate_motion`
+        and :func:`_motor_limits` give them for the whole motion."""
+        from ..drives import available_torque, peak_margin
+        p, out = self.p, {}
+        rms = np.sqrt(self.rms.mean()) if self.n > 1 else self.first_sample[0]
+        for j, act in enumerate(ACTUATORS):
+            rec = p.limits.actuator(j)
+            if rec is None:
+                continue
+            effort = "force" if j < 3 else "torque"
+            lim = rec[effort + "_rms"]
+            if lim is not None and np.isfinite(rms[j]):
+                out[(effort + "_rms", act)] = (float(rms[j]), float(lim), rms[j] > lim)
+        if self.n > 1:
+            mean_w, rms_tau = self.motor_w.mean(), np.sqrt(self.motor_tau.mean())
+        elif self.driven:
+            mean_w, rms_tau = self.first_motor
+        for k, j in enumerate(self.driven):
+            rec, act = p.drives.actuator(j), ACTUATORS[j]
+            if rec.continuous_torque_curve is not None and self.any_ok \
+                    and np.isfinite(rms_tau[k]):
+                c = rec.continuous_torque_curve
+                lim = float(available_torque(c, mean_w[k]))
+                bad = bool(peak_margin(c, mean_w[k], rms_tau[k]) < 0)
+                out[("motor_continuous", act)] = (float(rms_tau[k]), lim, bad)
+        return out
+
+    def result(self) -> CheckResult:
+        """The :class:`CheckResult` of the motion fed so far."""
+        from ..errors import DataFileError
+        if self.n == 0:
+            raise DataFileError("check of an empty motion")
+        viol, checked, usage = [], list(self.names), {}
+        for key, e in self.adm.items():
+            if e.first is not None:
+                viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
+                                      e.worst[3]))
+            if e.used is not None:
+                usage[key] = e.used
+        for key, (e, lim) in self.series.items():
+            checked.append(key)
+            if e.first is not None:
+                viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
+                                      float(lim)))
+            if e.used is not None:
+                usage[key] = e.used
+        for key, e in self.curves.items():
+            checked.append(key)
+            if e.first is not None:
+                viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
+                                      e.worst[3]))
+            if e.used is not None:
+                usage[key] = e.used
+        rms_viol = []
+        for (name, act), (value, lim, bad) in self._rms_limits().items():
+            checked.append((name, act))
+            usage[(name, act)] = value / lim if lim > 0 else float("inf")
+            if bad:
+                rms_viol.append(Violation(name, act, None, None, None, value, lim))
+        viol.sort(key=lambda v: v.first_sample)
+        viol += rms_viol
+        return CheckResult(feasible=not viol, violations=viol, samples=self.n,
+                           duration=self.t1 - self.t0, checked=checked,
+                           undefined=self.n - self.defined, motion=self.name,
+                           robot=self.p.source, usage=usage)
+
+
+#: samples per piece of :func:`check` (a piece's admissibility, with its temporaries, stays
+#: within a few tens of MB)
+CHECK_ROWS = 8192
+
+
+def check(robot, motion, rows=CHECK_ROWS) -> CheckResult:
+    """The feasibility of a motion (:class:`~pp3rss.trajectory.Motion`: t (N,), pose,
+    pose_dot, pose_ddot (N, 6), Euler-angle rates; or an iterable of consecutive Motion
+    pieces, e.g. :func:`pp3rss.io.iter_motion` of a file, for bounded memory) for a robot with
+    limits; see the module doc.  A robot without limits is checked for reach and singularity
+    only.  A Motion is checked in pieces of ``rows`` samples (:class:`CheckAccumulator`: the
+    result does not depend on them but for round-off in the RMS)."""
+    from ..trajectory import Motion
+    acc = CheckAccumulator(robot)
+    if isinstance(motion, Motion):
+        n = motion.t.size
+        step = max(int(rows), 1)
+        pieces = (Motion(motion.t[j:j + step], motion.pose[j:j + step],
+                         motion.pose_dot[j:j + step], motion.pose_ddot[j:j + step],
+                         name=motion.name, source=motion.source) for j in range(0, n, step))
+        if n == 0:
+            pieces = iter([motion])
+    else:
+        pieces = motion
+    for m in pieces:
+        acc.update(m)
+    return acc.result()
