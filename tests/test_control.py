@@ -183,6 +183,33 @@ def test_unstable_gains_stop_at_a_singularity_with_the_run_so_far():
     assert part is not None and 0 < part.t[-1] < m.t[-1]
 
 
+def test_track_cli_that_stops_writes_what_it_reached(tmp_path, capsys):
+    """The CLI of a run that diverges (the unstable gains above): exit status 3, the plant's
+    motion up to the stop, the metrics over those samples in the JSON (with why it stopped)
+    and on the table, the figure; with --out - the CSV alone on stdout."""
+    robot = Robot.paper()
+    m = test_motion("heave", robot.home, rate=1000)
+    f = tmp_path / "heave.csv"
+    write_motion(f, m)
+    out, js, fig = tmp_path / "sim.csv", tmp_path / "m.json", tmp_path / "t.png"
+    args = ["track", str(f), "--rate", "50", "--gains", "2e5", "0"]
+    assert main(args + ["--out", str(out), "--json", str(js), "--plot", str(fig)]) == 3
+    cap = capsys.readouterr()
+    sim = read_motion(out)
+    assert 1 < sim.t.size < m.t.size
+    np.testing.assert_array_equal(sim.t, m.t[:sim.t.size])
+    d = json.loads(js.read_text())
+    assert "the plant" in d["stopped"] and d["samples"] == sim.t.size
+    assert d["t_end"] == sim.t[-1] and d["pose_error"]["z"]["max"] > 0
+    assert "up to the stop" in cap.err and "RMS error" in cap.out
+    assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the same on stdout: the motion file, then nothing else (the table on stderr)
+    assert main(args + ["--out", "-"]) == 3
+    cap = capsys.readouterr()
+    assert cap.out.splitlines()[0].startswith("t,x,y,z") and "RMS error" not in cap.out
+    assert len(cap.out.splitlines()) == sim.t.size + 1 and "RMS error" in cap.err
+
+
 def test_track_cli(tmp_path, capsys):
     robot = Robot.paper()
     m = test_motion("yaw", robot.home, rate=500)

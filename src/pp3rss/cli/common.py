@@ -111,6 +111,22 @@ def table_stream(*outputs):
     return sys.stderr if any(p is not None and str(p) == "-" for p in outputs) else sys.stdout
 
 
+#: exit status of ``simulate`` and ``track`` when the motion stopped early (written up to the stop)
+EXIT_PARTIAL = 3
+
+
+def write_partial(out, motion, source, exc, what="the motion"):
+    """After a run that stopped early (``exc``, located at ``source``): write ``motion`` (the
+    samples before the stop) to ``out`` and say so; returns :data:`EXIT_PARTIAL`."""
+    from ..io import write_motion
+    write_motion(out, motion)
+    t = motion.t
+    _info(f"pp3rss: {source}: {exc}")
+    _info(f"pp3rss: wrote {what} up to the stop ({t.size} samples, t = {t[0]:.6g} .. "
+          f"{t[-1]:.6g} s) to {out}; exit status {EXIT_PARTIAL}")
+    return EXIT_PARTIAL
+
+
 def write_json(path, data):
     """Write ``data`` as JSON (strict: no NaN or infinity) to ``path`` atomically, or to
     standard output for ``-``."""

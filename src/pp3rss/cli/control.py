@@ -5,10 +5,7 @@ import argparse
 
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
-                     _writable_data, one_stdout, table_stream, write_json)
-
-#: exit status of ``pp3rss track`` when the plant stopped early (motion up to the stop written)
-EXIT_PARTIAL = 3
+                     _writable_data, one_stdout, table_stream, write_json, write_partial)
 
 
 def _print_metrics(res, file=None):
@@ -33,8 +30,8 @@ def _print_metrics(res, file=None):
 
 
 def cmd_track(args):
-    from ..control import CONTROLLERS, parse_gains, parse_noise, plot_tracking, track
-    from ..io import atomic_write, read_motion, write_motion
+    from ..control import CONTROLLERS, parse_gains, parse_noise, track
+    from ..io import read_motion, write_motion
     from ..robot import Robot
     if args.controller not in CONTROLLERS:
         raise Pp3rssError(f"--controller: unknown controller {args.controller!r} (expected one "
@@ -57,24 +54,33 @@ def cmd_track(args):
         if partial is None:
             with _about(args.motion):
                 raise
-        write_motion(args.out, partial.motion)
-        _info(f"pp3rss: {args.motion}: {exc}")
-        _info(f"pp3rss: wrote the plant's motion up to the stop ({partial.t.size} samples) to "
-              f"{args.out}; exit status {EXIT_PARTIAL}")
-        return EXIT_PARTIAL
+        # the run up to the stop: its motion, and the metrics and figure over what it reached
+        status = write_partial(args.out, partial.motion, args.motion, exc,
+                               what="the plant's motion")
+        _outputs(args, partial, model, plant, stopped=str(exc))
+        return status
     for note in res.notes:
         _info(f"pp3rss: note: {note}")
     write_motion(args.out, res.motion)
-    _print_metrics(res, table_stream(args.json, args.out))
     st = res.stats
     _info(f"tracked {res.t[-1] - res.t[0]:.4g} s with {args.controller} at {args.rate:g} Hz in "
           f"{st['wall_time']:.3g} s ({1e6 * st['controller_time_per_step']:.3g} us per "
           f"control step); wrote {args.out}")
+    _outputs(args, res, model, plant)
+
+
+def _outputs(args, res, model, plant, stopped=None):
+    """The metrics table (stdout, or stderr when --out or --json is -), --json and --plot of a
+    run; ``stopped``: why a run ended early (in the JSON, null for a complete run)."""
+    from ..control import plot_tracking
+    from ..io import atomic_write
+    _print_metrics(res, table_stream(args.json, args.out))
     if args.json:
         out = {"controller": args.controller, "rate": args.rate, "delay": args.delay,
-               "robot": model.params.source,
-               "plant": (plant or model).params.source, "notes": res.notes, **res.metrics,
-               "stats": st}
+               "robot": model.params.source, "plant": (plant or model).params.source,
+               "stopped": stopped, "samples": int(res.t.size),
+               "t_end": float(res.t[-1]), "notes": res.notes, **res.metrics,
+               "stats": res.stats}
         write_json(args.json, out)
         if str(args.json) != "-":
             _info(f"wrote {args.json}")
@@ -103,7 +109,8 @@ def register(sub):
                     "times, a table of RMS and max pose and joint errors, peak and RMS effort "
                     "and the time saturated; --json the same metrics; --plot the figure of "
                     "desired vs achieved and the errors.  A plant that stops at a singularity "
-                    "writes the motion up to the stop and exits with status 3.  Example: "
+                    "writes the motion up to the stop, with the metrics and figure of what it "
+                    "reached, and exits with status 3.  Example: "
                     "pp3rss track yaw.csv --plant heavy.toml --controller pd --out sim.csv "
                     "--json metrics.json --plot track.png",
         epilog=CONVENTIONS, formatter_class=argparse.RawDescriptionHelpFormatter)

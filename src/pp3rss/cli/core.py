@@ -6,7 +6,8 @@ import argparse
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      _writable_data, one_stdout, parse_vector, print_six, table_stream,
-                     write_json)
+                     write_json, write_partial)
+
 
 def _command(args):
     """The command line, for the provenance sidecars."""
@@ -153,11 +154,6 @@ def cmd_fk(args):
     _info(f"wrote {r['samples']} poses to {args.out} ({r['wall']:.3g} s)")
 
 
-#: exit status of `pp3rss simulate` when the simulation stopped early and the motion up to the
-#: stop was written (1 stays "nothing written")
-EXIT_PARTIAL = 3
-
-
 def _accuracy_note(t):
     import numpy as np
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
@@ -184,6 +180,11 @@ def cmd_simulate(args):
             robot = Robot(dataclasses.replace(robot.params, branches=np.array(mode, dtype=float)),
                           singularity_tol=robot.singularity_tol)
     d = read_actuators(args.forces)
+    from ..drives import has_drives
+    if has_drives(robot.params) and not args.rotor_inertia:
+        _info(f"pp3rss: note: {robot.params.source} has drives; their reflected rotor inertia "
+              "is not in M (the forces are the joints' F, as `pp3rss dynamics` gives them); "
+              "--rotor-inertia adds ratio^2 J_r for forces taken before the rotors")
     guess = None if args.guess is None else parse_vector(args.guess, args.deg, "--guess")
     try:
         sim = simulate(robot, d["t"], d["Q"], d["q"][0], d["qdot"][0], rtol=args.rtol,
@@ -194,12 +195,7 @@ def cmd_simulate(args):
         if partial is None:
             with _about(args.forces):
                 raise
-        write_motion(args.out, partial.motion)
-        _info(f"pp3rss: {args.forces}: {exc}")
-        _info(f"pp3rss: wrote the motion up to the stop ({partial.t.size} samples, t = "
-              f"{partial.t[0]:.6g} .. {partial.t[-1]:.6g} s) to {args.out}; exit status "
-              f"{EXIT_PARTIAL}")
-        return EXIT_PARTIAL
+        return write_partial(args.out, partial.motion, args.forces, exc)
     write_motion(args.out, sim.motion)
     st = sim.stats
     _info(f"simulated {st['simulated_time']:.4g} s in {st['wall_time']:.3g} s "

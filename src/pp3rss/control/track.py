@@ -274,7 +274,8 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
 
     Returns :class:`TrackResult`.  Raises :class:`InputError` for an unknown controller, bad
     gains, noise, rate or delay; :class:`SingularityError` if the plant reaches a singularity
-    or leaves its workspace (``exc.result``: the run up to the stop, or None).
+    or leaves its workspace (``exc.result``: the run up to the stop, its metrics over the
+    samples reached, or None).
     """
     import time as _time
 
@@ -375,8 +376,10 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
         n = int(np.searchsorted(srow, k_row, side="right"))
         if n < 1:
             return None
-        return _result(plant, motion, t[:n], Y[srow[:n]], poses[srow[:n]], qdd[srow[:n]],
-                       qs[:n], tc, U, Uc, S, notes, state_from_joint, task_rates, stats={})
+        r = _result(plant, motion, t[:n], Y[srow[:n]], poses[srow[:n]], qdd[srow[:n]],
+                    qs[:n], tc, U, Uc, S, notes, state_from_joint, task_rates, stats={})
+        r.metrics = metrics(r)
+        return r
 
     # one untimed call of the law first: the controller's time per step must not include the
     # first call's compilation (or the loading of its compiled code)
