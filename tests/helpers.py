@@ -61,3 +61,17 @@ def explicit_geometry(p, pose, theta):
         out[("clearance", f"legs {i + 1}-{j + 1}")] = search_segment_distance(A[i], Bp[i], A[j],
                                                                            Bp[j])
     return out
+
+
+def rig_with(**tables):
+    """The example rig with some [limits.*] keys replaced: rig_with(q_z={"force_rms": 160})."""
+    import tomllib
+    from importlib import resources
+
+    from pp3rss import Robot
+    from pp3rss.params import from_mapping
+    data = tomllib.loads(resources.files("pp3rss").joinpath("data/example_rig.toml")
+                        .read_text())
+    for table, keys in tables.items():
+        data["limits"][table].update(keys)
+    return Robot(from_mapping(data, source="example rig, modified"))

@@ -3,30 +3,20 @@ make it (their influence through the kinematics, checked here against independen
 central differences of the inverse kinematics, the head left in place by a rotation about it),
 so that on the example rig's braking-and-turn drive the platform's yaw follows the vehicle's
 heading while the table's channels are cut, and a limit that yaw loads cuts yaw."""
-import tomllib
-from importlib import resources
 
 import numpy as np
 import pytest
 
-from helpers import explicit_R
+from helpers import explicit_R, rig_with
 from pp3rss import Robot
 from pp3rss.cueing import Workspace, config, cue, test_drive
 from pp3rss.cueing.channels import influence, select
 from pp3rss.cueing.washout import CHANNELS, classical, scaled_cues, yaw_channel
-from pp3rss.params import ACTUATORS, from_mapping
+from pp3rss.params import ACTUATORS
 from pp3rss.rig import check, example_robot
 from pp3rss.testing import random_limits, random_params
 
 RIG = example_robot()
-
-
-def rig_with(**tables):
-    data = tomllib.loads(resources.files("pp3rss").joinpath("data/example_rig.toml")
-                        .read_text())
-    for table, keys in tables.items():
-        data["limits"][table].update(keys)
-    return Robot(from_mapping(data, source="example rig, modified"))
 
 
 def heading(v):

@@ -9,6 +9,7 @@ from importlib import resources
 import numpy as np
 import pytest
 
+from helpers import rig_with
 from pp3rss import Robot
 from pp3rss.admissibility import evaluate
 from pp3rss.cli import main
@@ -22,15 +23,6 @@ from pp3rss.testing import random_params, random_limits
 pytest.importorskip("clarabel")
 RIG = example_robot()
 RIG_FILE = str(resources.files("pp3rss").joinpath("data/example_rig.toml"))
-
-
-def rig_with(**tables):
-    """The example rig with some [limits.*] keys replaced: rig_with(q_z={"force_rms": 160})."""
-    data = tomllib.loads(resources.files("pp3rss").joinpath("data/example_rig.toml")
-                        .read_text())
-    for table, keys in tables.items():
-        data["limits"][table].update(keys)
-    return Robot(from_mapping(data, source="example rig, modified"))
 
 
 def random_states(ws, n, rng):

@@ -608,30 +608,35 @@ def test_actuator_motion_errors_are_the_references():
 
 def test_cli_commands_reach_the_compiled_kernel(tmp_path, monkeypatch, capsys):
     """dynamics, peaks and validate call analysis.actuator_motion, which must run the compiled
-    kernel (counted), and write its numbers."""
+    kernel (counted: the samples of every call on a motion; the file commands' background
+    warm-up, two samples at rest at home, is not one), and write its numbers."""
     from pp3rss.cli import main
     from pp3rss.io import read_actuators, write_motion
     from pp3rss.motions import test_motion
-    calls = []
     kernel = fast.task.batch_full
-    monkeypatch.setattr(fast.task, "batch_full", lambda *a: calls.append(a[1].shape[0]) or
-                        kernel(*a))
+    seen = []           # (samples, a warm-up call: two samples at rest)
+    monkeypatch.setattr(fast.task, "batch_full", lambda *a: seen.append(
+        (a[1].shape[0], a[1].shape[0] == 2 and not np.any(a[2]) and not np.any(a[3])))
+        or kernel(*a))
+
+    def calls():
+        return [n for n, warm_up in seen if not warm_up]
     robot = Robot.paper()
     m = test_motion("roll", robot.home, rate=200)
     f = tmp_path / "m.csv"
     write_motion(f, m)
     assert main(["dynamics", str(f), "--out", str(tmp_path / "a.csv")]) == 0
-    assert calls == [m.t.size]
+    assert calls() == [m.t.size]
     act = read_actuators(tmp_path / "a.csv")
     fast_q, _, _, fast_Q = fast.joint_motion(robot.params, m.pose, m.pose_dot, m.pose_ddot)
     np.testing.assert_allclose(act["Q"], fast_Q, rtol=1e-15, atol=0)     # CSV: 17 digits
-    calls.clear()
+    seen.clear()
     assert main(["peaks", "--rate", "50"]) == 0
-    assert len(calls) == 6
+    assert len(calls()) == 6
     pytest.importorskip("pinocchio")
-    calls.clear()
+    seen.clear()
     assert main(["validate", "--engine", "pinocchio", "--motion", str(f)]) == 0
-    assert calls == [m.t.size]
+    assert calls() == [m.t.size]
     capsys.readouterr()
 
 

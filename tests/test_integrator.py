@@ -58,21 +58,6 @@ def test_coarse_samples_meet_the_tolerance(rtol, atol):
     assert runs["compiled"].stats["rhs_evaluations"] < runs["scipy"].stats["rhs_evaluations"]
 
 
-def test_energy_conserved_by_the_compiled_loop():
-    p = random_params(4, gravity=False)
-    robot = Robot(p)
-    rng = np.random.default_rng(0)
-    q0 = robot.inverse_kinematics(p.home)
-    qd0 = rng.normal(0, 0.1, 6)
-    t = np.linspace(0, 0.4, 21)
-    sim = simulate(robot, t, np.zeros((t.size, 6)), q0, qd0, rtol=1e-11, atol=1e-13,
-                   integrator="compiled")
-    T, V = robot.energy(sim.motion.pose, sim.motion.pose_dot)
-    assert np.abs(sim.q[-1] - q0).max() > 1e-2
-    # rtol 1e-11 per step over ~50 steps: the energy to ~1e-9 (as test_simulate's DOP853 run)
-    assert np.abs(T - T[0]).max() < 1e-9 * T[0]
-
-
 def test_singular_stop_at_the_same_time():
     """Both locate the event where the margin reaches the tolerance: scipy by brentq on its
     dense output, the compiled loop by bisection on the same quartic; the times agree to the

@@ -56,21 +56,23 @@ def test_short_last_interval():
     assert np.abs(sim.motion.pose - pose).max() < 1e-6
 
 
-def test_energy_conserved_without_forces_and_gravity():
+@pytest.mark.parametrize("how", [{"method": "DOP853"}, {"integrator": "compiled"}],
+                         ids=["scipy-DOP853", "compiled-RK45"])
+def test_energy_conserved_without_forces_and_gravity(how):
     p = random_params(4, gravity=False)
     robot = Robot(p)
     rng = np.random.default_rng(0)
     q0 = robot.inverse_kinematics(p.home)
     qd0 = rng.normal(0, 0.1, 6)
     t = np.linspace(0, 0.4, 21)
-    sim = simulate(robot, t, np.zeros((t.size, 6)), q0, qd0, rtol=1e-11, atol=1e-13,
-                   method="DOP853")
+    sim = simulate(robot, t, np.zeros((t.size, 6)), q0, qd0, rtol=1e-11, atol=1e-13, **how)
     T, V = robot.energy(sim.motion.pose, sim.motion.pose_dot)
     E = T + V
     assert np.ptp(V) == 0.0                           # no gravity: no potential energy
     assert np.abs(sim.q[-1] - q0).max() > 1e-2          # the robot really moves
-    # energy is conserved to the integrator's tolerance: rtol 1e-11 per step over ~40 steps
-    # bounds the state's relative error by ~4e-10, the energy's by twice that
+    # energy is conserved to the integrator's tolerance: rtol 1e-11 per step over ~40 (DOP853)
+    # or ~50 (RK45) steps bounds the state's relative error by ~5e-10, the energy's by twice
+    # that
     assert np.abs(E - E[0]).max() < 1e-9 * E[0]
 
 
