@@ -29,13 +29,6 @@ def test_motion_round_trip_is_exact(tmp_path):
         np.testing.assert_array_equal(getattr(back, a), getattr(m, a))
 
 
-def test_negative_zero_is_written_as_zero(tmp_path):
-    """-0.0 (e.g. -1 * 0.0 of a mirrored motion) is written as 0, never as "-0"."""
-    f = tmp_path / "z.csv"
-    write_table(f, ["t", "a"], np.array([[0.0, -0.0], [1.0, -1.5]]))
-    assert f.read_text().splitlines()[1:] == ["0,0", "1,-1.5"]
-
-
 def test_motion_without_rates_is_differentiated_with_warning(tmp_path):
     t = np.linspace(0, 1, 2001)
     pose = np.tile(HOME, (t.size, 1))

@@ -1064,7 +1064,6 @@ class TableWriter:
                                 f"{self.rows + r + 1}, column '{self.columns[c]}')")
         if data.shape[0] == 0:
             return
-        data = data + 0.0           # -0.0 + 0.0 = +0.0: no "-0" in the files
         pa = self._pa
         table = pa.table([pa.array(np.ascontiguousarray(data[:, k])) for k in
                           range(data.shape[1])], names=self.columns)
