@@ -31,14 +31,44 @@ def _segments(rng, n):
     return P
 
 
-def test_segment_distance_against_a_convex_search():
+@pytest.mark.parametrize("backend", ["numpy", "auto"])
+def test_segment_distance_against_a_convex_search(backend):
+    """The numpy reference and the default (compiled where numba is present)."""
     rng = np.random.default_rng(11)
     P = _segments(rng, 600)
-    d = segment_distance(P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    d = segment_distance(P[:, 0], P[:, 1], P[:, 2], P[:, 3], backend=backend)
     ref = np.array([search_segment_distance(*x) for x in P])
     # the search is exact to its xatol 1e-12 times |d1| (~1), then the sqrt's round-off
     np.testing.assert_allclose(d, ref, rtol=0, atol=1e-9)
     assert np.all(d[[4 * 100, 4 * 100 + 1, 4 * 100 + 2]] < 1e-12)          # touching: 0
+
+
+def test_compiled_segment_distance_is_the_reference_bitwise():
+    """Same operations in the same order: equal bits on random, point, parallel and identical
+    segments, and NaN exactly where the reference gives NaN (NaN or inf end points)."""
+    pytest.importorskip("numba")
+    from pp3rss.admissibility import segment_distance_reference
+    rng = np.random.default_rng(3)
+    P = [rng.normal(size=(5000, 3)) * 10.0 ** rng.integers(-3, 3, (5000, 1)) for _ in range(4)]
+    P[1][:500] = P[0][:500]
+    P[3][500:1000] = P[2][500:1000] + 0.5 * (P[1][500:1000] - P[0][500:1000])
+    P[2][1000:1500], P[3][1000:1500] = P[0][1000:1500], P[1][1000:1500]
+    P[0][1500:1510] = np.nan
+    P[2][1510:1520, 1] = np.inf
+    a = segment_distance(*P, backend="numba")
+    with np.errstate(invalid="ignore"):
+        b = segment_distance_reference(*P)
+    assert np.isnan(b).sum() == 20
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    ok = ~np.isnan(b)
+    np.testing.assert_array_equal(a[ok].view(np.int64), b[ok].view(np.int64))
+    # broadcasting: one segment against many, shape kept
+    c = segment_distance(np.zeros(3), np.array([0.0, 0.0, 1.0]), P[2][:7].reshape(7, 1, 3),
+                         P[3][:7].reshape(7, 1, 3), backend="numba")
+    assert c.shape == (7, 1)
+    np.testing.assert_array_equal(c, segment_distance_reference(
+        np.zeros(3), np.array([0.0, 0.0, 1.0]), P[2][:7].reshape(7, 1, 3),
+        P[3][:7].reshape(7, 1, 3)))
 
 
 def test_segment_distance_against_dense_sampling():

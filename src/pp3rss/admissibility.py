@@ -113,8 +113,41 @@ def _point_segment(x, p, d, dd):
     return np.sqrt(_dot(r, r))
 
 
-def segment_distance(p1, q1, p2, q2):
-    """Shortest distance [m] between the segments [p1, q1] and [p2, q2] (each (..., 3)).
+def _compiled(backend):
+    """:mod:`pp3rss.fast` for backend "auto" (where numba is present) or "numba"; None for
+    "numpy" (as :func:`pp3rss.robot.backend_module`, without importing the robot layer)."""
+    if backend not in ("auto", "numba", "numpy"):
+        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
+    if backend == "numpy":
+        return None
+    from . import fast
+    if not fast.available():
+        if backend == "numba":
+            from .errors import MissingExtraError
+            raise MissingExtraError("backend 'numba' needs numba")
+        return None
+    return fast
+
+
+def segment_distance(p1, q1, p2, q2, backend="auto"):
+    """Shortest distance [m] between the segments [p1, q1] and [p2, q2] (each (..., 3),
+    broadcast); returns (...).  ``backend``: "auto" (the compiled kernel
+    :func:`pp3rss.fast.geometry.segment_distances` where numba is present, bitwise equal to the
+    reference), "numba" or "numpy" (:func:`segment_distance_reference`)."""
+    fast = _compiled(backend)
+    p1, q1, p2, q2 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (p1, q1, p2, q2)))
+    if fast is None or p1.shape[-1:] != (3,):
+        return segment_distance_reference(p1, q1, p2, q2)
+    shape = p1.shape[:-1]
+    flat = [np.ascontiguousarray(x.reshape(-1, 3)) for x in (p1, q1, p2, q2)]
+    out = np.empty(flat[0].shape[0])
+    fast.geometry.segment_distances(*flat, out)
+    return out.reshape(shape)
+
+
+def segment_distance_reference(p1, q1, p2, q2):
+    """Shortest distance [m] between the segments [p1, q1] and [p2, q2] (each (..., 3)): the
+    numpy reference of :func:`segment_distance`.
 
     The squared distance |p1 + s d1 - p2 - t d2|^2 is convex on (s, t) in [0, 1]^2, so its
     minimum is the stationary point of the two lines where that lies inside the square, or else

@@ -14,6 +14,8 @@ Layout (each module holds one kind of thing):
   measures fused, batch and single state);
 - :mod:`~pp3rss.fast.joint`: joint-space kernels (forward kinematics, forward dynamics, the
   simulation's right-hand side and singularity event, M and h of a joint state);
+- :mod:`~pp3rss.fast.geometry`: the admissibility predicate's segment distances (link
+  clearances);
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
   5(4), as one loop over the samples with the singularity event);
 - :mod:`~pp3rss.fast.api`: the Python entry points, re-exported here.
@@ -35,7 +37,7 @@ from .api import (evaluate, forward_dynamics, forward_kinematics, forward_kinema
 from .layout import constants
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .joint import FK_MAXITER, FK_TOL
-from . import integrate, layout, trig
+from . import geometry, integrate, layout, trig
 from .task import CHUNK
 
 __all__ = ["available", "constants", "evaluate", "forward_dynamics", "forward_kinematics",
