@@ -470,6 +470,39 @@ def file_command_rows(quick, cpu, env, d, src, n):
     return rows
 
 
+def long_log_rows(quick, cpu, env, d):
+    """sizing and check (the two file commands whose output is a table, so that their peer is
+    np.loadtxt alone) on a long log: 20 minutes of a smooth 6-DOF motion at 1 kHz
+    (1,200,000 samples; 5 minutes with --quick), whole process against loadtxt, best of 2.
+    Their start-up (numba's import is most of it) is a fixed cost, so the ratio grows with the
+    length; this row gives it at the length of the logs users feed a rig."""
+    from pp3rss.io import MOTION_COLUMNS, write_table
+    from pp3rss.rig import EXAMPLE_RIG
+    n = 300_000 if quick else 1_200_000
+    t = np.arange(n) / 1000.0
+    pose, pd, pdd = smooth_motion(Robot.paper().params, t)
+    src = os.path.join(d, "long.csv")
+    write_table(src, MOTION_COLUMNS, np.column_stack([t, pose, pd, pdd]))
+    rig = os.path.join(os.path.dirname(pp3rss.__file__), EXAMPLE_RIG)
+    pp = [sys.executable, "-m", "pp3rss"]
+    cmds = {"sizing": pp + ["sizing", src], "check": pp + ["check", src, "--robot", rig]}
+    rows = {}
+    for name, cmd in cmds.items():
+        _measured(cmd, [cpu], env)
+        to, tp, ro, rp = [], [], 0, 0
+        for _ in range(2):
+            w, r_, _ = _measured(cmd, [cpu], env)
+            to.append(w)
+            ro = max(ro, r_)
+            _, r_, out = _measured([sys.executable, "-c", _PEER_IO, src, "-", "-"], [cpu], env)
+            tp.append(float(out.split()[0]))
+            rp = max(rp, r_)
+        rows[f"{name} (long)"] = (min(to), float(np.median(to)), ro, min(tp),
+                                  float(np.median(tp)), rp)
+    os.remove(src)
+    return rows, n
+
+
 def print_file_rows(rows, n):
     """The table of :func:`file_command_rows`."""
     print(f"  every file command on one core, {n:,} samples, against its naive peer (np.loadtxt "
@@ -484,8 +517,10 @@ def print_file_rows(rows, n):
         cells = (label, f"{n / bo:,.0f}/s [{n / mo:,.0f}]", f"{n / bp:,.0f}/s [{n / mp:,.0f}]",
                  f"{ratio:.2f}x", ">= 2x", "yes" if ratio >= 2 else "NO", mem)
         print("  " + "".join(str(c).ljust(k) for c, k in zip(cells, w)))
-    print("  (simulate I/O: read_actuators + write_motion in this process, without the "
-          "integration; the other rows include start-up: interpreter, numpy, pyarrow, numba)")
+    if "simulate I/O" in rows:
+        print("  (simulate I/O: read_actuators + write_motion in this process, without the "
+              "integration; the other rows include start-up: interpreter, numpy, pyarrow, "
+              "numba)")
 
 
 def end_to_end(quick, cpu, allcpu):
@@ -582,6 +617,9 @@ def end_to_end(quick, cpu, allcpu):
           "is start-up (numba, pyarrow) plus a few chunks, whatever the length); the peer holds "
           "both files' data")
     print_file_rows(others, n)
+    with tempfile.TemporaryDirectory() as d:
+        long_rows, n_long = long_log_rows(quick, cpu, env, d)
+    print_file_rows(long_rows, n_long)
 
 
 def control_bench(robot, quick):
