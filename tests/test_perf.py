@@ -166,6 +166,25 @@ def test_fk_file_in_chunks_equals_the_motion_it_came_from(tmp_path):
     np.testing.assert_allclose(back.pose_ddot, r.pose_ddot, rtol=0, atol=1e-8)
 
 
+def test_fk_of_a_joint_file_in_another_working_mode_gives_its_rates(tmp_path, capsys):
+    """ik in the mode [1, 1, -1] (not the robot's), then fk reading the mode from the sidecar:
+    poses and their rates and accelerations come back (the rates of that mode, not of the
+    robot's own; a review found roll rates 0.47 rad/s off and pitch/yaw rates where there were
+    none)."""
+    from pp3rss.cli import main
+    from pp3rss.io import read_motion
+    src, jf, back = tmp_path / "m.csv", tmp_path / "j.csv", tmp_path / "back.csv"
+    assert main(["motion", "--sine", "roll", "3", "0.5", "--sine", "z", "0.02", "0.7", "--deg",
+                 "--duration", "2", "--rate", "200", "--out", str(src)]) == 0
+    assert main(["ik", str(src), "--branches", "1", "1", "-1", "--out", str(jf)]) == 0
+    assert main(["fk", str(jf), "--out", str(back)]) == 0
+    assert "working mode [1, 1, -1] (from its sidecar)" in capsys.readouterr().err
+    m, b = read_motion(src), read_motion(back)
+    np.testing.assert_allclose(b.pose, m.pose, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.pose_dot, m.pose_dot, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.pose_ddot, m.pose_ddot, rtol=0, atol=1e-8)
+
+
 def test_compiled_task_rates_and_fk_trajectory_equal_the_reference():
     """Robot.task_rates and forward_kinematics_trajectory (compiled) against the numpy
     reference on a random robot; a singular sample still raises the located error."""

@@ -250,6 +250,25 @@ def test_a_singular_finite_configuration_raises_unless_check_false(name, call):
     assert np.all(np.isfinite(call(loose, x, q, v)))
 
 
+@pytest.mark.parametrize("name, call", NEAR_CALLS, ids=[c[0] for c in NEAR_CALLS])
+def test_inside_the_tolerance_with_finite_answers_raises(name, call):
+    """Inside the singularity tolerance but far from overflow (|det W| / b^3 ~ 3e-4 < 1e-3:
+    every answer finite, so the compiled paths do not fall back to the reference): the
+    tolerance itself refuses the state, single and in a batch (naming the sample)."""
+    robot, x = _near_type2()
+    x[4] += 2e-4                    # |det W| / b^3 grows ~1.4 per rad of pitch here
+    assert 1e-4 < abs(robot.singularity_measures(x)["type2"]) < 1e-3
+    q = robot.inverse_kinematics(x)
+    v = np.full(6, 0.1)
+    assert np.all(np.isfinite(call(robot, x, q, v, check=False)))
+    with pytest.raises(SingularityError, match=r"type II \(parallel\).*tolerance 0\.001"):
+        call(robot, x, q, v)
+    if name != "forward_dynamics":
+        xs = np.stack([robot.home, robot.home, x])       # (N, 6) batches: the compiled paths
+        with pytest.raises(SingularityError, match=r"at sample 2\b"):
+            call(robot, xs, robot.inverse_kinematics(xs), np.tile(v, (3, 1)))
+
+
 @pytest.mark.parametrize("name", ["joint_rates", "task_rates", "inverse_dynamics (numba)",
                                   "inverse_dynamics (numpy)", "inverse_dynamics_joint",
                                   "bias_forces", "forward_dynamics", "energy"])

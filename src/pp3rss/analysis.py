@@ -115,7 +115,8 @@ def motion_from_joints(robot, t, q, qdot=None, qddot=None, guess=None, branches=
     import warnings
 
     from .io import DerivedRatesWarning, differentiate
-    pose = robot.forward_kinematics_trajectory(q, guess=guess, branches=branches, time=t)
+    robot = robot.in_mode(branches)         # the rates too are those of that working mode
+    pose = robot.forward_kinematics_trajectory(q, guess=guess, time=t)
     if qdot is None:
         warnings.warn(f"{source}: no joint rate columns; pose rates computed by finite "
                       "differences",

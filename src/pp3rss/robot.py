@@ -148,6 +148,19 @@ class Robot:
     def __repr__(self):
         return f"Robot({self.params.source!r})"
 
+    def in_mode(self, branches) -> "Robot":
+        """This robot in the working mode ``branches`` (3,) of +1/-1 (the same robot if that is
+        its own mode; None: its own): same parameters otherwise, same singularity tolerance
+        and backend."""
+        if branches is None:
+            return self
+        b = np.asarray(branches, dtype=float)
+        if b.shape == (3,) and np.array_equal(b, self.params.branches):
+            return self
+        other = type(self)(self.params.replace(branches=b), singularity_tol=self.singularity_tol)
+        other.backend = self.backend
+        return other
+
     @property
     def limits(self):
         """The robot file's ``[limits.*]`` tables (:class:`~pp3rss.params.Group`; a limit not

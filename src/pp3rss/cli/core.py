@@ -163,13 +163,9 @@ def _accuracy_note(t):
 
 
 def cmd_simulate(args):
-    import dataclasses
-
-    import numpy as np
-
+    from ..drives import has_drives
     from ..io import read_actuators, write_motion
     from ..provenance import check_meta
-    from ..robot import Robot
     from ..simulate import simulate
     _writable_data(args.out)
     robot = _robot(args)
@@ -177,10 +173,8 @@ def cmd_simulate(args):
         mode = check_meta(args.forces, robot.params)
         if mode is not None and list(mode) != [int(x) for x in robot.params.branches]:
             _info(f"{args.forces}: working mode {mode} (from its sidecar)")
-            robot = Robot(dataclasses.replace(robot.params, branches=np.array(mode, dtype=float)),
-                          singularity_tol=robot.singularity_tol)
+            robot = robot.in_mode(mode)
     d = read_actuators(args.forces)
-    from ..drives import has_drives
     if has_drives(robot.params) and not args.rotor_inertia:
         _info(f"pp3rss: note: {robot.params.source} has drives; their reflected rotor inertia "
               "is not in M (the forces are the joints' F, as `pp3rss dynamics` gives them); "
@@ -370,8 +364,10 @@ def register(sub):
                                    "extrapolation of the two samples before.  A joint file with "
                                    "its rate columns (as ik writes it) is read, computed and "
                                    "written in chunks (bounded memory); one without them is "
-                                   "read whole (its rates are finite differences of the poses)."
-                                   + STREAMED,
+                                   "read whole (its rates are finite differences of the poses).  "
+                                   "A sample within --singularity-tol of a singularity is "
+                                   "refused (its pose rates would be meaningless); lower the "
+                                   "tolerance to study such motions." + STREAMED,
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("joints", nargs="?", metavar="joints.csv",
                    help="CSV with t, q_x ... theta3 (and optionally the rate columns)")
@@ -385,7 +381,7 @@ def register(sub):
     p.add_argument("--ignore-meta", action="store_true",
                    help="do not check the joint file's sidecar (FILE.meta.json: the robot "
                         "and working mode that made it; another robot is an error)")
-    _add_robot(p)
+    _add_robot(p, singular=True)
     p.add_argument("--out", metavar="motion.csv")
     p.set_defaults(func=cmd_fk)
 
