@@ -262,6 +262,17 @@ def test_two_outputs_on_stdout_are_refused(tmp_path, capsys):
     assert code == 1 and "both write to standard output" in err
 
 
+def test_validate_out_to_stdout_takes_one_motion_and_engine(tmp_path, capsys, monkeypatch):
+    """Several motions (or engines) name one file each from --out: '-' has no name to derive
+    them from (it used to write files called '--heave-pinocchio'), so it is refused."""
+    pytest.importorskip("pinocchio")
+    monkeypatch.chdir(tmp_path)
+    code, out, err = _run(capsys, "validate", "--engine", "pinocchio", "--motion", "heave",
+                          "--motion", "yaw", "--rate", "50", "--out", "-")
+    assert code == 1 and "--out - takes one motion and one engine (2 motions x 1 engines" in err
+    assert out == "" and list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("header, guess", [("T,X,Y,Z,Roll,Pitch,Yaw", "t"),
                                            ("t,x,y,Z,roll,pitch,yaw", "z"),
                                            ("t,x,y,z,roll,pitch,YAW", "yaw")])
@@ -273,12 +284,30 @@ def test_unknown_column_suggestion_ignores_case(tmp_path, capsys, header, guess)
     assert f"did you mean '{guess}'?" in err
 
 
+@pytest.mark.parametrize("command", ["motion", "dynamics", "ik", "vehicle", "cue"])
 @pytest.mark.parametrize("name", ["a.xlsx", "a.tsv", "a.csv.gz", "a.json"])
-def test_unknown_output_extensions_are_refused_before_the_work(tmp_path, capsys, name):
+def test_unknown_output_extensions_are_refused_before_the_work(tmp_path, capsys, monkeypatch,
+                                                               name, command):
+    """Refused up front: with the data writer made to fail ("the work ran to the writer"), the
+    error is still the extension's, so no command does its work first."""
+    src = tmp_path / "src.csv"
+    if command in ("dynamics", "ik"):
+        main(["motion", "heave", "--rate", "50", "--out", str(src)])
+    elif command == "cue":
+        main(["vehicle", "lane-change", "--rate", "50", "--out", str(src)])
+    argv = {"motion": ["motion", "heave", "--rate", "50"], "dynamics": ["dynamics", src],
+            "ik": ["ik", src], "vehicle": ["vehicle", "lane-change", "--rate", "50"],
+            "cue": ["cue", src]}[command]
+
+    def reached(*a, **k):
+        raise DataFileError("the work ran to the writer")
+    monkeypatch.setattr(pio.TableWriter, "__init__", reached)
+    capsys.readouterr()
     out = tmp_path / name
-    code, _, err = _run(capsys, "motion", "heave", "--rate", "50", "--out", out)
+    code, _, err = _run(capsys, *argv, "--out", out)
     assert code == 1 and not out.exists()
     assert f"unknown data file extension '{out.suffix}'" in err
+    monkeypatch.undo()
     with pytest.raises(DataFileError, match="unknown data file extension"):
         write_table(out, ["t"], np.zeros((1, 1)))
 

@@ -219,6 +219,10 @@ def cmd_validate(args):
         # one file per motion and engine; motions of the same file name (m.csv from two
         # folders) get their position in the list, so that no output overwrites another
         out = Path(args.out)
+        if str(args.out) == "-" and len(motions) * len(engines) > 1:
+            raise Pp3rssError(f"--out - takes one motion and one engine ({len(motions)} "
+                              f"motions x {len(engines)} engines here): give a file name, "
+                              "from which one file per motion and engine is named")
         stems = [Path(m.name).stem for m in motions]
         for i, m in enumerate(motions):
             stem = stems[i] if stems.count(stems[i]) == 1 else f"{stems[i]}-{i + 1}"

@@ -5,7 +5,8 @@ import argparse
 import sys
 
 from ..errors import Pp3rssError
-from .common import CONVENTIONS, _about, _add_robot, _info, _robot, _writable
+from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
+                     _writable_data)
 
 VEHICLE_FORMAT = """\
 vehicle motion file (CSV): t, f_x, f_y, f_z, omega_x, omega_y, omega_z
@@ -27,7 +28,8 @@ def _outputs(args):
     files = [(opt, Path(v).resolve()) for opt, v in named if v != "-"]
     if len(files) == 2 and files[0][1] == files[1][1]:
         raise Pp3rssError(f"--out and --json name the same file {args.out}: give each its own")
-    _writable(args.out, args.json)
+    _writable_data(args.out)
+    _writable(args.json)
     if args.plot is not None:
         check_folder(args.plot)
         for opt, f in files:
@@ -80,7 +82,7 @@ def cmd_cue(args):
 
 def cmd_vehicle(args):
     from ..cueing.vehicle import test_drive, write_vehicle
-    _writable(args.out)
+    _writable_data(args.out)
     opts = {k: getattr(args, k) for k in ("duration", "rate", "amplitude", "speed", "radius",
                                           "start", "ramp", "period", "axis", "f0", "f1")}
     v = test_drive(args.name, **opts)
@@ -92,7 +94,7 @@ def cmd_vehicle(args):
 def cmd_record(args):
     from ..cueing.telemetry import record
     from ..cueing.vehicle import write_vehicle
-    _writable(args.out)
+    _writable_data(args.out)
     try:
         opts = int(args.outsim_opts, 16)
     except ValueError:
