@@ -474,3 +474,21 @@ def test_batch_equals_single_for_ik_and_jacobian():
             np.testing.assert_allclose(J[i, j], Js, rtol=0, atol=1e3 * EPS * np.abs(Js).max())
             np.testing.assert_allclose(J2[3 * i + j], Js, rtol=0,
                                        atol=1e3 * EPS * np.abs(Js).max())
+
+
+def test_continuous_angles_remove_the_turns_np_unwrap_removes():
+    """Whole turns counted as np.unwrap counts them: random jumps of up to 6 turns (to the
+    round-off of 2 pi times the turns), and jumps of exactly an odd number of half turns,
+    where the nearest turn is a tie that np.unwrap breaks towards zero (np.round to even
+    would not)."""
+    from pp3rss.kinematics import continuous_angles
+    rng = np.random.default_rng(0)
+    th = rng.uniform(-20.0, 20.0, (5000, 3))
+    th[0] = 0.3                             # the first sample already the one nearest 0
+    np.testing.assert_allclose(continuous_angles(th), np.unwrap(th, axis=0), rtol=0,
+                               atol=1e-11)
+    ties = np.zeros((3, 3))
+    ties[1] = [3 * np.pi, 5 * np.pi, -3 * np.pi]
+    ties[2] = ties[1] + 0.1
+    np.testing.assert_allclose(continuous_angles(ties), np.unwrap(ties, axis=0), rtol=0,
+                               atol=1e-14)

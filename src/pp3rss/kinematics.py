@@ -232,7 +232,10 @@ def continuous_angles(theta, theta_ref=None):
         d = np.diff(theta, axis=0)
         jump = np.abs(d) > np.pi
         if np.any(jump):
-            turns = np.cumsum(np.where(jump, np.round(d / (2.0 * np.pi)), 0.0), axis=0)
+            # the nearest whole number of turns, a half turn rounded towards zero (as
+            # np.unwrap does; np.round would round it to even)
+            n = np.sign(d) * np.ceil(np.abs(d) / (2.0 * np.pi) - 0.5)
+            turns = np.cumsum(np.where(jump, n, 0.0), axis=0)
             theta = np.concatenate([theta[:1], theta[1:] - (2.0 * np.pi) * turns])
     ref = 0.0 if theta_ref is None else np.asarray(theta_ref, dtype=float)
     return theta + (wrap_near(theta[:1], ref) - theta[:1])
