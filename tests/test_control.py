@@ -181,6 +181,15 @@ def test_unstable_gains_stop_at_a_singularity_with_the_run_so_far():
         track(robot, m, rate=50, gains=[2e5, 0.0])
     part = info.value.result
     assert part is not None and 0 < part.t[-1] < m.t[-1]
+    # its metrics cover the samples reached: the held forces' RMS ends with the last of them,
+    # not with the control period it falls in
+    assert part.t_control[-1] > part.t[-1]
+    edges = np.append(part.t_control[:-1], part.t[-1])
+    dt = np.diff(edges)
+    rms = np.sqrt((part.u ** 2 * dt[:, None]).sum(axis=0) / (part.t[-1] - part.t[0]))
+    got = [part.metrics["effort"][a]["rms"] for a in ("q_x", "q_y", "q_z", "theta1", "theta2",
+                                                       "theta3")]
+    np.testing.assert_allclose(got, rms, rtol=1e-12)
 
 
 def test_track_cli_that_stops_writes_what_it_reached(tmp_path, capsys):
@@ -201,6 +210,7 @@ def test_track_cli_that_stops_writes_what_it_reached(tmp_path, capsys):
     d = json.loads(js.read_text())
     assert "the plant" in d["stopped"] and d["samples"] == sim.t.size
     assert d["t_end"] == sim.t[-1] and d["pose_error"]["z"]["max"] > 0
+    assert d["stats"]["settings"]["rate"] == 50.0 and d["stats"]["settings"]["kp"][0] == 2e5
     assert "up to the stop" in cap.err and "RMS error" in cap.out
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the same on stdout: the motion file, then nothing else (the table on stderr)

@@ -273,6 +273,34 @@ def test_atomic_write_keeps_permissions_and_syncs_before_replacing(tmp_path, mon
     assert f.read_text() == "t\n0\n"
 
 
+def test_atomic_write_to_a_pipe_writes_in_place(tmp_path):
+    """An existing path that is not a regular file (here a FIFO; /dev/null, a device, alike)
+    is written in place: replacing it by a file would, as root, have replaced the device."""
+    import threading
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo).read()), daemon=True)
+    reader.start()
+    write_table(fifo, ["t"], np.zeros((2, 1)))
+    reader.join(10)
+    assert got == ["t\n0\n0\n"]
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["pipe"]        # no temporary left
+
+
+def test_write_error_on_standard_output_is_one_line(tmp_path):
+    """stdout on a full device: one line naming standard output, exit 1, no traceback."""
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full here")
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "pp3rss", "motion", "heave", "--rate", "2000",
+                            "--out", "-"], stdout=full, stderr=subprocess.PIPE, text=True)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.strip().splitlines()[-1] == \
+        "pp3rss: error: standard output: No space left on device"
+
+
 def test_validate_out_names_two_motions_of_the_same_name_apart(tmp_path, capsys):
     for d in ("a", "b"):
         (tmp_path / d).mkdir()

@@ -47,6 +47,7 @@ import difflib
 import math
 import os
 import re
+import stat
 import sys
 import tempfile
 import warnings
@@ -987,9 +988,18 @@ def atomic_write(path, mode="w"):
     check_writable(path)
     path = Path(path)
     try:
-        old_mode = path.stat().st_mode & 0o7777
+        st = path.stat()
     except OSError:
-        old_mode = 0o666 & ~current_umask()
+        st = None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        # a device or a pipe (/dev/null, a FIFO): written in place, never replaced by a file
+        try:
+            with open(path, mode, **({} if "b" in mode else {"newline": ""})) as fh:
+                yield fh
+        except OSError as exc:
+            raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
+        return
+    old_mode = 0o666 & ~current_umask() if st is None else st.st_mode & 0o7777
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:

@@ -53,6 +53,13 @@ def main(argv=None):
         # program killed by SIGPIPE; stdout to /dev/null so that Python's final flush is silent
         _silence_stdout()
         return 141
+    except OSError as exc:
+        # an I/O error the library did not locate (its file writes name their path): writing
+        # to standard output (no space left on the device behind it, a closed descriptor)
+        where = exc.filename or "standard output"
+        print(f"pp3rss: error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        _silence_stdout()
+        return 1
     except MemoryError:
         print("pp3rss: error: out of memory (the request is too large: fewer samples, a lower "
               "--rate or a shorter motion)", file=sys.stderr)

@@ -237,7 +237,9 @@ def metrics(res):
     e = res.motion.pose - res.desired.pose
     e[:, 3:] = (e[:, 3:] + np.pi) % (2 * np.pi) - np.pi
     ej = res.q - res.q_desired
-    dt = np.diff(res.t_control)
+    # the hold intervals up to the last sample (a run that stopped: its last interval ends at
+    # the stop's last sample, not one control period later)
+    dt = np.diff(np.minimum(res.t_control, res.t[-1]))
     span = float(dt.sum())
     rms = lambda x: float(np.sqrt(np.mean(x ** 2)))     # noqa: E731
     out = {"pose_error": {d: {"rms": rms(e[:, i]), "max": float(np.abs(e[:, i]).max())}
@@ -371,13 +373,20 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
     integ = fast.integrate
     law_time = 0.0
 
+    # what the run needs to be repeated, in its stats (a run that stops early too)
+    settings = {"controller": controller, "rate": float(rate), "kp": kp.tolist(),
+                "kd": kd.tolist(), "noise_q": sq.tolist(), "noise_qdot": sqd.tolist(),
+                "seed": seed, "delay": float(delay), "saturate": bool(saturate),
+                "rtol": float(rtol), "atol": float(atol)}
+
     def partial(k_row):
         """The result up to grid row k_row (the samples reached)."""
         n = int(np.searchsorted(srow, k_row, side="right"))
         if n < 1:
             return None
         r = _result(plant, motion, t[:n], Y[srow[:n]], poses[srow[:n]], qdd[srow[:n]],
-                    qs[:n], tc, U, Uc, S, notes, state_from_joint, task_rates, stats={})
+                    qs[:n], tc, U, Uc, S, notes, state_from_joint, task_rates,
+                    stats={"wall_time": _time.perf_counter() - wall, "settings": settings})
         r.metrics = metrics(r)
         return r
 
@@ -435,10 +444,7 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
     stats = {"wall_time": _time.perf_counter() - wall, "control_steps": K,
              "controller_time": law_time, "controller_time_per_step": law_time / max(K, 1),
              "plant_steps": int(info[2]), "plant_rhs_evaluations": int(info[3]),
-             "settings": {"controller": controller, "rate": float(rate), "kp": kp.tolist(),
-                          "kd": kd.tolist(), "noise_q": sq.tolist(), "noise_qdot": sqd.tolist(),
-                          "seed": seed, "delay": float(delay), "saturate": bool(saturate),
-                          "rtol": float(rtol), "atol": float(atol)}}
+             "settings": settings}
     res = _result(plant, motion, t, Y[srow], poses[srow], qdd[srow], qs, tc, U, Uc, S, notes,
                   state_from_joint, task_rates, stats)
     res.metrics = metrics(res)

@@ -77,9 +77,12 @@ if numba is not None:
                     guard, load = self._guard_against_spurious_io_errors, self._load_overload
                 except (ImportError, AttributeError):   # pragma: no cover - other numba
                     return super().load_overload(sig, target_context)
-                rtsys.initialize(target_context)
-                with guard():
-                    return load(sig, target_context)
+                try:
+                    rtsys.initialize(target_context)
+                    with guard():
+                        return load(sig, target_context)
+                except Exception:       # pragma: no cover - another numba's internals
+                    return super().load_overload(sig, target_context)
                 return None     # pragma: no cover - the guard swallowed an error (Windows)
     except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numba
         _PackageCache = None
