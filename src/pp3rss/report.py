@@ -125,12 +125,11 @@ def _prepare_folder(out):
     """A new temporary folder next to ``out``, where the report is built before it replaces
     ``out`` whole (a failed run leaves ``out`` as it was)."""
     import tempfile
+
+    from .io import check_folder
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise Pp3rssError(f"{out}: exists and is not a directory")
+    check_folder(out)
     parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise Pp3rssError(f"{out}: directory {parent} does not exist")
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     except OSError as exc:
