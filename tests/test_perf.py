@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import pp3rss.io as pio
-from pp3rss import DataFileError, Robot, fast
+from pp3rss import DataFileError, Pp3rssError, Robot, fast
 from pp3rss.cli import main
 from pp3rss.io import (MOTION_COLUMNS, read_joints, read_motion, write_joints, write_table)
 from pp3rss.kinematics import leg_reach, singularity_measures
@@ -132,9 +132,18 @@ def test_ik_file_error_names_the_sample_in_the_whole_motion(tmp_path):
     m.pose[100, 2] = 5.0                                           # out of reach
     src = tmp_path / "m.csv"
     write_table(src, MOTION_COLUMNS, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
-    with pytest.raises(Exception, match=r"sample 100\b"):
+    with pytest.raises(Pp3rssError, match=r"sample 100\b") as info:
         joints_file(Robot.paper(), str(src), str(tmp_path / "j.csv"), rows=32)
+    assert "not checked yet" not in str(info.value)
     assert not (tmp_path / "j.csv").exists()
+    # bad samples up to the end of a piece (94 .. 103, pieces of 32: 64 .. 95): the message
+    # names the first and says that those after the piece were not checked
+    m.pose[94:104, 2] = 5.0
+    write_table(src, MOTION_COLUMNS, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+    with pytest.raises(Pp3rssError, match=r"sample 94\b.*sample 95\b.*\(samples after 95 "
+                                          r"not checked yet\)") as info:
+        joints_file(Robot.paper(), str(src), str(tmp_path / "j.csv"), rows=32)
+    assert "sample 96" not in str(info.value)
 
 
 def test_fk_file_in_chunks_equals_the_motion_it_came_from(tmp_path):

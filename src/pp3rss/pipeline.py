@@ -24,10 +24,17 @@ from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
 from .trajectory import Motion
 
 
-def _relocate(exc, offset):
+def _relocate(exc, offset, n=None):
     """The same error with chunk-local sample numbers shifted by ``offset``
-    (:func:`pp3rss.errors.relocated`)."""
-    return relocated(exc, offset)
+    (:func:`pp3rss.errors.relocated`); for a piece of ``n`` samples whose bad samples reach its
+    last one, the message says that the samples after it were not checked (its "and k more"
+    counts this piece only)."""
+    new = relocated(exc, offset)
+    samples = getattr(exc, "samples", None)
+    if n is not None and samples is not None and np.size(samples) \
+            and int(np.max(np.asarray(samples)[:, 0])) == n - 1:
+        new.args = (f"{new.args[0]} (samples after {offset + n - 1} not checked yet)",)
+    return new
 
 
 def pieces_of(source, rows=CHUNK_ROWS, check=True):
@@ -60,7 +67,7 @@ def iter_actuators(robot, pieces, measures=False):
         try:
             act = actuators_of(robot, m, theta_ref, measures)
         except Pp3rssError as exc:
-            raise _relocate(exc, offset) from None
+            raise _relocate(exc, offset, m.t.size) from None
         theta_ref = act.q[-1, 3:6]
         offset += m.t.size
         yield m, act
@@ -228,7 +235,7 @@ def joints_file(robot, motion, out, branches=None, rows=CHUNK_ROWS):
             try:
                 q, qd, qdd = joint_motion(robot, m, branches=branches, theta_ref=theta_ref)
             except Pp3rssError as exc:
-                raise _relocate(exc, offset) from None
+                raise _relocate(exc, offset, m.t.size) from None
             theta_ref = q[-1, 3:6]
             offset += m.t.size
             span[0] = m.t[0] if span[0] is None else span[0]
@@ -280,7 +287,7 @@ def poses_file(robot, joints, out, guess=None, branches=None, rows=CHUNK_ROWS):
                     m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"],
                                            guess=g, branches=branches, source=label)
                 except Pp3rssError as exc:
-                    raise _relocate(exc, offset) from None
+                    raise _relocate(exc, offset, d["t"].size) from None
                 offset += m.t.size
                 # the next chunk's first sample starts from the extrapolation of the last two
                 g = m.pose[-1] if m.t.size < 2 else 2.0 * m.pose[-1] - m.pose[-2]
