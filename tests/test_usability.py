@@ -289,6 +289,56 @@ def test_atomic_write_to_a_pipe_writes_in_place(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["pipe"]        # no temporary left
 
 
+def test_atomic_write_through_a_symlink_replaces_its_target(tmp_path):
+    """A link to a file: the file gets the data, the link stays a link (it used to be replaced
+    by a regular file, which for /dev/stdout as root would have replaced the system's)."""
+    target, link = tmp_path / "target.csv", tmp_path / "link.csv"
+    target.write_text("old\n")
+    link.symlink_to(target)
+    write_table(link, ["t"], np.zeros((1, 1)))
+    assert link.is_symlink() and target.read_text() == "t\n0\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.csv", "target.csv"]
+
+
+def test_no_sidecar_next_to_a_pipe(tmp_path):
+    """ik into a FIFO: the data go through it, and no FIFO.meta.json is made (as root,
+    --out /dev/null would have made /dev/null.meta.json)."""
+    import threading
+    src, fifo = tmp_path / "m.csv", tmp_path / "pipe"
+    write_motion(src, test_motion("heave", HOME, rate=50))
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo).read()), daemon=True)
+    reader.start()
+    assert main(["ik", str(src), "--out", str(fifo)]) == 0
+    reader.join(10)
+    assert got and got[0].startswith("t,q_x")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv", "pipe"]
+
+
+def test_os_errors_of_the_system_are_one_line_others_keep_their_traceback(monkeypatch,
+                                                                             capsys):
+    """An OSError with an errno (the system's: a full disk behind stdout) is one line; one
+    without (a broken install, e.g. llvmlite's library not loading) is not disguised as an
+    output error."""
+    import errno
+
+    import pp3rss.cli.core as core
+
+    def full(args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(core, "cmd_motion", full)
+    assert main(["motion", "heave", "--out", "-"]) == 1
+    assert capsys.readouterr().err.strip() == \
+        "pp3rss: error: standard output: No space left on device"
+
+    def broken(args):
+        raise OSError("Could not find/load shared object file: libllvmlite.so")
+    monkeypatch.setattr(core, "cmd_motion", broken)
+    with pytest.raises(OSError, match="libllvmlite"):
+        main(["motion", "heave", "--out", "-"])
+
+
 def test_write_error_on_standard_output_is_one_line(tmp_path):
     """stdout on a full device: one line naming standard output, exit 1, no traceback."""
     if not os.path.exists("/dev/full"):

@@ -979,7 +979,10 @@ def atomic_write(path, mode="w"):
 
     The data are flushed to disk (fsync) before the rename, so that a crash leaves either the
     old or the new file, never an empty one; the new file keeps the permission bits of the file
-    it replaces (a new file gets those the umask allows).  ``path`` "-" is standard output.
+    it replaces (a new file gets those the umask allows).  ``path`` "-" is standard output.  A
+    symbolic link to a file replaces the file it points to (the link stays); an existing path
+    that is not a regular file (a device such as /dev/null, a FIFO, /dev/stdout) is written in
+    place, never replaced.
     """
     if str(path) == "-":
         yield sys.stdout.buffer if "b" in mode else sys.stdout
@@ -988,34 +991,35 @@ def atomic_write(path, mode="w"):
     check_writable(path)
     path = Path(path)
     try:
-        st = path.stat()
+        st = path.stat()                        # follows symbolic links
     except OSError:
         st = None
+    kw = {} if "b" in mode else {"newline": ""}
     if st is not None and not stat.S_ISREG(st.st_mode):
-        # a device or a pipe (/dev/null, a FIFO): written in place, never replaced by a file
         try:
-            with open(path, mode, **({} if "b" in mode else {"newline": ""})) as fh:
+            with open(path, mode, **kw) as fh:
                 yield fh
         except OSError as exc:
-            raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
+            raise DataFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
         return
+    target = Path(os.path.realpath(path)) if st is not None and path.is_symlink() else path
     old_mode = 0o666 & ~current_umask() if st is None else st.st_mode & 0o7777
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
-        raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
+        raise DataFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, mode, **({} if "b" in mode else {"newline": ""})) as fh:
+        with os.fdopen(fd, mode, **kw) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.chmod(tmp, old_mode)
-        os.replace(tmp, path)
-        _fsync_dir(path.parent)
+        os.replace(tmp, target)
+        _fsync_dir(target.parent)
     except OSError as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        raise DataFileError(f"{path}: cannot write ({exc.strerror})") from None
+        raise DataFileError(f"{path}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

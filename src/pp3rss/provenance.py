@@ -42,13 +42,22 @@ def robot_hash(params):
     return hashlib.sha256(params.to_toml().encode("utf-8")).hexdigest()
 
 
+def _regular_output(path):
+    """A data output that gets a sidecar: not ``-`` and not an existing device or pipe
+    (/dev/null, a FIFO: no ``/dev/null.meta.json``)."""
+    if str(path) == "-":
+        return False
+    p = Path(path)
+    return not p.exists() or p.is_file()
+
+
 def write_meta(path, params, kind, branches=None, command=None):
-    """Write the sidecar of the data file ``path`` (nothing for ``-``).
+    """Write the sidecar of the data file ``path`` (nothing for ``-``, a device or a pipe).
 
     kind : "actuators" or "joints"; branches : working mode (default the robot's);
     command : the command line (default ``sys.argv``).
     """
-    if str(path) == "-":
+    if not _regular_output(path):
         return None
     from . import __version__
     from .io import atomic_write
@@ -67,7 +76,7 @@ def write_meta(path, params, kind, branches=None, command=None):
 
 def remove_meta(path):
     """Remove a stale sidecar of ``path`` (after ``path`` was written without provenance)."""
-    if str(path) != "-":
+    if _regular_output(path):
         with contextlib.suppress(OSError):
             meta_path(path).unlink()
 

@@ -54,8 +54,11 @@ def main(argv=None):
         _silence_stdout()
         return 141
     except OSError as exc:
-        # an I/O error the library did not locate (its file writes name their path): writing
-        # to standard output (no space left on the device behind it, a closed descriptor)
+        # an I/O error of the system the library did not locate (its file writes name their
+        # path): writing to standard output (no space left on the device behind it, a closed
+        # descriptor); an OSError without errno is not one (a broken install): traceback
+        if exc.errno is None:
+            raise
         where = exc.filename or "standard output"
         print(f"pp3rss: error: {where}: {exc.strerror or exc}", file=sys.stderr)
         _silence_stdout()

@@ -45,6 +45,10 @@ def cmd_track(args):
     if args.plant:
         plant = Robot.from_toml(args.plant, singularity_tol=model.singularity_tol)
     motion = read_motion(args.motion)
+
+    def notes(res):
+        for note in res.notes:
+            _info(f"pp3rss: note: {note}")
     try:
         res = track(model, motion, plant=plant, controller=args.controller, rate=args.rate,
                     gains=gains, noise=noise, delay=args.delay, seed=args.seed,
@@ -55,12 +59,12 @@ def cmd_track(args):
             with _about(args.motion):
                 raise
         # the run up to the stop: its motion, and the metrics and figure over what it reached
+        notes(partial)
         status = write_partial(args.out, partial.motion, args.motion, exc,
                                what="the plant's motion")
         _outputs(args, partial, model, plant, stopped=str(exc))
         return status
-    for note in res.notes:
-        _info(f"pp3rss: note: {note}")
+    notes(res)
     write_motion(args.out, res.motion)
     st = res.stats
     _info(f"tracked {res.t[-1] - res.t[0]:.4g} s with {args.controller} at {args.rate:g} Hz in "

@@ -369,9 +369,10 @@ def register(sub):
                                    "its rate columns (as ik writes it) is read, computed and "
                                    "written in chunks (bounded memory); one without them is "
                                    "read whole (its rates are finite differences of the poses).  "
-                                   "A sample within --singularity-tol of a singularity is "
-                                   "refused (its pose rates would be meaningless); lower the "
-                                   "tolerance to study such motions." + STREAMED,
+                                   "With rate columns, a sample within --singularity-tol of "
+                                   "a singularity is refused (its pose rates would be "
+                                   "meaningless); lower the tolerance to study such motions."
+                                   + STREAMED,
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("joints", nargs="?", metavar="joints.csv",
                    help="CSV with t, q_x ... theta3 (and optionally the rate columns)")

@@ -30,8 +30,8 @@ def plot_tracking(result, path):
         ax.plot(t, e[:, i], "C3", lw=1.0)
         ax.set_ylabel(f"error {dof} [{unit}]")
         for k in np.flatnonzero(sat):
-            ax.axvspan(result.t_control[k], result.t_control[k + 1], color="C1", alpha=0.15,
-                       lw=0)
+            ax.axvspan(result.t_control[k], min(result.t_control[k + 1], t[-1]), color="C1",
+                       alpha=0.15, lw=0)
     axes[0, 0].legend(loc="best", fontsize=8)
     axes[0, 0].set_title("desired vs achieved")
     axes[0, 1].set_title("error (achieved - desired); shaded: saturation")

@@ -21,8 +21,8 @@ import pathlib
 
 try:
     import numba
-except ImportError:  # pragma: no cover - exercised by monkeypatching in tests
-    numba = None
+except (ImportError, OSError):  # pragma: no cover - exercised by monkeypatching in tests
+    numba = None                # (OSError: llvmlite's shared library does not load)
 
 #: status bits of a kernel's result (a sample or a joint-space state); 0 is success
 UNREACHABLE = 1     #: some leg cannot close, |E3| > sqrt(E1^2 + E2^2), or a NaN pose
