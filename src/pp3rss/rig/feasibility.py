@@ -149,19 +149,6 @@ class CheckResult:
         return "\n".join(lines)
 
 
-def _series(t, value, limit, name, item, out):
-    """A Violation for a per-sample series ``value`` (N,) exceeding ``limit`` (NaN: undefined
-    sample, skipped), appended to ``out``."""
-    with np.errstate(invalid="ignore"):
-        bad = value > limit
-    if not np.any(bad):
-        return
-    first = int(np.argmax(bad))
-    worst = int(np.nanargmax(value))
-    out.append(Violation(name, item, float(t[first]), first, float(t[worst]),
-                         float(value[worst]), float(limit)))
-
-
 @dataclass
 class _MotionLimits:
     """Everything a motion's limits are checked on (see :func:`_evaluate_motion`)."""
@@ -170,20 +157,21 @@ class _MotionLimits:
     ev: object                  # Admissibility of the poses
     closed: np.ndarray          # (N,) every leg closes
     ok: np.ndarray              # (N,) actuator motion defined (closed, no singularity)
+    qd: np.ndarray              # (N, 6) q-dot, NaN where undefined
+    qdd: np.ndarray             # (N, 6) q-ddot, NaN where undefined
     Q: np.ndarray               # (N, 6) NaN where undefined
     series: dict                # (limit, item) -> (value (N,) NaN where undefined, limit value)
-    rms: dict                   # (limit, item) -> (RMS value, limit value, violated) of the
-    #                             RMS limits (motor_continuous included)
     curves: dict = field(default_factory=dict)  # ("motor_peak", item) -> (margin (N,), |tau_m|
     #                             (N,), curve torque (N,)), NaN where undefined
-    qd: np.ndarray = None       # (N, 6) q-dot, NaN where undefined
-    qdd: np.ndarray = None      # (N, 6) q-ddot, NaN where undefined
+    w: np.ndarray = None        # (N, k) motor speeds w_m of the k driven actuators, or None
+    tau: np.ndarray = None      # (N, k) motor torques tau_m, or None
 
 
 def _evaluate_motion(robot, motion) -> _MotionLimits:
-    """The admissibility of every sample, the actuator motion and forces where defined, and the
+    """The admissibility of every sample, the actuator motion and forces where defined, the
     per-sample series of every actuator limit the robot gives (speed, accel, force/torque,
-    power) with the RMS values of its RMS limits."""
+    power) and the motors' speeds, torques and peak curves.  The RMS limits need the whole
+    motion: :class:`CheckAccumulator` integrates them over the pieces."""
     p = robot.params
     t = np.asarray(motion.t, dtype=float)
     pose = np.asarray(motion.pose, dtype=float)
@@ -197,17 +185,7 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
     if np.any(ok):
         qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
                                                   motion.pose_ddot[ok], ev.q[ok])
-    # RMS over the intervals whose two ends are defined (the whole motion when all are)
-    if n > 1:
-        both = ok[1:] & ok[:-1]
-        dt = np.diff(t)
-        Q2 = np.where(ok[:, None], Q, 0.0) ** 2
-        integral = (0.5 * (Q2[1:] + Q2[:-1]) * (dt * both)[:, None]).sum(axis=0)
-        span = float((dt * both).sum())
-        rms = np.sqrt(integral / span) if span > 0 else np.full(6, np.nan)
-    else:
-        rms = np.abs(Q[0])
-    series, rms_limits = {}, {}
+    series = {}
     for j, act in enumerate(ACTUATORS):
         rec = p.limits.actuator(j)
         if rec is None:
@@ -218,11 +196,8 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
         for name in ("speed", "accel", effort, "power"):
             if rec[name] is not None:
                 series[(name, act)] = (values[name], float(rec[name]))
-        lim = rec[effort + "_rms"]
-        if lim is not None and np.isfinite(rms[j]):
-            rms_limits[(effort + "_rms", act)] = (float(rms[j]), float(lim), rms[j] > lim)
-    curves = _motor_limits(p, t, ok, qd, qdd, Q, rms_limits)
-    return _MotionLimits(t, ev, closed, ok, Q, series, rms_limits, curves, qd, qdd)
+    curves, w, tau = _motor_limits(p, qd, qdd, Q)
+    return _MotionLimits(t, ev, closed, ok, qd, qdd, Q, series, curves, w, tau)
 
 
 def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
@@ -241,16 +216,15 @@ def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
     return s.qd, s.qdd, robot.inverse_dynamics(pose, pose_dot, pose_ddot, check=False)
 
 
-def _motor_limits(p, t, ok, qd, qdd, Q, rms_limits):
-    """The motor torque-speed limits of the driven actuators (module doc): per-sample
-    (margin, |tau_m|, curve torque) of motor_peak, returned by (limit, item); motor_continuous
-    added to ``rms_limits`` as (RMS tau_m, curve torque at the mean |w_m|, violated)."""
-    from ..drives import (available_torque, continuous_point, driven, motor_speed, motor_torque,
-                          peak_margin)
+def _motor_limits(p, qd, qdd, Q):
+    """The motors of the driven actuators (module doc): (curves, w, tau) with curves the
+    per-sample (margin, |tau_m|, curve torque) of motor_peak by (limit, item), w and tau the
+    motor speeds and torques (N, k) (None without drives)."""
+    from ..drives import available_torque, driven, motor_speed, motor_torque, peak_margin
     curves = {}
     idx = driven(p)
     if not idx:
-        return curves
+        return curves, None, None
     with np.errstate(invalid="ignore"):
         w = motor_speed(p, qd)
         tau = motor_torque(p, qd, qdd, Q)
@@ -261,14 +235,7 @@ def _motor_limits(p, t, ok, qd, qdd, Q, rms_limits):
             with np.errstate(invalid="ignore"):
                 curves[("motor_peak", act)] = (peak_margin(c, w[:, k], tau[:, k]),
                                                np.abs(tau[:, k]), available_torque(c, w[:, k]))
-        if rec.continuous_torque_curve is not None and np.any(ok):
-            c = rec.continuous_torque_curve
-            mean_w, rms_tau = continuous_point(t, w[:, [k]], tau[:, [k]], valid=ok)
-            if np.isfinite(rms_tau[0]):
-                lim = float(available_torque(c, mean_w[0]))
-                bad = bool(peak_margin(c, mean_w[0], rms_tau[0]) < 0)
-                rms_limits[("motor_continuous", act)] = (float(rms_tau[0]), lim, bad)
-    return curves
+    return curves, w, tau
 
 
 def margins(robot, motion):
@@ -411,20 +378,16 @@ class CheckAccumulator:
                 j = int(np.nanargmin(margin))
                 e.candidate(margin[j], float(t[j]), float(value[j]), float(lim[j]))
                 e.use(float(1.0 - margin[j]))
-        self.rms.update(t, np.where(m.ok[:, None], m.Q, 0.0) ** 2, m.ok)
+        self.rms.update(t, m.Q ** 2, m.ok)
         if self.driven:
-            from ..drives import motor_speed, motor_torque
-            with np.errstate(invalid="ignore"):
-                w = motor_speed(self.p, m.qd)
-                tau = motor_torque(self.p, m.qd, m.qdd, m.Q)
-            self.motor_w.update(t, np.abs(w), m.ok)
-            self.motor_tau.update(t, tau ** 2, m.ok)
+            self.motor_w.update(t, np.abs(m.w), m.ok)
+            self.motor_tau.update(t, m.tau ** 2, m.ok)
             if self.n == t.size:
-                self.first_motor = (np.abs(w[0]), np.abs(tau[0]))
+                self.first_motor = (np.abs(m.w[0]), np.abs(m.tau[0]))
 
     def _rms_limits(self):
-        """(limit, item) -> (RMS value, limit value, violated), as :func:`_evaluate_motion`
-        and :func:`_motor_limits` give them for the whole motion."""
+        """(limit, item) -> (RMS value, limit value, violated) of the RMS limits over the
+        motion fed so far (force_rms / torque_rms, motor_continuous; module doc)."""
         from ..drives import available_torque, peak_margin
         p, out = self.p, {}
         rms = np.sqrt(self.rms.mean()) if self.n > 1 else self.first_sample[0]
