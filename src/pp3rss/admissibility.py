@@ -113,28 +113,13 @@ def _point_segment(x, p, d, dd):
     return np.sqrt(_dot(r, r))
 
 
-def _compiled(backend):
-    """:mod:`pp3rss.fast` for backend "auto" (where numba is present) or "numba"; None for
-    "numpy" (as :func:`pp3rss.robot.backend_module`, without importing the robot layer)."""
-    if backend not in ("auto", "numba", "numpy"):
-        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
-    if backend == "numpy":
-        return None
-    from . import fast
-    if not fast.available():
-        if backend == "numba":
-            from .errors import MissingExtraError
-            raise MissingExtraError("backend 'numba' needs numba")
-        return None
-    return fast
-
-
 def segment_distance(p1, q1, p2, q2, backend="auto"):
     """Shortest distance [m] between the segments [p1, q1] and [p2, q2] (each (..., 3),
     broadcast); returns (...).  ``backend``: "auto" (the compiled kernel
     :func:`pp3rss.fast.geometry.segment_distances` where numba is present, bitwise equal to the
     reference), "numba" or "numpy" (:func:`segment_distance_reference`)."""
-    fast = _compiled(backend)
+    from .robot import backend_module
+    fast = backend_module(backend)
     p1, q1, p2, q2 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (p1, q1, p2, q2)))
     if fast is None or p1.shape[-1:] != (3,):
         return segment_distance_reference(p1, q1, p2, q2)
