@@ -111,6 +111,14 @@ class SweepFileError(Pp3rssError, ValueError):
     or metric.  The message names the file and the key."""
 
 
+def _did_you_mean(word, choices, n=3, quote=""):
+    """The hint ``" (did you mean a, b?)"`` with up to ``n`` of ``choices`` close to ``word``
+    (each between ``quote``), or "" if none is."""
+    import difflib
+    close = difflib.get_close_matches(word, list(choices), n=n, cutoff=0.6)
+    return f" (did you mean {', '.join(quote + c + quote for c in close)}?)" if close else ""
+
+
 # --- parameter spellings ----------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -175,9 +183,7 @@ def parameter(name, where):
             comps = ", ".join(COMPONENTS[k.kind])
             raise SweepFileError(f"{where}: unknown component '{name[len(k.dotted) + 1:]}' of "
                                  f"'{k.dotted}' (expected one of {comps})")
-    import difflib
-    close = difflib.get_close_matches(name, list(sp), n=3, cutoff=0.6)
-    hint = f" (did you mean {', '.join(close)}?)" if close else ""
+    hint = _did_you_mean(name, sp)
     raise SweepFileError(f"{where}: unknown parameter '{name}'{hint}; `pp3rss sweep --keys` "
                          "lists every accepted spelling")
 
@@ -403,9 +409,7 @@ def _check_metrics(sw, table, directions, where, numeric_only=True):
     numeric = [c for c, kind in cols.items() if kind == "float"]
     for metric in directions:
         if metric not in cols:
-            import difflib
-            close = difflib.get_close_matches(metric, list(cols), n=3, cutoff=0.6)
-            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            hint = _did_you_mean(metric, cols)
             raise SweepFileError(f"{where}: [{table}] unknown metric '{metric}'{hint}; this "
                                  f"sweep's metrics: {', '.join(numeric)}")
         if numeric_only and metric not in numeric:
@@ -427,9 +431,7 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
     from ..params import load_toml, paper_params
     for k in raw:
         if k not in TOP_KEYS:
-            import difflib
-            close = difflib.get_close_matches(k, list(TOP_KEYS), n=1, cutoff=0.6)
-            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            hint = _did_you_mean(k, TOP_KEYS, n=1, quote="'")
             raise SweepFileError(f"{where}: unknown key '{k}'{hint} (expected one of "
                                  f"{', '.join(TOP_KEYS)})")
     base_dir = Path(base_dir)
