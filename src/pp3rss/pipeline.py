@@ -264,6 +264,7 @@ def poses_file(robot, joints, out, guess=None, branches=None, rows=CHUNK_ROWS):
     from .analysis import motion_from_joints
     from .io import MOTION_COLUMNS, iter_joints
     wall = _time.perf_counter()
+    robot = robot.in_mode(branches)             # once, not per chunk
     label = "<stdin>" if str(joints) == "-" else str(joints)
     span = [None, None]
     it = iter_joints(joints, rows)
@@ -273,7 +274,7 @@ def poses_file(robot, joints, out, guess=None, branches=None, rows=CHUNK_ROWS):
         d = {k: None if first[k] is None else np.concatenate([c[k] for c in parts])
              for k in first}
         m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"], guess=guess,
-                               branches=branches, source=label)
+                               source=label)
         pieces = iter([m])
     else:
         def chunks():
@@ -285,7 +286,7 @@ def poses_file(robot, joints, out, guess=None, branches=None, rows=CHUNK_ROWS):
             for d in _prefetch(chunks()):
                 try:
                     m = motion_from_joints(robot, d["t"], d["q"], d["qdot"], d["qddot"],
-                                           guess=g, branches=branches, source=label)
+                                           guess=g, source=label)
                 except Pp3rssError as exc:
                     raise _relocate(exc, offset, d["t"].size) from None
                 offset += m.t.size
