@@ -162,6 +162,91 @@ def test_both_parsers_speak_one_language(tmp_path, rows, delim):
             np.testing.assert_array_equal(out[0][c].view(np.int64), out[1][c].view(np.int64))
 
 
+def _read_both(f, groups, rows=50):
+    """``f`` read in pieces of ``rows`` rows by the fast path and by the exact parser: dict
+    column -> (N,) or the message."""
+    out = []
+    for fast in (True, False):
+        old, pio.FAST = pio.FAST, fast
+        try:
+            with pio.DataTable(f, groups) as table:
+                parts = list(table.chunks(rows))
+            out.append({c: np.concatenate([p[c] for p in parts]) for c in parts[0]})
+        except DataFileError as exc:
+            out.append(str(exc))
+        finally:
+            pio.FAST = old
+    return out
+
+
+_DEEP = {"nan": lambda r: r.replace(r.split(",")[2], "nan", 1),
+         "decimal comma": lambda r: r.replace(".", ",", 1),
+         "inline comment": lambda r: r + " # note",
+         "comment line": lambda r: "# a note\n" + r,
+         "blank line": lambda r: "\n" + r,
+         "time back": lambda r: "0.5" + r[r.index(","):],
+         "short row": lambda r: r[:r.rindex(",")]}
+
+
+@pytest.mark.parametrize("range_bytes", [1, 37, 4096])
+@pytest.mark.parametrize("defect", [None] + list(_DEEP))
+def test_fast_reader_in_byte_ranges_reads_and_refuses_as_the_exact_parser(
+        tmp_path, monkeypatch, range_bytes, defect):
+    """The fast path parses byte ranges cut after line ends (RANGE_BYTES, a line longer than
+    a range read on): across range edges, with a defect deep in the file (after pieces were
+    already yielded, so that the exact parser takes over mid-file), it gives the exact
+    parser's doubles bitwise, or its located message."""
+    monkeypatch.setattr(pio, "RANGE_BYTES", range_bytes)
+    rng = np.random.default_rng(3)
+    n = 400
+    a = np.column_stack([np.arange(1.0, n + 1), rng.standard_normal((n, 2)) * 10.0 ** rng.integers(
+        -30, 30, (n, 2))])
+    rows = [",".join(repr(float(v)) for v in r) for r in a]
+    if defect is not None:
+        rows[300] = _DEEP[defect](rows[300])
+    f = tmp_path / "deep.csv"
+    f.write_text("t,a,b\n" + "\n".join(rows) + "\n")
+    skips = []                          # the rows the fast path had read when it fell back
+    exact_chunks = pio.DataTable._exact_chunks
+
+    def spy(self, skip, last_t, rows):
+        if pio.FAST:
+            skips.append(skip)
+        return exact_chunks(self, skip, last_t, rows)
+
+    monkeypatch.setattr(pio.DataTable, "_exact_chunks", spy)
+    fast, exact = _read_both(f, [["t", "a", "b"]])
+    if defect in (None, "blank line"):
+        assert skips == []              # read by pyarrow alone, range edges included
+    elif range_bytes < 4096:
+        assert skips and 0 < skips[0] <= 300     # pyarrow read up to the defect's range
+    if isinstance(exact, str):
+        assert fast == exact
+        assert "line 302" in exact or "line 303" in exact
+    else:
+        assert not isinstance(fast, str), fast
+        for c in exact:
+            np.testing.assert_array_equal(fast[c].view(np.int64), exact[c].view(np.int64))
+        if defect is None:
+            np.testing.assert_array_equal(exact["a"], a[:, 1])
+
+
+def test_fast_reader_closed_early_stops_its_thread(tmp_path, monkeypatch):
+    """A consumer that stops after the first piece (an error downstream) leaves no reading
+    thread behind and the file closed."""
+    import threading
+    monkeypatch.setattr(pio, "RANGE_BYTES", 4096)
+    t = np.arange(20000) * 1e-3
+    pose, pd, pdd = smooth_motion(PAPER.params, t)
+    f = tmp_path / "m.csv"
+    write_table(f, MOTION_COLUMNS, np.column_stack([t, pose, pd, pdd]))
+    it = pio.iter_motion(f, rows=512)
+    first = next(it)
+    assert first.t.size == 512
+    it.close()
+    assert not [th for th in threading.enumerate() if th.name.startswith("pp3rss-csv")]
+
+
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_exact_round_trip_of_doubles(tmp_path, suffix):
     rng = np.random.default_rng(0)

@@ -80,6 +80,10 @@ CHUNK_ROWS = 8192
 #: read CSV through pyarrow first (False: the exact parser only; for tests and comparisons)
 FAST = True
 
+#: bytes of CSV data per range that the fast reader hands pyarrow at once (parsed on its
+#: threads in 1 MiB blocks; two ranges are in memory at a time)
+RANGE_BYTES = 8 << 20
+
 
 class DerivedRatesWarning(Pp3rssWarning):
     """Rates were not in the file and were computed by finite differences."""
@@ -407,22 +411,34 @@ class DataTable:
         done, last_t = 0, None
         if FAST:
             try:
-                pending, npend = [], 0        # pyarrow's blocks, merged to ``rows`` rows
+                # pieces of ``rows`` rows: views into the ranges pyarrow parsed, but for the
+                # piece that spans two ranges (a copy)
+                held, nheld = None, 0
                 for cols in self._fast_chunks(last_t):
-                    pending.append(cols)
-                    npend += cols[self.names[0]].size
-                    while npend >= rows:
-                        piece, pending, npend = _take(pending, rows, self.names)
+                    n, j = cols[self.names[0]].size, 0
+                    if held is not None:
+                        j = min(rows - nheld, n)
+                        held = {c: np.concatenate([held[c], v[:j]]) for c, v in cols.items()}
+                        nheld += j
+                        if nheld < rows:
+                            continue
+                        pieces = [held]
+                        held, nheld = None, 0
+                    else:
+                        pieces = []
+                    while n - j >= rows:
+                        pieces.append({c: v[j:j + rows] for c, v in cols.items()})
+                        j += rows
+                    if j < n:
+                        held, nheld = {c: v[j:] for c, v in cols.items()}, n - j
+                    for piece in pieces:
                         yield piece
                         done += piece[self.names[0]].size
                         if "t" in piece:
                             last_t = float(piece["t"][-1])
-                while pending:
-                    piece, pending, npend = _take(pending, rows, self.names)
-                    yield piece
-                    done += piece[self.names[0]].size
-                    if "t" in piece:
-                        last_t = float(piece["t"][-1])
+                if held is not None:
+                    yield held
+                    done += nheld
                 if done == 0:
                     raise _Fallback        # the exact parser names the problem
                 return
@@ -431,48 +447,80 @@ class DataTable:
         yield from self._exact_chunks(done, last_t, rows)
 
     def _fast_chunks(self, last_t):
+        """pyarrow's CSV parser on consecutive byte ranges of the data (each about
+        :data:`RANGE_BYTES`, cut after a line end), parsed on pyarrow's threads, the next range
+        while the caller works on this one: memory stays bounded (two ranges), every core
+        parses.  Yields dicts column -> (n,) float64; raises :class:`_Fallback` for anything
+        the exact parser must diagnose."""
         try:
             import pyarrow as pa
             import pyarrow.compute as pc
             import pyarrow.csv as pcsv
         except ImportError:          # pragma: no cover - pyarrow is a core dependency
             raise _Fallback from None
+        from concurrent.futures import ThreadPoolExecutor
         names = list(self.names) + (["\x00trailing"] if self.trailing else [])
         types = {n: pa.float64() for n in self.names}
         if self.trailing:
             types["\x00trailing"] = pa.string()
-        self._fh.seek(self.data_offset)
-        try:
-            reader = pcsv.open_csv(
-                self._fh,
-                read_options=pcsv.ReadOptions(column_names=names, block_size=1 << 20,
-                                              use_threads=True),
-                parse_options=pcsv.ParseOptions(delimiter=self.delimiter, quote_char=False),
-                convert_options=pcsv.ConvertOptions(column_types=types, null_values=[],
-                                                    strings_can_be_null=False,
-                                                    quoted_strings_can_be_null=False))
-        except (pa.ArrowException, ValueError, OSError):
-            raise _Fallback from None
-        while True:
+        options = dict(
+            read_options=pcsv.ReadOptions(column_names=names, block_size=1 << 20,
+                                          use_threads=True),
+            parse_options=pcsv.ParseOptions(delimiter=self.delimiter, quote_char=False),
+            convert_options=pcsv.ConvertOptions(column_types=types, null_values=[],
+                                                strings_can_be_null=False,
+                                                quoted_strings_can_be_null=False))
+        fh = self._fh
+        fh.seek(self.data_offset)
+        carry = [b""]
+
+        def parse_next():
+            """The next range's columns (None at the end); runs on the reading thread only,
+            so that the ranges are read in order."""
+            block = carry[0]
+            while True:
+                more = fh.read(RANGE_BYTES)
+                if not more:                  # the end: the rest (no line end after it)
+                    carry[0] = b""
+                    break
+                block += more
+                cut = block.rfind(b"\n") + 1
+                if cut:                       # (else a line longer than a range: read on)
+                    block, carry[0] = block[:cut], block[cut:]
+                    break
+            if not block:
+                return None
             try:
-                batch = reader.read_next_batch()
-            except StopIteration:
-                return
+                table = pcsv.read_csv(pa.py_buffer(block), **options)
             except (pa.ArrowException, ValueError, OSError):
                 raise _Fallback from None
             if self.trailing:
-                col = batch.column(len(self.names))
-                if batch.num_rows and pc.max(pc.utf8_length(col)).as_py() != 0:
+                col = table.column(len(self.names))
+                if table.num_rows and pc.max(pc.utf8_length(col)).as_py() != 0:
                     raise _Fallback
-            cols = {n: batch.column(k).to_numpy() for k, n in enumerate(self.names)}
-            if not all(np.all(np.isfinite(v)) for v in cols.values()):
-                raise _Fallback
-            if "t" in cols and cols["t"].size:
-                t = cols["t"]
-                if not np.all(np.diff(t) > 0) or (last_t is not None and not t[0] > last_t):
-                    raise _Fallback
-                last_t = float(t[-1])
-            yield cols
+            return {n: table.column(k).to_numpy() for k, n in enumerate(self.names)}
+
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="pp3rss-csv") as pool:
+            ahead = pool.submit(parse_next)
+            try:
+                while True:
+                    cols = ahead.result()
+                    if cols is None:
+                        return
+                    ahead = pool.submit(parse_next)
+                    if not all(np.all(np.isfinite(v)) for v in cols.values()):
+                        raise _Fallback
+                    if "t" in cols and cols["t"].size:
+                        t = cols["t"]
+                        if not np.all(np.diff(t) > 0) or (last_t is not None
+                                                         and not t[0] > last_t):
+                            raise _Fallback
+                        last_t = float(t[-1])
+                    if cols[self.names[0]].size:
+                        yield cols
+            finally:
+                ahead.cancel()
+                # (the pool's exit waits for a range being parsed: the file stays open for it)
 
     def _exact_chunks(self, skip, last_t, rows):
         """The exact parser: rows after the first ``skip`` data rows (already read), with the
@@ -589,21 +637,6 @@ class DataTable:
         """All rows: dict column -> (N,) array."""
         parts = list(self.chunks())
         return {n: np.concatenate([p[n] for p in parts]) for n in self.names}
-
-
-def _take(pending, rows, names):
-    """The first ``rows`` rows of the blocks ``pending`` (dicts of arrays) as one dict, and
-    the rest: (piece, rest, rows in the rest)."""
-    n0 = names[0]
-    total = sum(b[n0].size for b in pending)
-    if len(pending) == 1 and pending[0][n0].size <= rows:
-        return pending[0], [], 0
-    merged = {k: np.concatenate([b[k] for b in pending]) for k in names} \
-        if len(pending) > 1 else pending[0]
-    piece = {k: v[:rows] for k, v in merged.items()}
-    rest = {k: v[rows:] for k, v in merged.items()}
-    left = total - piece[n0].size
-    return piece, ([rest] if left else []), left
 
 
 def _safe_split(line, d):
@@ -724,8 +757,12 @@ def unwrap_angles(angles, carry=None):
     prev = angles[:1] if carry is None else carry[0][None]
     turns0 = np.zeros(angles.shape[1:], dtype=np.int64) if carry is None else carry[1]
     d = np.diff(np.concatenate([prev, angles]), axis=0)
-    step = np.where(np.abs(d) > np.pi, np.round(d / (2 * np.pi)), 0.0).astype(np.int64)
-    turns = turns0 + np.cumsum(step, axis=0)
+    jump = np.abs(d) > np.pi
+    if not jump.any():                  # the common case: no jump in this chunk
+        turns = np.broadcast_to(turns0, angles.shape)
+    else:
+        step = np.where(jump, np.round(d / (2 * np.pi)), 0.0).astype(np.int64)
+        turns = turns0 + np.cumsum(step, axis=0)
     out = angles - (2 * np.pi) * turns
     return out, (angles[-1].copy(), turns[-1].copy())
 
