@@ -393,3 +393,62 @@ def test_check_in_chunks_equals_the_whole_motion(tmp_path, robot_file):
     res = check(robot, iter_motion(f, rows=53))
     assert [(v.limit, v.item, v.first_sample, v.worst_t) for v in res.violations] == \
         [(v.limit, v.item, v.first_sample, v.worst_t) for v in whole.violations]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_check_reductions_compiled_equal_their_numpy_reference(seed):
+    """fast.reduce's one-pass reductions equal the numpy reductions of CheckAccumulator
+    exactly: first sample beyond the limit, worst sample (the first of ties), used fraction
+    (NaN propagated, +inf for a zero measured value), undefined samples left out (no
+    configuration; every sample undefined in the last case)."""
+    from types import SimpleNamespace
+
+    from pp3rss import fast
+    from pp3rss.rig import example_robot
+    from pp3rss.rig.feasibility import ACTUATORS, CheckAccumulator
+    rng = np.random.default_rng(seed)
+    n, k = 257, 9
+    margin = np.round(rng.normal(0.3, 0.3, (n, k)), 2)      # ties at the minimum
+    value = rng.uniform(0.0, 2.0, (n, k))
+    value[5, 1] = 0.0                                          # limit / 0: inf
+    limit = rng.uniform(0.5, 1.0, (n, k))
+    limit[7, 2], value[7, 2] = 0.0, 0.0                        # 0 / 0: NaN
+    closed = rng.random(n) > (0.3 if seed < 2 else 2.0)        # seed 2: nothing closes
+    acc = CheckAccumulator(example_robot())
+    acc._need = rng.random(k) > 0.5
+    acc._need[:3] = [True, True, False]
+    acc._ratio = np.zeros(k, bool)
+    acc._ratio[[1, 2, 4]] = True
+    ev = SimpleNamespace(margin=margin, value=value, limit=limit, scale=rng.uniform(0.5, 2, k),
+                         names=[("x", str(c)) for c in range(k)])
+    want = acc._admissibility_numpy(ev, closed)
+    first, worst = np.empty(k, np.int64), np.empty(k, np.int64)
+    used, any_used = np.empty(k), np.empty(k, bool)
+    fast.reduce.column_extremes(margin, value, limit, closed, acc._need, acc._ratio,
+                                ev.scale, first, worst, used, any_used)
+    np.testing.assert_array_equal(first, want[0])
+    np.testing.assert_array_equal(any_used, want[3])
+    d = any_used
+    np.testing.assert_array_equal(used[d], want[2][d])         # NaN == NaN here
+    np.testing.assert_array_equal(worst, want[1])
+    assert np.any(first >= 0) and (seed == 2 or np.isnan(used).any())
+    # the per-sample actuator limits
+    ok = rng.random(n) > (0.2 if seed < 2 else 2.0)
+    qd, qdd, Q = (np.where(ok[:, None], rng.normal(0, s, (n, 6)), np.nan) for s in (1, 5, 50))
+    Q[np.flatnonzero(ok)[3:5], 2] = 1e3                          # a tie at the peak
+    lims = np.where(rng.random((6, 4)) > 0.3, rng.uniform(0.5, 60, (6, 4)), np.nan)
+    lims[2, 2] = 500.0
+    series = {}
+    for j, act in enumerate(ACTUATORS):
+        eff = "force" if j < 3 else "torque"
+        for s, (name, v) in enumerate((("speed", qd[:, j]), ("accel", qdd[:, j]),
+                                       (eff, Q[:, j]), ("power", Q[:, j] * qd[:, j]))):
+            if not np.isnan(lims[j, s]):
+                series[(name, act)] = (np.abs(v), float(lims[j, s]))
+    want = acc._series_numpy(SimpleNamespace(series=series))
+    got = [np.empty((6, 4), np.int64), np.empty((6, 4), np.int64), np.empty((6, 4))]
+    fast.reduce.series_extremes(qd, qdd, Q, ok, lims, *got)
+    given = ~np.isnan(lims)
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g[given], w[given])
+    assert (got[0][given] >= 0).any() == (seed < 2)

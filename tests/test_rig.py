@@ -143,6 +143,21 @@ def test_check_against_a_brute_force_scan(seed, amplitude, expect):
             if (name, act) in rms_viol:
                 assert rms_viol[(name, act)].worst_value == pytest.approx(rms[j], rel=1e-12)
     assert res.feasible == (not res.violations)
+    # the largest used fraction of every per-sample limit, reduced here sample by sample from
+    # the per-sample margins (and, for clearances and singularities, the measured values)
+    from pp3rss.rig.feasibility import margins
+    ev = evaluate(robot.params, m.pose, tol=robot.singularity_tol)
+    closed = ev.reachable.all(axis=-1)
+    for key, col in margins(robot, m).items():
+        if key[0] in ("clearance", "singularity"):
+            k = ev.names.index(key)
+            want = max(ev.limit[i, k] / ev.value[i, k] for i in np.flatnonzero(closed))
+        elif np.all(np.isnan(col)):
+            assert key not in res.usage
+            continue
+        else:
+            want = 1.0 - min(c for c in col if not np.isnan(c))
+        assert res.usage[key] == pytest.approx(want, rel=1e-12, abs=1e-15), key
     # the cases exercise what they claim
     assert expect <= {v.limit for v in res.violations}
     assert (res.undefined == 0) == (seed == 1) and (rms is not None) == (seed == 1)

@@ -110,17 +110,21 @@ def _prefetch(iterable, depth=2):
         stop.set()
 
 
-def _warm_up(robot):
-    """Load the compiled kernel the chunks use (:func:`pp3rss.fast.joint_motion`) in the
-    background while the first chunk is read."""
+def _warm_up(robot, work=None):
+    """Load the compiled kernels the chunks use in the background while the first chunk is
+    read: ``work()`` (default :func:`pp3rss.fast.joint_motion` of two samples at home; errors
+    are left to the real call, which reports them)."""
+    def joint_motion():
+        from .robot import backend_module
+        fast = backend_module(robot.backend)
+        if fast is not None:
+            h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
+            fast.joint_motion(robot.params, h, np.zeros((2, 6)), np.zeros((2, 6)),
+                              tol=robot.singularity_tol, check=False)
+
     def run():
         try:
-            from .robot import backend_module
-            fast = backend_module(robot.backend)
-            if fast is not None:
-                h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
-                fast.joint_motion(robot.params, h, np.zeros((2, 6)), np.zeros((2, 6)),
-                                  tol=robot.singularity_tol, check=False)
+            (work or joint_motion)()
         except Exception:       # the real call reports any problem
             pass
     th = threading.Thread(target=run, daemon=True)
@@ -407,6 +411,22 @@ def sizing_of(robot, motion, rows=CHUNK_ROWS):
     for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows)), measures=True):
         acc.update(robot, m, act)
     return acc.result()
+
+
+def check_file(robot, motion, rows=CHUNK_ROWS):
+    """The feasibility (:func:`pp3rss.rig.check`, a :class:`~pp3rss.rig.CheckResult`) of a
+    motion file (path, ``-``) or Motion for a robot with limits, in chunks (bounded memory):
+    the file is read in a background thread while the kernels of the predicate load and the
+    previous chunk is checked."""
+    from .rig import check
+    from .rig.feasibility import _evaluate_motion
+
+    def kernels():                      # every kernel check uses, on two samples at home
+        h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
+        _evaluate_motion(robot, Motion(np.array([0.0, 1.0]), h, np.zeros((2, 6)),
+                                       np.zeros((2, 6))))
+    _warm_up(robot, kernels)
+    return check(robot, _prefetch(pieces_of(motion, rows)))
 
 
 def sizing_table(name, s):

@@ -11,15 +11,14 @@ INFEASIBLE = 3
 
 
 def cmd_check(args):
-    from ..io import iter_motion
-    from ..rig import check
+    from ..pipeline import check_file
     _writable(args.json)
     robot = _robot(args)
     if not robot.params.has_limits:
         _info(f"pp3rss: note: {robot.params.source} gives no limits: only reach and "
               "singularity are checked")
     with _about(args.motion):
-        res = check(robot, iter_motion(args.motion))      # in chunks: bounded memory
+        res = check_file(robot, args.motion)      # in chunks: bounded memory
     print(res.table(), file=table_stream(args.json))
     if args.json:
         write_json(args.json, res.to_dict())

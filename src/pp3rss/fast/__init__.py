@@ -16,6 +16,8 @@ Layout (each module holds one kind of thing):
   simulation's right-hand side and singularity event, M and h of a joint state);
 - :mod:`~pp3rss.fast.geometry`: the admissibility predicate's segment distances (link
   clearances);
+- :mod:`~pp3rss.fast.reduce`: the reductions of ``pp3rss check`` over a piece of a motion
+  (first, worst sample and used fraction of every limit);
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
   5(4), as one loop over the samples with the singularity event);
 - :mod:`~pp3rss.fast.api`: the Python entry points, re-exported here.
@@ -37,7 +39,7 @@ from .api import (evaluate, forward_dynamics, forward_kinematics, forward_kinema
 from .layout import constants
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .joint import FK_MAXITER, FK_TOL
-from . import geometry, integrate, layout, trig
+from . import geometry, integrate, layout, reduce, trig
 from .task import CHUNK
 
 __all__ = ["available", "constants", "evaluate", "forward_dynamics", "forward_kinematics",

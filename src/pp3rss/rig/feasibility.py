@@ -57,6 +57,9 @@ from ..params import ACTUATORS
 #: configuration: there only reach, stroke and cone_M, which need none, are reported)
 NEED_CONFIGURATION = ("singularity", "cone_A", "cone_B", "clearance")
 
+#: the per-sample actuator limits, by their column in the compiled reduction
+_KIND = {"speed": 0, "accel": 1, "force": 2, "torque": 2, "power": 3}
+
 UNITS = {"reach": "m^2", "singularity": "1", "stroke": "m", "cone_A": "rad", "cone_B": "rad",
          "cone_M": "rad", "clearance": "m", "power": "W", "motor_peak": "N m",
          "motor_continuous": "N m"}
@@ -180,11 +183,14 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
     closed = ev.reachable.all(axis=-1)          # the pose has a configuration (every leg closes)
     sing = [k for k, (lim, _) in enumerate(ev.names) if lim == "singularity"]
     ok = closed & np.all(ev.margin[:, sing] >= 0.0, axis=-1)
-    nan = np.full((n, 6), np.nan)
-    qd, qdd, Q = nan.copy(), nan.copy(), nan.copy()
-    if np.any(ok):
-        qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
-                                                  motion.pose_ddot[ok], ev.q[ok])
+    if ok.all():                    # the common case: no copies
+        qd, qdd, Q = _actuator_motion(robot, pose, motion.pose_dot, motion.pose_ddot, ev.q)
+    else:
+        nan = np.full((n, 6), np.nan)
+        qd, qdd, Q = nan.copy(), nan.copy(), nan.copy()
+        if np.any(ok):
+            qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
+                                                      motion.pose_ddot[ok], ev.q[ok])
     series = {}
     for j, act in enumerate(ACTUATORS):
         rec = p.limits.actuator(j)
@@ -323,6 +329,7 @@ class CheckAccumulator:
         self.driven = driven(self.p)
         self.motor_w, self.motor_tau = _Integral(len(self.driven)), _Integral(len(self.driven))
         self.any_ok = False
+        self._need = self._ratio = self._lims = None
 
     def update(self, motion):
         """Add the next piece (its samples follow the previous piece's)."""
@@ -343,33 +350,8 @@ class CheckAccumulator:
         self.n += t.size
         self.defined += int(m.ok.sum())
         self.any_ok |= bool(np.any(m.ok))
-        for k, (limit, item) in enumerate(ev.names):
-            e = self.adm.setdefault((limit, item), _Extreme())
-            mk = ev.margin[:, k]
-            bad = mk < 0.0
-            keep = np.ones(t.size, bool)
-            if limit in NEED_CONFIGURATION:
-                bad &= m.closed
-                mk = np.where(m.closed, mk, np.inf)
-                keep = m.closed
-            e.bad(t, bad, off)
-            j = int(np.argmin(mk))
-            e.candidate(mk[j], float(t[j]), float(ev.value[j, k]), float(ev.limit[j, k]))
-            if np.any(keep):
-                if limit == "clearance" or limit == "singularity":
-                    with np.errstate(divide="ignore"):
-                        used = ev.limit[keep, k] / ev.value[keep, k]
-                else:
-                    used = 1.0 - ev.margin[keep, k] / ev.scale[k]
-                e.use(float(np.max(used)))
-        for key, (value, lim) in m.series.items():
-            e = self.series.setdefault(key, [_Extreme(), lim])[0]
-            with np.errstate(invalid="ignore"):
-                e.bad(t, value > lim, off)
-            if np.any(np.isfinite(value)):
-                j = int(np.nanargmax(value))
-                e.candidate(-value[j], float(t[j]), float(value[j]), lim)
-                e.use(float(value[j] / lim))
+        self._admissibility(t, m, off)
+        self._series(t, m, off)
         for key, (margin, value, lim) in m.curves.items():
             e = self.curves.setdefault(key, _Extreme())
             with np.errstate(invalid="ignore"):
@@ -384,6 +366,107 @@ class CheckAccumulator:
             self.motor_tau.update(t, m.tau ** 2, m.ok)
             if self.n == t.size:
                 self.first_motor = (np.abs(m.w[0]), np.abs(m.tau[0]))
+
+    def _admissibility(self, t, m, off):
+        """First violating and worst sample and the used fraction of every admissibility
+        column of a piece (the module doc gives what each means): the compiled reduction
+        (:func:`pp3rss.fast.reduce.column_extremes`) or its numpy reference."""
+        ev = m.ev
+        if self._need is None:
+            self._need = np.array([lim in NEED_CONFIGURATION for lim, _ in ev.names], bool)
+            self._ratio = np.array([lim in ("clearance", "singularity") for lim, _ in ev.names],
+                                   bool)
+        fast = self._fast()
+        if fast is not None:
+            K = len(ev.names)
+            first, worst = np.empty(K, np.int64), np.empty(K, np.int64)
+            used, any_used = np.empty(K), np.empty(K, bool)
+            fast.reduce.column_extremes(*(np.ascontiguousarray(a) for a in (
+                ev.margin, ev.value, ev.limit, m.closed)), self._need, self._ratio,
+                np.asarray(ev.scale, dtype=float), first, worst, used, any_used)
+            cols = np.arange(K)
+            closed = m.closed[worst]
+            worst_m = np.where(self._need & ~closed, np.inf, ev.margin[worst, cols])
+        else:
+            first, worst, used, any_used, worst_m = self._admissibility_numpy(ev, m.closed)
+        worst_t, worst_v, worst_l = t[worst], ev.value[worst, np.arange(len(ev.names))], \
+            ev.limit[worst, np.arange(len(ev.names))]
+        for k, key in enumerate(ev.names):
+            e = self.adm.get(key)
+            if e is None:
+                e = self.adm[key] = _Extreme()
+            if first[k] >= 0 and e.first is None:
+                e.first = (float(t[first[k]]), off + int(first[k]))
+            e.candidate(float(worst_m[k]), float(worst_t[k]), float(worst_v[k]),
+                        float(worst_l[k]))
+            if any_used[k]:
+                e.use(float(used[k]))
+
+    def _admissibility_numpy(self, ev, closed):
+        """The numpy reference of :func:`pp3rss.fast.reduce.column_extremes`: (first, worst,
+        used, any_used, the margin at worst (+inf where undefined)) per column."""
+        need = self._need
+        unset = need[None, :] & ~closed[:, None]        # undefined: no configuration there
+        bad = (ev.margin < 0.0) & ~unset
+        mk = np.where(unset, np.inf, ev.margin)
+        first = np.where(bad.any(axis=0), np.argmax(bad, axis=0), -1)
+        worst = np.argmin(mk, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            used = np.where(self._ratio, ev.limit / ev.value, 1.0 - ev.margin / ev.scale)
+        used = np.where(unset, -np.inf, used).max(axis=0)
+        any_used = ~need | bool(np.any(closed))
+        return first, worst, used, any_used, mk[worst, np.arange(len(ev.names))]
+
+    def _series(self, t, m, off):
+        """The same for the per-sample actuator limits of a piece (speed, accel, force or
+        torque, power of each actuator the robot limits; defined where ``m.ok``): the
+        compiled reduction (:func:`pp3rss.fast.reduce.series_extremes`) or its numpy
+        reference."""
+        if not m.series:
+            return
+        if self._lims is None:
+            self._lims = np.full((6, 4), np.nan)
+            for key, (_, lim) in m.series.items():
+                self._lims[ACTUATORS.index(key[1]), _KIND[key[0]]] = lim
+        fast = self._fast()
+        if fast is not None:
+            first, worst = np.empty((6, 4), np.int64), np.empty((6, 4), np.int64)
+            peak = np.empty((6, 4))
+            fast.reduce.series_extremes(*(np.ascontiguousarray(a) for a in (
+                m.qd, m.qdd, m.Q, m.ok)), self._lims, first, worst, peak)
+        else:
+            first, worst, peak = self._series_numpy(m)
+        for key in m.series:
+            j, s = ACTUATORS.index(key[1]), _KIND[key[0]]
+            lim = float(self._lims[j, s])
+            e = self.series.setdefault(key, [_Extreme(), lim])[0]
+            if first[j, s] >= 0 and e.first is None:
+                e.first = (float(t[first[j, s]]), off + int(first[j, s]))
+            if worst[j, s] >= 0:
+                v = float(peak[j, s])
+                e.candidate(-v, float(t[worst[j, s]]), v, lim)
+                e.use(v / lim)
+
+    def _series_numpy(self, m):
+        """The numpy reference of :func:`pp3rss.fast.reduce.series_extremes` on the series
+        of :func:`_evaluate_motion`: (first, worst, peak) (6, 4)."""
+        first, worst = np.full((6, 4), -1), np.full((6, 4), -1)
+        peak = np.zeros((6, 4))
+        for key, (values, lim) in m.series.items():
+            j, s = ACTUATORS.index(key[1]), _KIND[key[0]]
+            with np.errstate(invalid="ignore"):
+                bad = values > lim
+            if bad.any():
+                first[j, s] = int(np.argmax(bad))
+            defined = ~np.isnan(values)
+            if defined.any():
+                worst[j, s] = int(np.argmax(np.where(defined, values, -np.inf)))
+                peak[j, s] = values[worst[j, s]]
+        return first, worst, peak
+
+    def _fast(self):
+        from ..robot import backend_module
+        return backend_module(self.robot.backend)
 
     def _rms_limits(self):
         """(limit, item) -> (RMS value, limit value, violated) of the RMS limits over the
