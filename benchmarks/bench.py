@@ -401,12 +401,13 @@ def _measured(cmd, cpus, env):
     return res["wall"], res["rss"], res["out"]
 
 
-def file_command_rows(quick, cpu, env, d, src, n):
+def file_command_rows(quick, cpus, env, d, src, n):
     """Issue 9 item 7: every file command end to end (a new process: start-up, reading,
-    computing, writing) against its naive numpy peer on the same data, alternately, on one
-    core: the peer is np.loadtxt of the command's input plus np.savetxt('%.17g') of the
-    command's own output data (for sizing and check, whose output is a table, loadtxt alone),
-    timed inside its process (its start-up not counted).  ik and fk: the motion <-> joint file
+    computing, writing) against its naive numpy peer on the same data, alternately, on the
+    CPUs ``cpus`` (one core, then every core): the peer is np.loadtxt of the command's input
+    plus np.savetxt('%.17g') of the command's own output data (for sizing and check, whose
+    output is a table, loadtxt alone), timed inside its process (its start-up not counted)
+    and as a whole process (python, numpy's import).  ik and fk: the motion <-> joint file
     of the dynamics row's motion; sizing: the same motion; check: that motion on the example
     rig (23 limit columns); simulate: its reading and writing only (read_actuators of the
     dynamics output + write_motion of a motion of that length, in this process; the
@@ -420,8 +421,8 @@ def file_command_rows(quick, cpu, env, d, src, n):
     peer_out = os.path.join(d, "peer_io.csv")
     cmds = {"ik": pp + ["ik", src, "--out", j], "fk": pp + ["fk", j, "--out", fm],
             "sizing": pp + ["sizing", src], "check": pp + ["check", src, "--robot", rig]}
-    _measured(cmds["ik"], [cpu], env)           # warm-up and the files the peers write
-    _measured(cmds["fk"], [cpu], env)
+    _measured(cmds["ik"], cpus, env)            # warm-up and the files the peers write
+    _measured(cmds["fk"], cpus, env)
     a = read_joints(j)
     np.save(jd, np.column_stack([a["t"], a["q"], a["qdot"], a["qddot"]]))
     m = read_motion(fm)
@@ -430,18 +431,20 @@ def file_command_rows(quick, cpu, env, d, src, n):
     rows = {}
     reps = 2 if quick else 3
     for name, cmd in cmds.items():
-        _measured(cmd, [cpu], env)              # warm-up (numba cache, page cache)
-        to, tp, ro, rp = [], [], 0, 0
+        _measured(cmd, cpus, env)               # warm-up (numba cache, page cache)
+        to, tp, wp, ro, rp = [], [], [], 0, 0
         for _ in range(reps):
-            w, r_, _ = _measured(cmd, [cpu], env)
+            w, r_, _ = _measured(cmd, cpus, env)
             to.append(w)
             ro = max(ro, r_)
             pin, pdata = peers[name]
-            _, r_, out = _measured([sys.executable, "-c", _PEER_IO, pin, pdata, peer_out],
-                                   [cpu], env)
+            w, r_, out = _measured([sys.executable, "-c", _PEER_IO, pin, pdata, peer_out],
+                                   cpus, env)
             tp.append(float(out.split()[0]))
+            wp.append(w)
             rp = max(rp, r_)
-        rows[name] = (min(to), float(np.median(to)), ro, min(tp), float(np.median(tp)), rp)
+        rows[name] = (min(to), float(np.median(to)), ro, min(tp), float(np.median(tp)), rp,
+                      min(wp))
     # simulate: reading the actuator file and writing a motion file of the same length
     act = os.path.join(d, "a.csv")
     data_out = os.path.join(d, "sim_peer.npy")
@@ -458,64 +461,75 @@ def file_command_rows(quick, cpu, env, d, src, n):
 
     to, tp = [], []
     ours_sim()
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        ours_sim()
-        to.append(time.perf_counter() - t0)
-        r = subprocess.run([sys.executable, "-c", _PEER_IO, act, data_out, peer_out],
-                           check=True, capture_output=True, text=True, env=env)
-        tp.append(float(r.stdout.split()[0]))
+    mask = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, set(cpus))
+    try:
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            ours_sim()
+            to.append(time.perf_counter() - t0)
+            r = subprocess.run([sys.executable, "-c", _PEER_IO, act, data_out, peer_out],
+                               check=True, capture_output=True, text=True, env=env)
+            tp.append(float(r.stdout.split()[0]))
+    finally:
+        os.sched_setaffinity(0, mask)
     rows["simulate I/O"] = (min(to), float(np.median(to)), None, min(tp), float(np.median(tp)),
-                            None)
+                            None, None)
     return rows
 
 
-def long_log_rows(quick, cpu, env, d):
+def long_log_rows(quick, cpus, env, d, src=None):
     """sizing and check (the two file commands whose output is a table, so that their peer is
     np.loadtxt alone) on a long log: 20 minutes of a smooth 6-DOF motion at 1 kHz
-    (1,200,000 samples; 5 minutes with --quick), whole process against loadtxt, best of 2.
-    Their start-up (numba's import is most of it) is a fixed cost, so the ratio grows with the
-    length; this row gives it at the length of the logs users feed a rig."""
+    (1,200,000 samples; 5 minutes with --quick), whole process against loadtxt, best of 2,
+    on the CPUs ``cpus``.  Their start-up (numba's import is most of it) is a fixed cost, so
+    the ratio grows with the length; this row gives it at the length of the logs users feed a
+    rig.  ``src``: the log file of a previous call (written here if None; the caller removes
+    ``d``).  Returns (rows, n, src)."""
     from pp3rss.io import MOTION_COLUMNS, write_table
     from pp3rss.rig import EXAMPLE_RIG
     n = 300_000 if quick else 1_200_000
-    t = np.arange(n) / 1000.0
-    pose, pd, pdd = smooth_motion(Robot.paper().params, t)
-    src = os.path.join(d, "long.csv")
-    write_table(src, MOTION_COLUMNS, np.column_stack([t, pose, pd, pdd]))
+    if src is None:
+        t = np.arange(n) / 1000.0
+        pose, pd, pdd = smooth_motion(Robot.paper().params, t)
+        src = os.path.join(d, "long.csv")
+        write_table(src, MOTION_COLUMNS, np.column_stack([t, pose, pd, pdd]))
     rig = os.path.join(os.path.dirname(pp3rss.__file__), EXAMPLE_RIG)
     pp = [sys.executable, "-m", "pp3rss"]
     cmds = {"sizing": pp + ["sizing", src], "check": pp + ["check", src, "--robot", rig]}
     rows = {}
     for name, cmd in cmds.items():
-        _measured(cmd, [cpu], env)
-        to, tp, ro, rp = [], [], 0, 0
+        _measured(cmd, cpus, env)
+        to, tp, wp, ro, rp = [], [], [], 0, 0
         for _ in range(2):
-            w, r_, _ = _measured(cmd, [cpu], env)
+            w, r_, _ = _measured(cmd, cpus, env)
             to.append(w)
             ro = max(ro, r_)
-            _, r_, out = _measured([sys.executable, "-c", _PEER_IO, src, "-", "-"], [cpu], env)
+            w, r_, out = _measured([sys.executable, "-c", _PEER_IO, src, "-", "-"], cpus, env)
             tp.append(float(out.split()[0]))
+            wp.append(w)
             rp = max(rp, r_)
         rows[f"{name} (long)"] = (min(to), float(np.median(to)), ro, min(tp),
-                                  float(np.median(tp)), rp)
-    os.remove(src)
-    return rows, n
+                                  float(np.median(tp)), rp, min(wp))
+    return rows, n, src
 
 
-def print_file_rows(rows, n):
-    """The table of :func:`file_command_rows`."""
-    print(f"  every file command on one core, {n:,} samples, against its naive peer (np.loadtxt "
+def print_file_rows(rows, n, where="one core"):
+    """The table of :func:`file_command_rows`: samples/s best [median] of each, the ratio
+    against the peer's loadtxt (+ savetxt) timed inside its process, and against the peer's
+    whole process (python, numpy's import: what a naive script costs)."""
+    print(f"  every file command on {where}, {n:,} samples, against its naive peer (np.loadtxt "
           "of the input + np.savetxt('%.17g') of the output; sizing, check: loadtxt alone):")
-    w = (16, 26, 24, 9, 8, 5, 22)
-    head = ("", "pp3rss (whole process)", "naive peer", "ratio", "target", "met",
-            "peak memory ours/peer")
+    w = (16, 26, 24, 9, 15, 8, 5, 22)
+    head = ("", "pp3rss (whole process)", "naive peer", "ratio", "(whole process)", "target",
+            "met", "peak memory ours/peer")
     print("  " + "".join(h.ljust(k) for h, k in zip(head, w)))
-    for label, (bo, mo, ro, bp, mp, rp) in rows.items():
+    for label, (bo, mo, ro, bp, mp, rp, wp) in rows.items():
         ratio = bp / bo
         mem = "-" if ro is None else f"{ro / 1e6:.0f} / {rp / 1e6:.0f} MB"
         cells = (label, f"{n / bo:,.0f}/s [{n / mo:,.0f}]", f"{n / bp:,.0f}/s [{n / mp:,.0f}]",
-                 f"{ratio:.2f}x", ">= 2x", "yes" if ratio >= 2 else "NO", mem)
+                 f"{ratio:.2f}x", "-" if wp is None else f"{wp / bo:.2f}x", ">= 2x",
+                 "yes" if ratio >= 2 else "NO", mem)
         print("  " + "".join(str(c).ljust(k) for c, k in zip(cells, w)))
     if "simulate I/O" in rows:
         print("  (simulate I/O: read_actuators + write_motion in this process, without the "
@@ -585,7 +599,8 @@ def end_to_end(quick, cpu, allcpu):
                 rss_p = max(rss_p, r_)
             rows[label] = (min(ts_o), float(np.median(ts_o)), rss_o, min(ts_p),
                            float(np.median(ts_p)), rss_p, min(ws_p))
-        others = file_command_rows(quick, cpu, env, d, src, n)
+        others = [(label, file_command_rows(quick, cpus, env, d, src, n))
+                  for label, cpus in (("one core", [cpu]), (f"{len(allcpu)} cores", allcpu))]
         # the output is the numpy reference's (compiled vs numpy inverse dynamics: round-off)
         ref = robot.inverse_dynamics(pose[:2000], pd[:2000], pdd[:2000], backend="numpy")
         err = float(np.abs(a["Q"][:2000] - ref).max() / np.abs(ref).max())
@@ -616,10 +631,13 @@ def end_to_end(quick, cpu, allcpu):
     print("  memory: pp3rss reads, computes and writes in chunks of 8,192 samples (its peak "
           "is start-up (numba, pyarrow) plus a few chunks, whatever the length); the peer holds "
           "both files' data")
-    print_file_rows(others, n)
+    for label, rows_ in others:
+        print_file_rows(rows_, n, label)
     with tempfile.TemporaryDirectory() as d:
-        long_rows, n_long = long_log_rows(quick, cpu, env, d)
-    print_file_rows(long_rows, n_long)
+        src = None
+        for label, cpus in (("one core", [cpu]), (f"{len(allcpu)} cores", allcpu)):
+            long_rows, n_long, src = long_log_rows(quick, cpus, env, d, src)
+            print_file_rows(long_rows, n_long, label)
 
 
 def control_bench(robot, quick):

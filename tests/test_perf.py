@@ -452,3 +452,51 @@ def test_check_reductions_compiled_equal_their_numpy_reference(seed):
     for g, w in zip(got, want):
         np.testing.assert_array_equal(g[given], w[given])
     assert (got[0][given] >= 0).any() == (seed < 2)
+
+
+def test_pieces_computed_ahead_in_threads_give_the_sequential_result():
+    """check and the actuator pieces computed several at a time (pipeline.ahead, threads)
+    equal the one-thread result exactly, in order; an error of a piece is raised at that
+    piece, an error of the reader after the pieces before it; a consumer that stops early
+    leaves no thread behind."""
+    import threading
+
+    from pp3rss.pipeline import ahead, iter_actuators, pieces_of
+    from pp3rss.rig import check, example_robot
+    robot = example_robot()
+    m = _motion(robot.params, n=600, seed=5)
+    m.pose_ddot[100:140] *= 50.0
+    m.pose[400:420, 2] += 0.5                                  # unreachable for a while
+    one, three = check(robot, m, rows=37, workers=1), check(robot, m, rows=37, workers=3)
+    assert one.violations and one.undefined == 20
+    assert [v.to_dict() for v in one.violations] == [v.to_dict() for v in three.violations]
+    assert one.usage == three.usage and one.checked == three.checked
+    good = _motion(robot.params, n=600, seed=5)
+    a = [x for _, x in iter_actuators(robot, pieces_of(good, 53), workers=1)]
+    b = [x for _, x in iter_actuators(robot, pieces_of(good, 53), workers=3)]
+    for x, y in zip(a, b, strict=True):
+        for k in ("t", "q", "qdot", "qddot", "Q"):
+            np.testing.assert_array_equal(getattr(x, k), getattr(y, k))
+    assert np.abs(np.diff(np.concatenate([x.q for x in b])[:, 3:6], axis=0)).max() < 0.5
+
+    def items():
+        yield from range(5)
+        raise ValueError("reader broke")
+
+    def fn(i):
+        if i == 3:
+            raise KeyError(i)
+        return 10 * i
+
+    got = []
+    with pytest.raises(ValueError, match="reader broke"):
+        for i, result in ahead(items(), fn, 2):
+            try:
+                got.append(result())
+            except KeyError:
+                got.append("bad")
+    assert got == [0, 10, 20, "bad", 40]
+    gen = ahead(iter(range(100)), fn, 2)
+    next(gen)
+    gen.close()
+    assert not [t for t in threading.enumerate() if t.name.startswith("pp3rss-piece")]

@@ -10,6 +10,7 @@ computation.  Errors name the sample by its index in the whole motion and its ti
 """
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time as _time
@@ -59,24 +60,83 @@ def actuators_of(robot, m, theta_ref=None, measures=False) -> ActuatorMotion:
     return actuator_motion(robot, m, theta_ref=theta_ref, measures=measures)
 
 
-def iter_actuators(robot, pieces, measures=False):
+def iter_actuators(robot, pieces, measures=False, workers=None):
     """(motion piece, :class:`ActuatorMotion` piece) for consecutive motion pieces; errors
-    name the sample by its index in the whole motion."""
+    name the sample by its index in the whole motion.  The pieces are computed ``workers`` at
+    a time (default :func:`workers`: the CPUs this process may use; the compiled kernel
+    releases the GIL), theta_i made continuous across them in order."""
+    from .kinematics import continuous_angles
     offset, theta_ref = 0, None
-    for m in pieces:
+    for m, result in ahead(pieces, lambda m: actuators_of(robot, m, None, measures), workers):
         try:
-            act = actuators_of(robot, m, theta_ref, measures)
+            act = result()
         except Pp3rssError as exc:
             raise _relocate(exc, offset, m.t.size) from None
+        if theta_ref is not None:           # the first sample nearest the previous piece's last
+            act.q[:, 3:6] = continuous_angles(act.q[:, 3:6], theta_ref)
         theta_ref = act.q[-1, 3:6]
         offset += m.t.size
         yield m, act
 
 
-def _prefetch(iterable, depth=2):
+def workers():
+    """Threads for computing pieces at once: the CPUs this process may use (at most 4)."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:              # pragma: no cover - not on Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, 4))
+
+
+def ahead(items, fn, n=None):
+    """(item, result) for the items in order, ``fn(item)`` computed in ``n`` threads (default
+    :func:`workers`), at most n + 1 items ahead of the consumer; ``result()`` returns fn's
+    value or raises its exception; an exception of ``items`` itself is raised after the items
+    before it.  With one thread fn runs in the caller's, lazily."""
+    n = workers() if n is None else n
+    if n <= 1:
+        for item in items:
+            yield item, (lambda item=item: fn(item))
+        return
+    from collections import deque
+    from concurrent.futures import ThreadPoolExecutor
+    it, error = iter(items), None
+    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="pp3rss-piece") as pool:
+        pending = deque()
+        try:
+            while True:
+                try:
+                    item = next(it)
+                except StopIteration:
+                    break
+                except Exception as exc:    # the items before it are given first
+                    error = exc
+                    break
+                pending.append((item, pool.submit(fn, item)))
+                if len(pending) > n:
+                    item, fut = pending.popleft()
+                    yield item, fut.result
+            while pending:
+                item, fut = pending.popleft()
+                yield item, fut.result
+        finally:
+            for _, fut in pending:
+                fut.cancel()
+    if error is not None:
+        raise error
+
+
+#: pieces that :func:`_prefetch` reads ahead at most: enough for the reader to go on while
+#: numba loads the kernels at start-up (about 0.4 s; 32 pieces of 8,192 motion samples are
+#: 40 MB), a bound that does not grow with the file
+PREFETCH = 32
+
+
+def _prefetch(iterable, depth=PREFETCH):
     """Iterate ``iterable`` in a background thread, at most ``depth`` items ahead (so that
-    reading and parsing the next chunk overlaps the computation on this one; pyarrow and numpy
-    release the GIL).  Exceptions of the iterable are raised here, in order."""
+    reading and parsing overlap the loading of the kernels and the computation on this
+    chunk; pyarrow and numba's kernels release the GIL).  Exceptions of the iterable are
+    raised here, in order."""
     q = queue.Queue(maxsize=depth)
     stop = threading.Event()
     done = object()

@@ -331,11 +331,12 @@ class CheckAccumulator:
         self.any_ok = False
         self._need = self._ratio = self._lims = None
 
-    def update(self, motion):
-        """Add the next piece (its samples follow the previous piece's)."""
+    def update(self, motion, evaluated=None):
+        """Add the next piece (its samples follow the previous piece's); ``evaluated``: a
+        callable giving its :func:`_evaluate_motion` (computed ahead, see :func:`check`)."""
         from ..errors import Pp3rssError, relocated
         try:
-            m = _evaluate_motion(self.robot, motion)
+            m = evaluated() if evaluated is not None else _evaluate_motion(self.robot, motion)
         except Pp3rssError as exc:
             raise relocated(exc, self.n) from None
         t, ev, off = m.t, m.ev, self.n
@@ -541,13 +542,15 @@ class CheckAccumulator:
 CHECK_ROWS = 8192
 
 
-def check(robot, motion, rows=CHECK_ROWS) -> CheckResult:
+def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
     """The feasibility of a motion (:class:`~pp3rss.trajectory.Motion`: t (N,), pose,
     pose_dot, pose_ddot (N, 6), Euler-angle rates; or an iterable of consecutive Motion
     pieces, e.g. :func:`pp3rss.io.iter_motion` of a file, for bounded memory) for a robot with
     limits; see the module doc.  A robot without limits is checked for reach and singularity
     only.  A Motion is checked in pieces of ``rows`` samples (:class:`CheckAccumulator`: the
-    result does not depend on them but for round-off in the RMS)."""
+    result does not depend on them but for round-off in the RMS), ``workers`` pieces at a
+    time (default :func:`pp3rss.pipeline.workers`, the CPUs this process may use), added in
+    order."""
     from ..trajectory import Motion
     acc = CheckAccumulator(robot)
     if isinstance(motion, Motion):
@@ -560,6 +563,7 @@ def check(robot, motion, rows=CHECK_ROWS) -> CheckResult:
             pieces = iter([motion])
     else:
         pieces = motion
-    for m in pieces:
-        acc.update(m)
+    from ..pipeline import ahead
+    for m, evaluated in ahead(pieces, lambda m: _evaluate_motion(robot, m), workers):
+        acc.update(m, evaluated)
     return acc.result()
