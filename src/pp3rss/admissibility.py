@@ -228,14 +228,74 @@ def _check_pose(pose):
     return pose
 
 
-def evaluate(p, pose, q=None, tol=SINGULARITY_TOL) -> Admissibility:
+def evaluate(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto") -> Admissibility:
     """Margins of every constraint of robot ``p`` at poses (..., 6) [m, rad].
 
     q : optional (..., 6) joint coordinates to use for theta_i (default: the inverse kinematics
-    of the robot's working mode, eq. 8, with the nearest angle for an unreachable leg);
-    tol : singularity tolerance (dimensionless, as :func:`pp3rss.kinematics.check_singularity`).
+    of the robot's working mode, eq. 8, with the nearest angle for an unreachable leg),
+    broadcast with ``pose``; tol : singularity tolerance (dimensionless, as
+    :func:`pp3rss.kinematics.check_singularity`); backend : "auto" (the compiled kernel
+    :func:`pp3rss.fast.admissibility.evaluate` where numba is present), "numba" or "numpy"
+    (:func:`evaluate_reference`).  The two agree bitwise but for libm's and numpy's acos and
+    atan2, which differ by up to 1 ulp (a few eps of each column's scale; see
+    :mod:`pp3rss.fast.admissibility`).
     Returns an :class:`Admissibility` (never raises for finite poses; InputError otherwise).
     """
+    from .robot import backend_module
+    fast = backend_module(backend)
+    if fast is None:
+        return evaluate_reference(p, pose, q=q, tol=tol)
+    pose = _check_pose(pose)
+    if q is not None:
+        q = np.asarray(q, dtype=float)
+        pose, q = np.broadcast_arrays(pose, q)
+    r = fast.admissibility_arrays(p, pose, q, tol)
+    names, scale = _columns(p)
+    type2, euler = r["type2"], r["euler"]
+    if pose.ndim == 1:                  # numpy scalars, as the reference's
+        type2, euler = type2[()], euler[()]
+    return Admissibility(names=names, margin=r["margin"], value=r["value"], limit=r["limit"],
+                         scale=scale.copy(), reachable=r["reachable"], q=r["q"],
+                         measures={"type1": r["type1"], "type2": type2, "euler": euler},
+                         tol=tol)
+
+
+_COLUMNS: dict = {}
+
+
+def _columns(p):
+    """(names, scales (K,)) of robot ``p``: :func:`constraint_names` and the scale of each
+    column, as the module doc gives them (and :func:`evaluate_reference` computes them);
+    cached by identity (params are frozen), the array read-only."""
+    hit = _COLUMNS.get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[1], hit[2]
+    names = constraint_names(p)
+    lim, out = p.limits, []
+    for limit, item in names:
+        if limit == "reach":
+            out.append(float(2 * p.a * p.b))
+        elif limit == "singularity":
+            out.append(1.0)
+        elif limit == "stroke":
+            lo, hi = float(lim[item].stroke[0]), float(lim[item].stroke[1])
+            half = 0.5 * (hi - lo)
+            out.append(float(half) if half > 0 else 1.0)
+        elif limit == "clearance":
+            out.append(float(p.l))
+        else:
+            out.append(float(getattr(lim.joints, limit)))
+    scale = np.array(out)
+    scale.setflags(write=False)
+    if len(_COLUMNS) > 64:
+        _COLUMNS.clear()
+    _COLUMNS[id(p)] = (p, names, scale)
+    return names, scale
+
+
+def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL) -> Admissibility:
+    """The numpy reference of :func:`evaluate` (the same arguments but ``backend``), whole
+    arrays at a time: the definition the compiled kernel is tested against."""
     pose = _check_pose(pose)
     if q is not None:
         q = np.asarray(q, dtype=float)

@@ -16,6 +16,8 @@ Layout (each module holds one kind of thing):
   simulation's right-hand side and singularity event, M and h of a joint state);
 - :mod:`~pp3rss.fast.geometry`: the admissibility predicate's segment distances (link
   clearances);
+- :mod:`~pp3rss.fast.admissibility`: the admissibility predicate (every margin of
+  :func:`pp3rss.admissibility.evaluate`, one pose per loop iteration) and its constants vector;
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
   5(4), as one loop over the samples with the singularity event);
 - :mod:`~pp3rss.fast.api`: the Python entry points, re-exported here.
@@ -31,16 +33,17 @@ Errors: the kernels do not raise.  Each sample or state gets a status (:data:`UN
 ``None`` or the status, and the callers run the reference path, which raises the exact located
 error.
 """
-from .api import (evaluate, forward_dynamics, forward_kinematics, forward_kinematics_trajectory,
-                  inverse_dynamics, joint_accelerations, joint_motion, joint_state,
-                  singularity_margin, task_rates)
+from .api import (admissibility_arrays, evaluate, forward_dynamics, forward_kinematics,
+                  forward_kinematics_trajectory, inverse_dynamics, joint_accelerations,
+                  joint_motion, joint_state, singularity_margin, task_rates)
 from .layout import constants
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .joint import FK_MAXITER, FK_TOL
-from . import geometry, integrate, layout, trig
+from . import admissibility, geometry, integrate, layout, trig
 from .task import CHUNK
 
-__all__ = ["available", "constants", "evaluate", "forward_dynamics", "forward_kinematics",
-           "forward_kinematics_trajectory", "inverse_dynamics", "joint_accelerations",
-           "joint_motion", "joint_state", "singularity_margin", "task_rates", "UNREACHABLE", "SINGULAR",
-           "NONFINITE", "NO_FK", "FK_TOL", "FK_MAXITER", "CHUNK", "trig"]
+__all__ = ["admissibility_arrays", "available", "constants", "evaluate", "forward_dynamics",
+           "forward_kinematics", "forward_kinematics_trajectory", "inverse_dynamics",
+           "joint_accelerations", "joint_motion", "joint_state", "singularity_margin",
+           "task_rates", "UNREACHABLE", "SINGULAR", "NONFINITE", "NO_FK", "FK_TOL", "FK_MAXITER",
+           "CHUNK", "trig"]

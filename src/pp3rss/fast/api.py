@@ -1,8 +1,9 @@
 """Python entry points of the compiled kernels: argument checks, buffers, statuses.
 
-Task space: :func:`inverse_dynamics`, :func:`joint_motion`, :func:`evaluate`.  Joint space:
-:func:`joint_state`, :func:`joint_accelerations`, :func:`singularity_margin`,
-:func:`forward_kinematics`, :func:`forward_kinematics_trajectory`, :func:`forward_dynamics`.
+Task space: :func:`inverse_dynamics`, :func:`joint_motion`, :func:`evaluate`,
+:func:`admissibility_arrays`.  Joint space: :func:`joint_state`, :func:`joint_accelerations`,
+:func:`singularity_margin`, :func:`forward_kinematics`, :func:`forward_kinematics_trajectory`,
+:func:`forward_dynamics`.
 
 The kernels do not raise: each sample gets a status (bits UNREACHABLE, SINGULAR, NONFINITE,
 NO_FK of :mod:`pp3rss.fast.jit`).  :func:`inverse_dynamics` and :func:`joint_motion` return
@@ -15,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import SINGULARITY_TOL, continuous_angles, fk_guess
-from . import joint, task
+from . import admissibility as _adm, joint, task
 from .layout import constants
 from .joint import FK_TOL
 
@@ -134,6 +135,39 @@ def evaluate(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=True):
             "qddot": qdd.reshape(shape), "type1": meas[:, 0:3].reshape(b + (3,)),
             "type2": meas[:, 3].reshape(b), "euler": meas[:, 4].reshape(b),
             "status": status.reshape(b)}
+
+
+def admissibility_arrays(p, pose, q=None, tol=SINGULARITY_TOL):
+    """The arrays of :func:`pp3rss.admissibility.evaluate` at poses (..., 6), compiled
+    (:func:`pp3rss.fast.admissibility.evaluate`).
+
+    p : RobotParams; pose : (..., 6) finite floats [m, rad] (checked by the caller); q :
+    optional joint coordinates (..., 6) [m, rad] of the same shape (broadcast by the caller),
+    theta_i taken from them; tol : singularity tolerance (dimensionless).  Returns a dict:
+    margin, value, limit (..., K) in the columns of
+    :func:`pp3rss.admissibility.constraint_names`; reachable (..., 3) bool; q (..., 6);
+    type1 (..., 3); type2, euler (...).
+    """
+    pose = np.asarray(pose, dtype=np.float64)
+    shape = pose.shape[:-1]
+    X = np.ascontiguousarray(pose.reshape(-1, 6))
+    n = X.shape[0]
+    if q is None:
+        has_q, Y = False, X
+    else:
+        has_q, Y = True, np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, 6))
+    cols = _adm.columns(p)
+    K = cols.shape[0]
+    margin, value, limit = (np.empty((n, K)) for _ in range(3))
+    reachable = np.empty((n, 3), dtype=np.bool_)
+    qout, type1 = np.empty((n, 6)), np.empty((n, 3))
+    type2, euler = np.empty(n), np.empty(n)
+    _adm.evaluate(_adm.constants(p), cols, float(tol), X, Y, has_q, margin, value, limit,
+                  reachable, qout, type1, type2, euler)
+    return {"margin": margin.reshape(shape + (K,)), "value": value.reshape(shape + (K,)),
+            "limit": limit.reshape(shape + (K,)), "reachable": reachable.reshape(shape + (3,)),
+            "q": qout.reshape(shape + (6,)), "type1": type1.reshape(shape + (3,)),
+            "type2": type2.reshape(shape), "euler": euler.reshape(shape)}
 
 
 # --- joint space -----------------------------------------------------------------------------------

@@ -29,8 +29,9 @@ def _min(a, b):
 
 
 @jit(inline="always")
-def _point_segment(xx, xy, xz, px, py, pz, dx, dy, dz, dd):
-    """Distance [m] from the point x to the segment p + t d, t in [0, 1] (dd = d . d)."""
+def _point_segment2(xx, xy, xz, px, py, pz, dx, dy, dz, dd):
+    """Squared distance [m^2] from the point x to the segment p + t d, t in [0, 1]
+    (dd = d . d)."""
     rx, ry, rz = xx - px, xy - py, xz - pz
     t = _dot(rx, ry, rz, dx, dy, dz) / dd if dd > 0 else 0.0
     if t < 0.0:
@@ -38,13 +39,17 @@ def _point_segment(xx, xy, xz, px, py, pz, dx, dy, dz, dd):
     elif t > 1.0:
         t = 1.0
     rx, ry, rz = rx - t * dx, ry - t * dy, rz - t * dz
-    return sqrt(_dot(rx, ry, rz, rx, ry, rz))
+    return _dot(rx, ry, rz, rx, ry, rz)
 
 
 @jit(inline="always")
 def distance(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
     """Shortest distance [m] between the segments [p1, q1] and [p2, q2], given by their
-    coordinates [m]: one pair, scalar by scalar (inlined into the kernels that use it)."""
+    coordinates [m]: one pair, scalar by scalar (inlined into the kernels that use it).
+
+    The minimum is taken over the squared candidates and the square root once: sqrt is
+    correctly rounded and monotone, so sqrt(min(x, y)) = min(sqrt(x), sqrt(y)) exactly (NaN
+    included), the reference's result with one square root instead of five."""
     d1x, d1y, d1z = q1x - p1x, q1y - p1y, q1z - p1z
     d2x, d2y, d2z = q2x - p2x, q2y - p2y, q2z - p2z
     rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
@@ -53,10 +58,10 @@ def distance(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
     b = _dot(d1x, d1y, d1z, d2x, d2y, d2z)
     c = _dot(d1x, d1y, d1z, rx, ry, rz)
     f = _dot(d2x, d2y, d2z, rx, ry, rz)
-    dist = _min(_min(_point_segment(p1x, p1y, p1z, p2x, p2y, p2z, d2x, d2y, d2z, e),
-                     _point_segment(q1x, q1y, q1z, p2x, p2y, p2z, d2x, d2y, d2z, e)),
-                _min(_point_segment(p2x, p2y, p2z, p1x, p1y, p1z, d1x, d1y, d1z, a),
-                     _point_segment(q2x, q2y, q2z, p1x, p1y, p1z, d1x, d1y, d1z, a)))
+    dist2 = _min(_min(_point_segment2(p1x, p1y, p1z, p2x, p2y, p2z, d2x, d2y, d2z, e),
+                      _point_segment2(q1x, q1y, q1z, p2x, p2y, p2z, d2x, d2y, d2z, e)),
+                 _min(_point_segment2(p2x, p2y, p2z, p1x, p1y, p1z, d1x, d1y, d1z, a),
+                      _point_segment2(q2x, q2y, q2z, p1x, p1y, p1z, d1x, d1y, d1z, a)))
     denom = a * e - b * b
     if denom > 1e-14 * a * e:              # not parallel: one stationary point
         s = (b * f - c * e) / denom
@@ -65,8 +70,8 @@ def distance(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
             wx = rx + s * d1x - t * d2x
             wy = ry + s * d1y - t * d2y
             wz = rz + s * d1z - t * d2z
-            dist = _min(sqrt(_dot(wx, wy, wz, wx, wy, wz)), dist)
-    return dist
+            dist2 = _min(_dot(wx, wy, wz, wx, wy, wz), dist2)
+    return sqrt(dist2)
 
 
 @jit()

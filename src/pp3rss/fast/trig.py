@@ -1,4 +1,5 @@
-"""sin and cos without calls or branches, so that LLVM vectorises the kernels across samples.
+"""sin, cos, atan2 and acos without calls or branches, so that LLVM vectorises the kernels across
+samples.
 
 Cody-Waite reduction x = q pi/2 + r, |r| <= pi/4, with pi/2 in three parts (Cephes' DP1..DP3
 doubled; the first two have 23 and 21 significant bits, so q DP1 and q DP2 are exact for
@@ -8,7 +9,7 @@ Against glibc's sin and cos: at most 1 ulp of 1 (2.2e-16) apart for |x| <= :data
 """
 from __future__ import annotations
 
-from math import cos, floor, sin
+from math import copysign, cos, floor, sin, sqrt
 
 from .jit import jit
 
@@ -45,3 +46,55 @@ def sincos_any(x):
     if abs(x) <= SINCOS_MAX:
         return sincos(x)
     return sin(x), cos(x)
+
+
+# Cephes' atan.c: atan(u) = u + u z P(z) / Q(z), z = u^2, for |u| <= 0.66 (relative error
+# below 1.2e-16 in IEEE double, its doc), and the constants of its range reduction
+_AP0, _AP1, _AP2 = -8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1
+_AP3, _AP4 = -1.228866684490136173410e2, -6.485021904942025371773e1
+_AQ0, _AQ1, _AQ2 = 2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2
+_AQ3, _AQ4 = 4.853903996359136964868e2, 1.945506571482613964425e2
+_PIO4, _PIO2, _PI = 7.85398163397448309616e-1, 1.57079632679489661923, 3.14159265358979323846
+_MOREBITS = 6.123233995736765886130e-17         # pi/2 - _PIO2 (the part a double drops)
+
+
+@jit(inline="always")
+def atan2(y, x):
+    """atan2(y, x) [rad] in [-pi, pi] for finite y, x (NaN propagates), straight-line code.
+
+    Cephes' atan of the ratio t = min(|x|, |y|) / max(|x|, |y|) in [0, 1] (reduced to
+    (t - 1) / (t + 1) above 0.66, plus pi/4), then the octant: pi/2 - . where |y| > |x|,
+    pi - . where x < 0 (x = -0 too), the sign of y; the dropped bits of pi/4, pi/2 and pi added
+    back as Cephes does.  atan2(+-0, +0) = +-0, atan2(+-0, -0) = +-pi, as libm.  Within 2 ulp
+    of libm (checked in the tests).
+    """
+    ax, ay = abs(x), abs(y)
+    swap = ay > ax
+    num = ax if swap else ay
+    den = ay if swap else ax
+    # t = num / den; above 0.66 Cephes takes (t - 1) / (t + 1) = (num - den) / (num + den)
+    # (num - den exact there, Sterbenz): one division
+    big = num > 0.66 * den
+    un = num - den if big else num
+    ud = num + den if big else den
+    u = un / ud if den > 0.0 else 0.0
+    z = u * u
+    p = (((_AP0 * z + _AP1) * z + _AP2) * z + _AP3) * z + _AP4
+    q = ((((z + _AQ0) * z + _AQ1) * z + _AQ2) * z + _AQ3) * z + _AQ4
+    r = u * (z * p / q) + u
+    r = _PIO4 + (r + 0.5 * _MOREBITS) if big else r
+    r = _PIO2 - (r - _MOREBITS) if swap else r
+    r = _PI - (r - 2.0 * _MOREBITS) if copysign(1.0, x) < 0.0 else r
+    r = copysign(r, y)
+    return x + y if (x != x or y != y) else r
+
+
+@jit(inline="always")
+def acos(c):
+    """acos(c) [rad] in [0, pi] for c in [-1, 1], straight-line code:
+    atan2(sqrt((1 - c) (1 + c)), c) (:func:`atan2`; accurate near c = +-1, where 1 - c and
+    1 + c are exact).  (The guard changes no value in [-1, 1]; it lets LLVM see that the square
+    root needs no libm call, which would stop the vectorisation; NaN still propagates through
+    :func:`atan2`.)"""
+    s2 = (1.0 - c) * (1.0 + c)
+    return atan2(sqrt(s2 if s2 >= 0.0 else 0.0), c)
