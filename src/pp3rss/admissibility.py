@@ -244,7 +244,7 @@ def evaluate(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto") -> Admissibil
     from .robot import backend_module
     fast = backend_module(backend)
     if fast is None:
-        return evaluate_reference(p, pose, q=q, tol=tol)
+        return evaluate_reference(p, pose, q=q, tol=tol, segments=backend)
     pose = _check_pose(pose)
     if q is not None:
         q = np.asarray(q, dtype=float)
@@ -293,9 +293,10 @@ def _columns(p):
     return names, scale
 
 
-def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL) -> Admissibility:
+def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") -> Admissibility:
     """The numpy reference of :func:`evaluate` (the same arguments but ``backend``), whole
-    arrays at a time: the definition the compiled kernel is tested against."""
+    arrays at a time: the definition the compiled kernel is tested against.  ``segments``:
+    the backend of its segment distances (:func:`segment_distance`: bitwise the same)."""
     pose = _check_pose(pose)
     if q is not None:
         q = np.asarray(q, dtype=float)
@@ -382,14 +383,15 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL) -> Admissibility:
     cl = lim.clearance
     r = cl.middle_link_radius
     if r is not None:
-        dist = np.stack([segment_distance(A[..., i, :], Bi[..., i, :], A[..., j, :], Bi[..., j, :])
+        dist = np.stack([segment_distance(A[..., i, :], Bi[..., i, :], A[..., j, :], Bi[..., j, :],
+                                          segments)
                          for i, j in PAIRS], axis=-1)
         add("clearance", PAIR_ITEMS, dist - 2 * r, dist, np.full(3, 2 * r), p.l)
     if cl.piston_radius is not None:
         rr = (0.0 if r is None else r) + cl.piston_radius
         M = np.zeros(z.shape + (1, 3))
         M[..., 0, 2] = z
-        dist = segment_distance(A, Bi, np.zeros(3), M)
+        dist = segment_distance(A, Bi, np.zeros(3), M, segments)
         add("clearance", PISTON_ITEMS, dist - rr, dist, np.full(3, rr), p.l)
 
     return Admissibility(names=tuple(names), margin=np.stack(margins, axis=-1),
@@ -409,7 +411,7 @@ def check_home_limits(p):
     """Raise :class:`RobotFileError` if the home pose violates its own cones or clearances,
     naming the key, the leg (or pair) and both numbers (strokes, reach and singularity are
     checked by :mod:`pp3rss.params` and :func:`pp3rss.kinematics.check_home_pose`)."""
-    ev = evaluate(p, p.home)
+    ev = evaluate(p, p.home, backend="numpy")     # one pose: no need to load numba
     for k, (limit, item) in enumerate(ev.names):
         if limit not in ("cone_A", "cone_B", "cone_M", "clearance") or ev.margin[k] >= 0:
             continue
