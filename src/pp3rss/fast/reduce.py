@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from math import inf
 
+import numpy as np
+
 from .jit import jit
 
 
@@ -25,25 +27,22 @@ def column_extremes(margin, value, limit, closed, need, ratio, scale, first, wor
     +inf where undefined; the first such), used (K,) (largest used fraction over the defined
     samples, NaN if one is NaN) and any_used (K,) bool (some sample defined)."""
     n, k = margin.shape
+    best = np.empty(k)
     for c in range(k):
         first[c] = -1
         worst[c] = 0
         used[c] = -inf
         any_used[c] = False
-    for c in range(k):
-        m0 = margin[0, c]
-        if need[c] and not closed[0]:
-            m0 = inf
-        best = m0
-        for i in range(n):
-            unset = need[c] and not closed[i]
-            if unset:
+        best[c] = inf if need[c] and not closed[0] else margin[0, c]
+    for i in range(n):                  # row by row: the arrays' memory order
+        for c in range(k):
+            if need[c] and not closed[i]:
                 continue
             mk = margin[i, c]
             if mk < 0.0 and first[c] < 0:
                 first[c] = i
-            if mk < best:
-                best = mk
+            if mk < best[c]:
+                best[c] = mk
                 worst[c] = i
             if ratio[c]:
                 u = limit[i, c] / value[i, c]
