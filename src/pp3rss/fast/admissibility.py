@@ -168,12 +168,6 @@ def columns(p) -> np.ndarray:
     return cols
 
 
-#: leg i at a pose: reach margin [m^2], theta_i [rad], cos and sin theta_i, p_i = R b v'_i
-#: (px, py, pz) [m], the height of B_i, bz = p_iz + z [m] (B_i - B = (px, py, bz)), n_i and
-#: the type I measure n_i . t_i
-Leg = namedtuple("Leg", "reach theta cth sth px py pz bz nx ny nz type1")
-
-
 @jit(inline="always")
 def leg_p(c, i, R):
     """p_i = R b v'_i [m] of leg i, R a :class:`~pp3rss.fast.legs.Rotation`."""
@@ -185,44 +179,6 @@ def leg_p(c, i, R):
 
 
 @jit(inline="always")
-def leg(c, i, R, z, rho, has_q, theta_q, cth_q, sth_q):
-    """Leg i (a :class:`Leg`) at the pose with rotation R and height z [m], given rho =
-    hypot(E1, E2) [m^2] (computed in :func:`gather`): theta_i from eq. 8 (the nearest angle
-    where the leg cannot close), or with ``has_q`` the given theta_i and its cos, sin."""
-    px, py, pz = leg_p(c, i, R)
-    bz = pz + z
-    # eqs. 5-7: E1 sin(theta) + E2 cos(theta) = E3
-    E1 = c[OFF.two_a] * py
-    E2 = c[OFF.two_a] * px
-    E3 = (((px * px + py * py) + bz * bz) + c[OFF.a2]) - c[OFF.l2]
-    reach = rho - abs(E3)
-    if has_q:
-        theta, ct, st = theta_q, cth_q, sth_q
-    else:
-        # eq. 8 with the acos argument clipped to +-1 (the nearest angle), wrapped to
-        # [-pi, pi) as (theta + pi) % (2 pi) - pi (theta + pi is in [-pi, 3 pi]: the same
-        # operations as numpy's remainder there)
-        cc = E3 / rho if rho > 0 else 0.0
-        cc = -1.0 if cc < -1.0 else (1.0 if cc > 1.0 else cc)    # np.clip (builtin min and
-        #                                                   max are calls: no vectorisation)
-        theta = atan2(E1, E2) + c[OFF.s + i] * acos(cc)
-        w = theta + pi
-        w = w + 2 * pi if w < 0.0 else (w - 2 * pi if w >= 2 * pi else w)
-        theta = w - pi
-        st, ct = sincos(theta)
-    a = c[OFF.a]
-    # n_i = (B_i - A_i) / |B_i - A_i|, A_i = a u_i (z component a * 0 = 0)
-    dx = px - a * ct
-    dy = py - a * st
-    dz = bz
-    dn = sqrt(dx * dx + dy * dy + dz * dz)
-    dn = dn if dn > 0 else 1.0
-    nx, ny, nz = dx / dn, dy / dn, dz / dn
-    type1 = (nx * -st + ny * ct) + nz * 0.0               # n_i . t_i, t_i = e3 x u_i
-    return Leg(reach, theta, ct, st, px, py, pz, bz, nx, ny, nz, type1)
-
-
-@jit(inline="always")
 def angle(ax, ay, az, bx, by, bz):
     """Angle [rad] between the vectors a and b, atan2(|a x b|, a . b), in [0, pi]."""
     cx = ay * bz - az * by
@@ -231,77 +187,22 @@ def angle(ax, ay, az, bx, by, bz):
     return atan2(sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
-@jit(inline="always")
-def cone_A_angle(c, L):
-    """Angle [rad] of n_i to the socket axis at A_i, s_0 u_i + s_1 t_i + s_2 e3."""
-    s0, s1, s2 = c[OFF.sA], c[OFF.sA + 1], c[OFF.sA + 2]
-    ct, st = L.cth, L.sth
-    ax = (s0 * ct + s1 * -st) + s2 * 0.0
-    ay = (s0 * st + s1 * ct) + s2 * 0.0
-    az = (s0 * 0.0 + s1 * 0.0) + s2 * 1.0
-    return angle(L.nx, L.ny, L.nz, ax, ay, az)
-
-
-@jit(inline="always")
-def cone_B_angle(c, i, R, L):
-    """Angle [rad] of -n_i to the socket axis at B_i, R times its components in {M}."""
-    lx, ly, lz = c[OFF.lBx + i], c[OFF.lBy + i], c[OFF.lBz + i]
-    ax = R.r00 * lx + R.r01 * ly + R.r02 * lz
-    ay = R.r10 * lx + R.r11 * ly + R.r12 * lz
-    az = R.r20 * lx + R.r21 * ly + R.r22 * lz
-    return angle(-L.nx, -L.ny, -L.nz, ax, ay, az)
-
-
-@jit(inline="always")
-def link_distance(Li, Lj, a):
-    """Distance [m] between the middle links A_i B_i and A_j B_j (segments)."""
-    return distance(a * Li.cth, a * Li.sth, 0.0, Li.px, Li.py, Li.bz,
-                    a * Lj.cth, a * Lj.sth, 0.0, Lj.px, Lj.py, Lj.bz)
-
-
-@jit(inline="always")
-def piston_distance(L, a, z):
-    """Distance [m] between the middle link A_i B_i and the piston B M (B = 0, M = z e3)."""
-    return distance(a * L.cth, a * L.sth, 0.0, L.px, L.py, L.bz, 0.0, 0.0, 0.0, 0.0, 0.0, z)
-
-
-#: poses per chunk of :func:`evaluate` (its buffers, 96 x 32 doubles, stay in L1)
+#: poses per chunk of :func:`evaluate` (its buffers, 130 x 32 doubles, stay in L1)
 CHUNK = 32
 #: rows of the chunk's input buffer (:func:`gather`): the pose, cos and sin of roll, pitch,
-#: yaw, hypot(E1, E2) of each leg, the given theta_i and their cos and sin
-_R = namedtuple("Rows", "x y z cf sf ct st cp sp rho1 rho2 rho3 th1 th2 th3 c1 s1 c2 s2 c3 "
-                        "s3")(*range(21))
-#: rows of the output buffer (:func:`pose_at`): margin, value and limit of every column of
-#: :data:`ALL` (rows M + k, V + k, L + k), theta_i, type I, type II measures
-_O = namedtuple("Out", "M V L theta type1 type2 size")(
-    0, NCOL, 2 * NCOL, 3 * NCOL, 3 * NCOL + 3, 3 * NCOL + 6, 3 * NCOL + 7)
-
-
-@jit(inline="always")
-def gather(c, pose, q, has_q, j0, m, buf):
-    """Poses j0 .. j0 + m - 1 (and with ``has_q`` their theta_i) into the rows of the chunk
-    buffer, with the cos and sin of their angles and rho = hypot(E1, E2) of each leg: by libm,
-    pose by pose, as numpy computes them (the reference's bits; the acos of E3 / rho, steep
-    near +-1, then starts from the same argument)."""
-    for j in range(m):
-        k = j0 + j
-        buf[_R.x, j], buf[_R.y, j], buf[_R.z, j] = pose[k, 0], pose[k, 1], pose[k, 2]
-        cf, sf = cos(pose[k, 3]), sin(pose[k, 3])
-        ct, st = cos(pose[k, 4]), sin(pose[k, 4])
-        cp, sp = cos(pose[k, 5]), sin(pose[k, 5])
-        buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j] = cf, sf, ct
-        buf[_R.st, j], buf[_R.cp, j], buf[_R.sp, j] = st, cp, sp
-        R = rotation(cf, sf, ct, st, cp, sp)
-        for i in range(3):
-            px, py, _ = leg_p(c, i, R)
-            buf[_R.rho1 + i, j] = hypot(c[OFF.two_a] * py, c[OFF.two_a] * px)
-    if has_q:
-        for j in range(m):
-            k = j0 + j
-            for i in range(3):
-                th = q[k, 3 + i]
-                buf[_R.th1 + i, j] = th
-                buf[_R.c1 + 2 * i, j], buf[_R.s1 + 2 * i, j] = cos(th), sin(th)
+#: yaw, rho = hypot(E1, E2) of each leg, the given theta_i and their cos and sin
+_R = namedtuple("Rows", "x y z cf sf ct st cp sp rho th cth sth")(
+    0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 12, 15, 18)
+_NR = 21
+#: rows of the legs' buffer (:func:`legs`), three each (leg i at row + i): A_i = a u_i (x, y;
+#: z is 0), B_i - B = (px, py, bz), n_i and w_i = p_i x n_i (a row of W)
+_G = namedtuple("Legs", "ax ay px py bz nx ny nz wx wy wz")(*range(0, 33, 3))
+_NG = 33
+#: rows of the output buffer: margin, value and limit of every column of :data:`ALL` (rows
+#: M + k, V + k, L + k), theta_i (3 rows), type I (3) and type II measures
+_O = namedtuple("Out", "M V L theta type1 type2")(
+    0, NCOL, 2 * NCOL, 3 * NCOL, 3 * NCOL + 3, 3 * NCOL + 6)
+_NO = 3 * NCOL + 7
 
 
 @jit(inline="always")
@@ -313,68 +214,147 @@ def put(out, k, j, m, v, lv):
 
 
 @jit(inline="always")
-def pose_at(c, tol, buf, j, has_q, out):
-    """Every column of :data:`ALL` (and theta_i, the measures) of pose j of the chunk, from the
-    rows of ``buf`` into the rows of ``out``: straight-line code (no calls, branches that
-    become selects), so that LLVM vectorises a loop over j."""
-    cf, sf, ct, st = buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j], buf[_R.st, j]
-    R = rotation(cf, sf, ct, st, buf[_R.cp, j], buf[_R.sp, j])
-    z = buf[_R.z, j]
-    L1 = leg(c, 0, R, z, buf[_R.rho1, j], has_q, buf[_R.th1, j], buf[_R.c1, j], buf[_R.s1, j])
-    L2 = leg(c, 1, R, z, buf[_R.rho2, j], has_q, buf[_R.th2, j], buf[_R.c2, j], buf[_R.s2, j])
-    L3 = leg(c, 2, R, z, buf[_R.rho3, j], has_q, buf[_R.th3, j], buf[_R.c3, j], buf[_R.s3, j])
-    # w_i = p_i x n_i (rows of W), det(W) as kinematics._det3
-    w1x, w1y, w1z = (L1.py * L1.nz - L1.pz * L1.ny, L1.pz * L1.nx - L1.px * L1.nz,
-                     L1.px * L1.ny - L1.py * L1.nx)
-    w2x, w2y, w2z = (L2.py * L2.nz - L2.pz * L2.ny, L2.pz * L2.nx - L2.px * L2.nz,
-                     L2.px * L2.ny - L2.py * L2.nx)
-    w3x, w3y, w3z = (L3.py * L3.nz - L3.pz * L3.ny, L3.pz * L3.nx - L3.px * L3.nz,
-                     L3.px * L3.ny - L3.py * L3.nx)
-    det = (w1x * (w2y * w3z - w2z * w3y) - w1y * (w2x * w3z - w2z * w3x)
-           + w1z * (w2x * w3y - w2y * w3x))
-    type2 = det / c[OFF.b3]
-    out[_O.theta, j], out[_O.theta + 1, j], out[_O.theta + 2, j] = L1.theta, L2.theta, L3.theta
-    out[_O.type1, j], out[_O.type1 + 1, j], out[_O.type1 + 2, j] = L1.type1, L2.type1, L3.type1
-    out[_O.type2, j] = type2
-    # reach, singularity
-    put(out, COL.reach1, j, L1.reach, L1.reach, 0.0)
-    put(out, COL.reach2, j, L2.reach, L2.reach, 0.0)
-    put(out, COL.reach3, j, L3.reach, L3.reach, 0.0)
-    a1, a2, a3 = abs(L1.type1), abs(L2.type1), abs(L3.type1)
-    put(out, COL.sing1, j, a1 - tol, a1, tol)
-    put(out, COL.sing2, j, a2 - tol, a2, tol)
-    put(out, COL.sing3, j, a3 - tol, a3, tol)
-    ap = _min(abs(type2), abs(ct))
-    put(out, COL.sing_p, j, ap - tol, ap, tol)
-    # strokes: min(q - min, max - q), the limit the nearer end
+def rotation_at(buf, j):
+    """R (eq. 2) of pose j of the chunk, from the cos and sin rows."""
+    return rotation(buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j], buf[_R.st, j],
+                    buf[_R.cp, j], buf[_R.sp, j])
+
+
+@jit(inline="always")
+def gather(c, pose, q, has_q, j0, m, buf):
+    """Poses j0 .. j0 + m - 1 (and with ``has_q`` their theta_i) into the rows of the chunk
+    buffer, with the cos and sin of their angles and rho = hypot(E1, E2) of each leg: by libm,
+    pose by pose, as numpy computes them (the reference's bits, so that the acos of E3 / rho,
+    steep near +-1, starts from the same argument)."""
+    for j in range(m):
+        k = j0 + j
+        buf[_R.x, j], buf[_R.y, j], buf[_R.z, j] = pose[k, 0], pose[k, 1], pose[k, 2]
+        cf, sf = cos(pose[k, 3]), sin(pose[k, 3])
+        ct, st = cos(pose[k, 4]), sin(pose[k, 4])
+        cp, sp = cos(pose[k, 5]), sin(pose[k, 5])
+        buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j] = cf, sf, ct
+        buf[_R.st, j], buf[_R.cp, j], buf[_R.sp, j] = st, cp, sp
+        R = rotation(cf, sf, ct, st, cp, sp)
+        for i in range(3):
+            px, py, _ = leg_p(c, i, R)
+            buf[_R.rho + i, j] = hypot(c[OFF.two_a] * py, c[OFF.two_a] * px)
+    if has_q:
+        for j in range(m):
+            k = j0 + j
+            for i in range(3):
+                th = q[k, 3 + i]
+                buf[_R.th + i, j] = th
+                buf[_R.cth + i, j], buf[_R.sth + i, j] = cos(th), sin(th)
+
+
+@jit(inline="always")
+def legs(c, tol, m, has_q, buf, geo, out):
+    """Leg by leg, a loop over the chunk's poses that LLVM vectorises (straight-line code,
+    branches that become selects; each SIMD lane one pose): p_i, E1..E3 (eqs. 5-7), the reach
+    margin, theta_i (eq. 8, the nearest angle where the leg cannot close, wrapped to [-pi, pi)
+    as (theta + pi) % (2 pi) - pi; or the given one), n_i, the type I measure and the cone
+    angles at A_i and B_i; the geometry to ``geo``, the columns to ``out``."""
+    a = c[OFF.a]
+    sA0, sA1, sA2 = c[OFF.sA], c[OFF.sA + 1], c[OFF.sA + 2]
+    cone_A, cone_B = c[OFF.cone_A], c[OFF.cone_B]
     for i in range(3):
-        v, lo, hi = buf[_R.x + i, j], c[OFF.lo + i], c[OFF.hi + i]
-        below = v - lo <= hi - v
-        put(out, COL.stroke_x + i, j, v - lo if below else hi - v, v, lo if below else hi)
-    # cones
-    cone = c[OFF.cone_A]
-    g1, g2, g3 = cone_A_angle(c, L1), cone_A_angle(c, L2), cone_A_angle(c, L3)
-    put(out, COL.cA1, j, cone - g1, g1, cone)
-    put(out, COL.cA2, j, cone - g2, g2, cone)
-    put(out, COL.cA3, j, cone - g3, g3, cone)
-    cone = c[OFF.cone_B]
-    g1, g2, g3 = cone_B_angle(c, 0, R, L1), cone_B_angle(c, 1, R, L2), cone_B_angle(c, 2, R, L3)
-    put(out, COL.cB1, j, cone - g1, g1, cone)
-    put(out, COL.cB2, j, cone - g2, g2, cone)
-    put(out, COL.cB3, j, cone - g3, g3, cone)
-    cone = c[OFF.cone_M]
-    tilt = atan2(sqrt(R.r02 * R.r02 + R.r12 * R.r12), R.r22)
-    put(out, COL.cM, j, cone - tilt, tilt, cone)
-    # clearances
-    a, two_r, rr = c[OFF.a], c[OFF.two_r], c[OFF.rr]
-    d1, d2, d3 = link_distance(L1, L2, a), link_distance(L1, L3, a), link_distance(L2, L3, a)
-    put(out, COL.d12, j, d1 - two_r, d1, two_r)
-    put(out, COL.d13, j, d2 - two_r, d2, two_r)
-    put(out, COL.d23, j, d3 - two_r, d3, two_r)
-    d1, d2, d3 = piston_distance(L1, a, z), piston_distance(L2, a, z), piston_distance(L3, a, z)
-    put(out, COL.dp1, j, d1 - rr, d1, rr)
-    put(out, COL.dp2, j, d2 - rr, d2, rr)
-    put(out, COL.dp3, j, d3 - rr, d3, rr)
+        s_i = c[OFF.s + i]
+        lx, ly, lz = c[OFF.lBx + i], c[OFF.lBy + i], c[OFF.lBz + i]
+        for j in range(m):
+            R = rotation_at(buf, j)
+            px, py, pz = leg_p(c, i, R)
+            bz = pz + buf[_R.z, j]
+            # eqs. 5-7: E1 sin(theta) + E2 cos(theta) = E3
+            E1 = c[OFF.two_a] * py
+            E2 = c[OFF.two_a] * px
+            E3 = (((px * px + py * py) + bz * bz) + c[OFF.a2]) - c[OFF.l2]
+            rho = buf[_R.rho + i, j]
+            reach = rho - abs(E3)
+            if has_q:
+                theta, ct, st = buf[_R.th + i, j], buf[_R.cth + i, j], buf[_R.sth + i, j]
+            else:
+                cc = E3 / rho if rho > 0 else 0.0
+                cc = -1.0 if cc < -1.0 else (1.0 if cc > 1.0 else cc)   # np.clip (builtin
+                #                                     min and max are calls: no vectorising)
+                theta = atan2(E1, E2) + s_i * acos(cc)
+                w = theta + pi           # in [-pi, 3 pi]: numpy's remainder does the same
+                w = w + 2 * pi if w < 0.0 else (w - 2 * pi if w >= 2 * pi else w)
+                theta = w - pi
+                st, ct = sincos(theta)
+            # n_i = (B_i - A_i) / |B_i - A_i|, A_i = a u_i (z component a * 0 = 0)
+            Ax, Ay = a * ct, a * st
+            dx, dy, dz = px - Ax, py - Ay, bz
+            dn = sqrt(dx * dx + dy * dy + dz * dz)
+            dn = dn if dn > 0 else 1.0
+            nx, ny, nz = dx / dn, dy / dn, dz / dn
+            type1 = (nx * -st + ny * ct) + nz * 0.0           # n_i . t_i, t_i = e3 x u_i
+            # socket axes: at A_i s_0 u_i + s_1 t_i + s_2 e3; at B_i R times its {M} parts
+            gA = angle(nx, ny, nz, (sA0 * ct + sA1 * -st) + sA2 * 0.0,
+                       (sA0 * st + sA1 * ct) + sA2 * 0.0, (sA0 * 0.0 + sA1 * 0.0) + sA2 * 1.0)
+            gB = angle(-nx, -ny, -nz, R.r00 * lx + R.r01 * ly + R.r02 * lz,
+                       R.r10 * lx + R.r11 * ly + R.r12 * lz, R.r20 * lx + R.r21 * ly + R.r22 * lz)
+            geo[_G.ax + i, j], geo[_G.ay + i, j] = Ax, Ay
+            geo[_G.px + i, j], geo[_G.py + i, j], geo[_G.bz + i, j] = px, py, bz
+            geo[_G.nx + i, j], geo[_G.ny + i, j], geo[_G.nz + i, j] = nx, ny, nz
+            geo[_G.wx + i, j] = py * nz - pz * ny                # w_i = p_i x n_i
+            geo[_G.wy + i, j] = pz * nx - px * nz
+            geo[_G.wz + i, j] = px * ny - py * nx
+            out[_O.theta + i, j] = theta
+            out[_O.type1 + i, j] = type1
+            put(out, COL.reach1 + i, j, reach, reach, 0.0)
+            a1 = abs(type1)
+            put(out, COL.sing1 + i, j, a1 - tol, a1, tol)
+            put(out, COL.cA1 + i, j, cone_A - gA, gA, cone_A)
+            put(out, COL.cB1 + i, j, cone_B - gB, gB, cone_B)
+
+
+@jit(inline="always")
+def platform(c, tol, m, buf, geo, out):
+    """The columns of the platform, over the chunk's poses (vectorised): det(W) / b^3 and
+    cos(pitch) (singularity), the strokes, the tilt (cone_M)."""
+    lo0, lo1, lo2 = c[OFF.lo], c[OFF.lo + 1], c[OFF.lo + 2]
+    hi0, hi1, hi2 = c[OFF.hi], c[OFF.hi + 1], c[OFF.hi + 2]
+    cone_M = c[OFF.cone_M]
+    for j in range(m):
+        # det(W) as kinematics._det3, W with rows w_i
+        w1x, w1y, w1z = geo[_G.wx, j], geo[_G.wy, j], geo[_G.wz, j]
+        w2x, w2y, w2z = geo[_G.wx + 1, j], geo[_G.wy + 1, j], geo[_G.wz + 1, j]
+        w3x, w3y, w3z = geo[_G.wx + 2, j], geo[_G.wy + 2, j], geo[_G.wz + 2, j]
+        det = (w1x * (w2y * w3z - w2z * w3y) - w1y * (w2x * w3z - w2z * w3x)
+               + w1z * (w2x * w3y - w2y * w3x))
+        type2 = det / c[OFF.b3]
+        out[_O.type2, j] = type2
+        ap = _min(abs(type2), abs(buf[_R.ct, j]))
+        put(out, COL.sing_p, j, ap - tol, ap, tol)
+        # strokes: min(q - min, max - q), the limit the nearer end
+        for i, lo, hi in ((0, lo0, hi0), (1, lo1, hi1), (2, lo2, hi2)):
+            v = buf[_R.x + i, j]
+            below = v - lo <= hi - v
+            put(out, COL.stroke_x + i, j, v - lo if below else hi - v, v, lo if below else hi)
+        R = rotation_at(buf, j)
+        tilt = atan2(sqrt(R.r02 * R.r02 + R.r12 * R.r12), R.r22)
+        put(out, COL.cM, j, cone_M - tilt, tilt, cone_M)
+
+
+@jit(inline="always")
+def clearances(c, m, buf, geo, out):
+    """The clearance columns, pair by pair over the chunk's poses (vectorised): the segment
+    distances (:func:`pp3rss.fast.geometry.distance`) of the middle links A_i B_i and A_j B_j,
+    and of A_i B_i and the piston B M (B = 0, M = z e3)."""
+    two_r, rr = c[OFF.two_r], c[OFF.rr]
+    for k, i, jj in ((0, 0, 1), (1, 0, 2), (2, 1, 2)):
+        for j in range(m):
+            d = distance(geo[_G.ax + i, j], geo[_G.ay + i, j], 0.0,
+                         geo[_G.px + i, j], geo[_G.py + i, j], geo[_G.bz + i, j],
+                         geo[_G.ax + jj, j], geo[_G.ay + jj, j], 0.0,
+                         geo[_G.px + jj, j], geo[_G.py + jj, j], geo[_G.bz + jj, j])
+            put(out, COL.d12 + k, j, d - two_r, d, two_r)
+    for i in range(3):
+        for j in range(m):
+            d = distance(geo[_G.ax + i, j], geo[_G.ay + i, j], 0.0,
+                         geo[_G.px + i, j], geo[_G.py + i, j], geo[_G.bz + i, j],
+                         0.0, 0.0, 0.0, 0.0, 0.0, buf[_R.z, j])
+            put(out, COL.dp1 + i, j, d - rr, d, rr)
 
 
 @jit()
@@ -389,19 +369,22 @@ def evaluate(c, cols, tol, pose, q, has_q, margin, value, limit, reachable, qout
     :func:`pp3rss.admissibility.constraint_names`; reachable (N, 3) bool; qout (N, 6)
     [m, rad] (q itself with ``has_q``); type1 (N, 3), type2 (N,), euler (N,).
 
-    In chunks of :data:`CHUNK` poses: (1) :func:`gather` (libm, pose by pose); (2)
-    :func:`pose_at` over the chunk, a loop that LLVM vectorises across poses (each SIMD lane
-    one pose, IEEE arithmetic unchanged); (3) the robot's columns copied out, column by column.
+    In chunks of :data:`CHUNK` poses: :func:`gather` (libm, pose by pose), then loops over the
+    chunk that LLVM vectorises across poses (IEEE arithmetic unchanged: each SIMD lane one
+    pose): :func:`legs`, :func:`platform`, :func:`clearances`; then the robot's columns are
+    copied out pose by pose.
     """
-    buf = np.zeros((len(_R), CHUNK))
-    out = np.empty((_O.size, CHUNK))
+    buf = np.zeros((_NR, CHUNK))
+    geo = np.empty((_NG, CHUNK))
+    out = np.empty((_NO, CHUNK))
     N = pose.shape[0]
     K = cols.shape[0]
     for j0 in range(0, N, CHUNK):
         m = min(CHUNK, N - j0)
         gather(c, pose, q, has_q, j0, m, buf)
-        for j in range(m):
-            pose_at(c, tol, buf, j, has_q, out)
+        legs(c, tol, m, has_q, buf, geo, out)
+        platform(c, tol, m, buf, geo, out)
+        clearances(c, m, buf, geo, out)
         for j in range(m):
             n = j0 + j
             for kk in range(K):

@@ -150,12 +150,15 @@ def admissibility_arrays(p, pose, q=None, tol=SINGULARITY_TOL):
     """
     pose = np.asarray(pose, dtype=np.float64)
     shape = pose.shape[:-1]
-    X = np.ascontiguousarray(pose.reshape(-1, 6))
+    # C-contiguous and writable (a copy where not): one type per argument, one compilation
+    # (a read-only array, as a broadcast or a robot's home, is another numba type)
+    X = np.require(pose.reshape(-1, 6), requirements=("C", "W"))
     n = X.shape[0]
     if q is None:
         has_q, Y = False, X
     else:
-        has_q, Y = True, np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, 6))
+        has_q, Y = True, np.require(np.asarray(q, dtype=np.float64).reshape(-1, 6),
+                                    requirements=("C", "W"))
     cols = _adm.columns(p)
     K = cols.shape[0]
     margin, value, limit = (np.empty((n, K)) for _ in range(3))
