@@ -45,7 +45,8 @@ Rows
   and 512-bit code in a subprocess with the CPU feature ``-prefer-256-bit``), plus the copy
   bandwidth for the memory roof.
 - rig (issue 10, benchmarks/bench_rig.py, printed last): admissibility checks per second,
-  vectorised against pose by pose, and the workspace's wall time at its default resolution.
+  vectorised against pose by pose, the compiled predicate against its numpy reference (same
+  poses, same process), and the workspace's wall time at its default resolution.
 - sweep (issue 14, benchmarks/bench_sweep.py, printed last; every CPU given back): designs per
   second of a standard sweep on 1 and 2 workers (local pool cold and warm, a Dask
   LocalCluster), with and without the workspace, and the speed-up next to the machine's own

@@ -1,8 +1,9 @@
 """Benchmarks of the rig analyses (issue 10): admissibility checks per second, the vectorised
-predicate against the same predicate called pose by pose (the peer, side by side), and the
-wall time of ``workspace`` at its default resolution (and of ``envelope``), on one core.
+predicate against the same predicate called pose by pose (the peer, side by side), its compiled
+kernel against its numpy reference (same process, same poses), and the wall time of
+``workspace`` at its default resolution (and of ``envelope``), on one core.
 
-    .venv/bin/python benchmarks/bench_rig.py [--quick]
+    .venv/bin/python benchmarks/bench_rig.py [--quick] [--admissibility]
 
 Also run at the end of ``make bench`` (benchmarks/bench.py).  The robot is the example rig
 (pp3rss/data/example_rig.toml: the paper robot with 23 limit columns); poses are random about
@@ -31,18 +32,59 @@ def _best(fn, repeat):
     return best
 
 
+def poses(p, N):
+    """N random poses about home (z +- 0.15 m, roll and pitch +- 0.5 rad, yaw +- pi)."""
+    rng = np.random.default_rng(0)
+    pose = np.tile(p.home, (N, 1))
+    pose[:, 2] += rng.uniform(-0.15, 0.15, N)
+    pose[:, 3:5] += rng.uniform(-0.5, 0.5, (N, 2))
+    pose[:, 5] += rng.uniform(-np.pi, np.pi, N)
+    return pose
+
+
+def compiled_vs_numpy(p, pose, quick=False):
+    """The admissibility predicate's two backends side by side on the same poses: the compiled
+    kernel (evaluate's default, pp3rss.fast.admissibility) against the numpy reference
+    (backend="numpy"), on the whole batch and in 8,192-pose pieces (as ``pp3rss check`` calls
+    it), and the kernel alone into outputs allocated once (what remains is the allocation and
+    first touch of the (N, K) margin, value and limit arrays)."""
+    from pp3rss.admissibility import evaluate
+    from pp3rss.fast import admissibility as kernel
+    N = len(pose)
+    piece = 8192
+    rep = 2 if quick else 5
+
+    def pieces(backend):
+        for k in range(0, N, piece):
+            evaluate(p, pose[k:k + piece], backend=backend)
+    tc = _best(lambda: evaluate(p, pose, backend="numba"), rep)
+    tn = _best(lambda: evaluate(p, pose, backend="numpy"), 1 if quick else 2)
+    tcp = _best(lambda: pieces("numba"), rep)
+    tnp = _best(lambda: pieces("numpy"), 1 if quick else 2)
+    c, cols = kernel.constants(p), kernel.columns(p)
+    K = len(cols)
+    outs = [np.empty((N, K)) for _ in range(3)] + [
+        np.empty((N, 3), dtype=bool), np.empty((N, 6)), np.empty((N, 3)), np.empty(N),
+        np.empty(N)]
+    X = np.ascontiguousarray(pose)
+    tk = _best(lambda: kernel.evaluate(c, cols, 1e-3, X, X, False, *outs), rep)
+    print(f"  compiled (numba) vs numpy reference, same {N:,} poses, {K} columns:")
+    print(f"    one batch      : compiled {N / tc:12,.0f} poses/s, numpy {N / tn:10,.0f} "
+          f"poses/s, ratio {tn / tc:5.1f}x")
+    print(f"    8,192 a piece  : compiled {N / tcp:12,.0f} poses/s, numpy {N / tnp:10,.0f} "
+          f"poses/s, ratio {tnp / tcp:5.1f}x")
+    print(f"    kernel alone (outputs allocated once): {N / tk:12,.0f} poses/s "
+          f"({1e9 * tk / N:.0f} ns/pose)")
+
+
 def run(quick=False):
     from pp3rss.admissibility import evaluate
     from pp3rss.rig import envelope, example_robot, workspace
     from pp3rss.rig.workspace import RESOLUTION
     robot = example_robot()
     p = robot.params
-    rng = np.random.default_rng(0)
     N = 50_000 if quick else 200_000
-    pose = np.tile(p.home, (N, 1))
-    pose[:, 2] += rng.uniform(-0.15, 0.15, N)
-    pose[:, 3:5] += rng.uniform(-0.5, 0.5, (N, 2))
-    pose[:, 5] += rng.uniform(-np.pi, np.pi, N)
+    pose = poses(p, N)
     n1 = 500 if quick else 2_000
     ev = evaluate(p, pose)
     for k in range(0, n1, 97):                   # the peer computes the same margins
@@ -58,6 +100,7 @@ def run(quick=False):
     print(f"  peer: evaluate pose by pose ({n1:,})  : {single:12,.0f} poses/s "
           f"({1e6 / single:.0f} us/pose)")
     print(f"  ratio vectorised / pose by pose      : {batch / single:12,.0f}x")
+    compiled_vs_numpy(p, pose, quick)
     t0 = time.perf_counter()
     ws = workspace(robot, progress=False)
     tw = time.perf_counter() - t0
@@ -79,11 +122,18 @@ def run(quick=False):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--admissibility", action="store_true",
+                    help="only the compiled vs numpy admissibility rows")
     args = ap.parse_args(argv)
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
     except (AttributeError, OSError):
         pass
+    if args.admissibility:
+        from pp3rss.rig import example_robot
+        p = example_robot().params
+        compiled_vs_numpy(p, poses(p, 50_000 if args.quick else 200_000), args.quick)
+        return
     run(args.quick)
 
 

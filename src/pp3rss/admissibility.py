@@ -41,7 +41,13 @@ segments A_i B_i (radius r, middle links) and B M (radius r_p, the piston: from 
 B at z = 0 to M); their distances are the exact segment-segment distances
 (:func:`segment_distance`).
 
-This module is on the core floor: it imports only params, kinematics, rotation and errors.
+Backends: :func:`evaluate` runs the compiled kernel :mod:`pp3rss.fast.admissibility` where
+numba is present (``backend="auto"``), and this module's numpy code, :func:`evaluate_reference`,
+otherwise or with ``backend="numpy"``; the two agree bitwise where their arithmetic is the same
+and to a few eps elsewhere (libm's atan2 and acos against numpy's; the kernel's module doc).
+
+This module is on the core floor: it imports only params, kinematics, rotation and errors (and,
+on a call, the compiled backend through :func:`pp3rss.robot.backend_module`).
 """
 from __future__ import annotations
 
@@ -236,8 +242,8 @@ def evaluate(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto") -> Admissibil
     broadcast with ``pose``; tol : singularity tolerance (dimensionless, as
     :func:`pp3rss.kinematics.check_singularity`); backend : "auto" (the compiled kernel
     :func:`pp3rss.fast.admissibility.evaluate` where numba is present), "numba" or "numpy"
-    (:func:`evaluate_reference`).  The two agree bitwise but for libm's and numpy's acos and
-    atan2, which differ by up to 1 ulp (a few eps of each column's scale; see
+    (:func:`evaluate_reference`).  The two agree bitwise where their arithmetic is the same and
+    to a few eps of each column's scale where it is not (atan2, acos: see
     :mod:`pp3rss.fast.admissibility`).
     Returns an :class:`Admissibility` (never raises for finite poses; InputError otherwise).
     """

@@ -5,27 +5,39 @@ loop iteration, no allocation per pose.
 For each pose (x, y, z, roll, pitch, yaw) [m, rad] the kernel :func:`evaluate` computes
 
 1. R (eq. 2) and, per leg i, p_i = R b v'_i, E1, E2, E3 (eqs. 5-7), the reach margin
-   sqrt(E1^2 + E2^2) - |E3| [m^2] and theta_i = atan2(E1, E2) + s_i acos(clip(E3 / rho, -1, 1))
-   wrapped to [-pi, pi) (eq. 8; the nearest angle where the leg cannot close), or the given
-   theta_i;
-2. A_i = a u_i, B_i = p_i + z e3 (from B), n_i = (B_i - A_i) / |B_i - A_i| (guarded for 0), the
-   type I measure n_i . (e3 x u_i), w_i = p_i x n_i, det(W) / b^3 (type II) and cos(pitch);
-3. the columns of :func:`pp3rss.admissibility.constraint_names`, in that order: reach,
-   singularity, stroke, cone_A, cone_B, cone_M (angles as atan2(|a x b|, a . b)), clearance
-   (the exact segment distances of :func:`pp3rss.fast.geometry.distance`).
+   rho - |E3| [m^2] with rho = hypot(E1, E2), and theta_i = atan2(E1, E2) + s_i acos(clip(E3 /
+   rho, -1, 1)) wrapped to [-pi, pi) as (theta + pi) % (2 pi) - pi (eq. 8; the nearest angle
+   where the leg cannot close), or the given theta_i;
+2. A_i = a u_i, B_i - B = p_i + z e3, n_i = (B_i - A_i) / |B_i - A_i| (guarded for 0), the type I
+   measure n_i . (e3 x u_i), w_i = p_i x n_i, det(W) / b^3 (type II) and cos(pitch);
+3. every column of :data:`ALL` (reach, singularity, stroke, cone_A, cone_B, cone_M with the
+   angles as atan2(|a x b|, a . b), clearance by the exact segment distance
+   :func:`pp3rss.fast.geometry.distance`), of which the robot's (:func:`columns`, the order of
+   :func:`pp3rss.admissibility.constraint_names`) are copied out.
 
-The operations are the reference's, in its order, with two exceptions: acos and atan2 are
-libm's, where numpy (with AVX-512) uses its own SIMD versions that differ by up to 1 ulp; and
-the socket axis of cone_B, R (s_0 v'_i + s_1 e3 x v'_i + s_2 e3), is summed left to right,
-where ``np.einsum`` adds its three terms in another order.  Everything that does not pass
-through these (reach, strokes, cos(pitch), and with given joint coordinates the singularity
-measures and clearances) is bitwise the reference's; the rest agrees to a few eps of its scale
-(tests/test_fast_admissibility.py gives the bounds).
+In chunks of :data:`CHUNK` poses: the libm part pose by pose (:func:`gather`: sin and cos of
+the pose's angles, hypot(E1, E2), and with given joint coordinates sin and cos of theta_i),
+then loops leg by leg (:func:`legs`), over the platform (:func:`platform`) and pair by pair
+(:func:`clearances`) that LLVM vectorises across poses (straight-line code: atan2, acos and the
+IK's sin and cos are the polynomials of :mod:`pp3rss.fast.trig`; each SIMD lane is one pose and
+does exactly the scalar operations).  Writing the legs and the pairs as loops, rather than
+every column out, keeps the inlined copies of atan2 and the segment distance few, and numba's
+compilation at ~15 s (instead of ~100 s).
+
+Against the reference: the operations are the reference's, in its order, but for atan2, acos
+(numpy's SIMD versions are within 1 ulp of libm, fast.trig's within 1 and 2 ulp), sin and cos of
+the IK's theta_i (fast.trig.sincos, 1 ulp of 1 from libm), sqrt(x^2 + y^2) for hypot in the
+tilt, and the socket axis at B_i, R (s_0 v'_i + s_1 e3 x v'_i + s_2 e3), summed left to right
+where ``np.einsum`` adds its three terms in another order.  Where numpy's sin, cos and hypot are
+libm's (they are with numpy 2 on x86-64 glibc), the reach margins, ``reachable``, the strokes and
+cos(pitch) are bitwise the reference's, and so is the argument of the acos, where it is steepest
+(near +-1, at the reach boundary); with given joint coordinates also the singularity measures
+and the clearances.  Everything else agrees to a few eps of its scale; tests/
+test_fast_admissibility.py derives the bounds.
 
 The robot enters as one float64 vector (:func:`constants`, its layout declared once in
 :data:`ENTRIES`, as :mod:`pp3rss.fast.layout` does for the dynamics: the geometry, the
-branches and the limits, 0 where absent) and the list of its columns (:func:`columns`): the
-kernel computes every column of :data:`ALL` and copies out the robot's.
+branches and the limits, 0 where absent) and the list of its columns (:func:`columns`).
 """
 from __future__ import annotations
 

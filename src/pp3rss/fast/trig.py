@@ -6,6 +6,10 @@ doubled; the first two have 23 and 21 significant bits, so q DP1 and q DP2 are e
 |q| < 2^30, here |q| < 2^20), then the minimax polynomials of Cephes' sin.c on |r| <= pi/4.
 Against glibc's sin and cos: at most 1 ulp of 1 (2.2e-16) apart for |x| <= :data:`SINCOS_MAX`
 (checked in the tests); beyond it :func:`sincos_any` uses libm.
+
+atan2 (:func:`atan2`): Cephes' atan.c (a rational approximation on |u| <= 0.66 after its range
+reduction) of min(|x|, |y|) / max(|x|, |y|), then the octant; acos(c) as atan2(sqrt((1 - c)
+(1 + c)), c).  Against glibc: within 1 and 2 ulp (tests/test_fast_admissibility.py).
 """
 from __future__ import annotations
 
