@@ -18,6 +18,8 @@ Layout (each module holds one kind of thing):
   clearances);
 - :mod:`~pp3rss.fast.admissibility`: the admissibility predicate (every margin of
   :func:`pp3rss.admissibility.evaluate`, one pose per loop iteration) and its constants vector;
+- :mod:`~pp3rss.fast.reduce`: the reductions of ``pp3rss check`` over a piece of a motion
+  (first, worst sample and used fraction of every limit);
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
   5(4), as one loop over the samples with the singularity event);
 - :mod:`~pp3rss.fast.api`: the Python entry points, re-exported here.
@@ -39,7 +41,7 @@ from .api import (admissibility_arrays, evaluate, forward_dynamics, forward_kine
 from .layout import constants
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .joint import FK_MAXITER, FK_TOL
-from . import admissibility, geometry, integrate, layout, trig
+from . import admissibility, geometry, integrate, layout, reduce, trig
 from .task import CHUNK
 
 __all__ = ["admissibility_arrays", "available", "constants", "evaluate", "forward_dynamics",
