@@ -13,16 +13,19 @@ How close the two must be follows from where their arithmetic differs (the kerne
   SIMD atan2 and acos are within 1 ulp of libm, the kernel's polynomial ones (fast.trig) within
   1 and 2 ulp (test_atan2_acos_against_libm), so each differs by <= 2 and 3 ulp of pi
   (4 and 6 eps); the sum and the wrap (+pi, -pi) can round differently by one ulp of 2 pi each
-  (3 x 4 eps): |d theta| <= DTHETA = 24 eps, modulo 2 pi (a theta at the wrap point -pi may
-  come out as pi - 0);
+  (3 x 4 eps): |d theta| <= 22 eps, DTHETA = 24 eps, modulo 2 pi (a theta at the wrap point
+  -pi may come out as pi - 0);
 * everything after theta is Lipschitz in it: cos, sin move by <= d theta + eps (the polynomial
   sincos is within 1 ulp of 1 of libm), A_i = a u_i by dA = 2 a (DTHETA + eps), n_i =
   (B_i - A_i) / |B_i - A_i| by dn_i = 2 dA / |B_i - A_i| + 4 eps; the type I measure n.t by
   dn + 2 (DTHETA + eps); det(W) / b^3 (rows p_i x n_i, |p_i| = b) by sum_i dn_i + 16 eps; a cone
   angle by (pi / 2) (dn + d axis) + 8 eps (the angle between unit vectors is at most pi / 2 times
-  their chord; atan2 a few ulp); a segment distance by 2 dA (1-Lipschitz in each end point) plus
-  the rounding of its squared form, 32 eps L^2 / max(d, sqrt(eps) L) (L the size of the
-  points: the square root of a squared distance that carries ~eps L^2 of round-off);
+  their chord; atan2 a few ulp; the axis at B_i, R times its {M} components, is bitwise R but
+  summed in another order than np.einsum's: d axis 4 eps); a segment distance by 2 dA
+  (1-Lipschitz in each end point) plus the rounding of its squared form,
+  32 eps L^2 / max(d, sqrt(eps) L) (L the size of the points: the square root of a squared
+  distance that carries ~eps L^2 of round-off; a conservative bound, the differences seen are
+  below 1% of it);
 * independent of theta: the tilt (cone_M) by 8 eps (sqrt vs hypot 1 ulp, two atan2 ulps of pi).
 """
 import dataclasses
@@ -42,12 +45,11 @@ from pp3rss.rig import example_robot
 from pp3rss.testing import random_limits, random_params
 
 numba = pytest.importorskip("numba")
-from pp3rss import fast  # noqa: E402
 
 EPS = np.finfo(float).eps
 DTHETA = 24 * EPS
 
-#: the limit keys whose presence the tests vary: (table, key) -> True if the key is given
+#: the limit keys whose presence the tests vary, as (table, key)
 LIMIT_KEYS = (("q_x", "stroke"), ("q_y", "stroke"), ("q_z", "stroke"), ("joints", "cone_A"),
               ("joints", "cone_B"), ("joints", "cone_M"), ("clearance", "middle_link_radius"),
               ("clearance", "piston_radius"))
@@ -117,16 +119,18 @@ def _poses(p, rng, n=3000):
     return np.concatenate([near, wide, far, strokes, boundary, singular, euler, turns])
 
 
+@numba.njit(fastmath=False, error_model="numpy")
+def _libm(x, y, o):
+    for i in range(x.shape[0]):
+        o[0, i], o[1, i], o[2, i] = math.sin(x[i]), math.cos(x[i]), math.hypot(x[i], y[i])
+
+
 def _numpy_is_libm(x):
     """True if numpy's sin, cos and hypot give libm's bits (numba calls libm) on the values x:
     the condition for the bitwise parts of the comparison."""
-    @numba.njit
-    def libm(x, y, o):
-        for i in range(x.shape[0]):
-            o[0, i], o[1, i], o[2, i] = math.sin(x[i]), math.cos(x[i]), math.hypot(x[i], y[i])
     y = x[::-1].copy()
     o = np.empty((3, x.size))
-    libm(x, y, o)
+    _libm(x, y, o)
     return (np.array_equal(o[0], np.sin(x)) and np.array_equal(o[1], np.cos(x))
             and np.array_equal(o[2], np.hypot(x, y)))
 
@@ -315,8 +319,9 @@ def test_q_broadcasts_as_the_reference():
         np.testing.assert_array_equal(fa.q, ref.q)
         k = [i for i, (lim, _) in enumerate(ref.names) if not lim.startswith("cone")]
         np.testing.assert_array_equal(fa.margin[..., k], ref.margin[..., k])
-    with pytest.raises(ValueError):
-        evaluate(p, pose, q=q[:3])
+    for backend in ("auto", "numpy"):
+        with pytest.raises(ValueError):
+            evaluate(p, pose, q=q[:3], backend=backend)
 
 
 def test_bad_input_gives_the_same_errors():

@@ -52,10 +52,12 @@ def sincos_any(x):
     return sin(x), cos(x)
 
 
-# Cephes' atan.c: atan(u) = u + u z P(z) / Q(z), z = u^2, for |u| <= 0.66 (relative error
-# below 1.2e-16 in IEEE double, its doc), and the constants of its range reduction
-_AP0, _AP1, _AP2 = -8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1
-_AP3, _AP4 = -1.228866684490136173410e2, -6.485021904942025371773e1
+# Cephes' atan.c: atan(u) = u + u z P(z) / Q(z), z = u^2, for |u| <= 0.66 (its range
+# reduction keeps u there), and the constants of that reduction; the accuracy against libm is
+# measured in tests/test_fast_admissibility.py
+_AP0, _AP1 = -8.750608600031904122785e-1, -1.615753718733365076637e1
+_AP2, _AP3 = -7.500855792314704667340e1, -1.228866684490136173410e2
+_AP4 = -6.485021904942025371773e1
 _AQ0, _AQ1, _AQ2 = 2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2
 _AQ3, _AQ4 = 4.853903996359136964868e2, 1.945506571482613964425e2
 _PIO4, _PIO2, _PI = 7.85398163397448309616e-1, 1.57079632679489661923, 3.14159265358979323846
