@@ -7,7 +7,8 @@ Layout (each module holds one kind of thing):
 - :mod:`~pp3rss.fast.jit`: how kernels are compiled (IEEE semantics, on-disk cache with a
   fallback) and the status bits they return;
 - :mod:`~pp3rss.fast.layout`: the robot's constants vector, its layout declared once;
-- :mod:`~pp3rss.fast.trig`: polynomial sin/cos (vectorisable, within 1 ulp of libm);
+- :mod:`~pp3rss.fast.trig`: polynomial sin/cos, atan2 and acos (vectorisable, within 1-2 ulp of
+  libm);
 - :mod:`~pp3rss.fast.legs`: the leg and platform phases shared by every kernel (position, frame,
   velocity, Gibbs-Appell partials, assembly into Q), as named records;
 - :mod:`~pp3rss.fast.task`: task-space kernels (inverse dynamics with IK and singularity
