@@ -163,11 +163,39 @@ class _MotionLimits:
     qd: np.ndarray              # (N, 6) q-dot, NaN where undefined
     qdd: np.ndarray             # (N, 6) q-ddot, NaN where undefined
     Q: np.ndarray               # (N, 6) NaN where undefined
-    series: dict                # (limit, item) -> (value (N,) NaN where undefined, limit value)
+    limit_keys: list            # the (limit, item) of the actuator limits the robot gives
+    limits: np.ndarray          # (6, 4) their values (:func:`_actuator_limits`)
     curves: dict = field(default_factory=dict)  # ("motor_peak", item) -> (margin (N,), |tau_m|
     #                             (N,), curve torque (N,)), NaN where undefined
     w: np.ndarray = None        # (N, k) motor speeds w_m of the k driven actuators, or None
     tau: np.ndarray = None      # (N, k) motor torques tau_m, or None
+
+    @property
+    def series(self):
+        """(limit, item) -> (value (N,) NaN where undefined, limit value) of every actuator
+        limit: |q-dot_j|, |q-ddot_j|, |Q_j|, |Q_j q-dot_j| (computed when asked: the compiled
+        reduction of :class:`CheckAccumulator` needs only qd, qdd, Q)."""
+        out = {}
+        for limit, act in self.limit_keys:
+            j, s = ACTUATORS.index(act), _KIND[limit]
+            v = (self.qd[:, j], self.qdd[:, j], self.Q[:, j], self.Q[:, j] * self.qd[:, j])[s]
+            out[(limit, act)] = (np.abs(v), float(self.limits[j, s]))
+        return out
+
+
+def _actuator_limits(p):
+    """The actuator limits of robot ``p``: ([(limit, item), ...] in actuator order, speed,
+    accel, force or torque, power; (6, 4) their values, NaN where not given)."""
+    keys, table = [], np.full((6, 4), np.nan)
+    for j, act in enumerate(ACTUATORS):
+        rec = p.limits.actuator(j)
+        if rec is None:
+            continue
+        for name in ("speed", "accel", "force" if j < 3 else "torque", "power"):
+            if rec[name] is not None:
+                keys.append((name, act))
+                table[j, _KIND[name]] = float(rec[name])
+    return keys, table
 
 
 def _evaluate_motion(robot, motion) -> _MotionLimits:
@@ -191,19 +219,9 @@ def _evaluate_motion(robot, motion) -> _MotionLimits:
         if np.any(ok):
             qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
                                                       motion.pose_ddot[ok], ev.q[ok])
-    series = {}
-    for j, act in enumerate(ACTUATORS):
-        rec = p.limits.actuator(j)
-        if rec is None:
-            continue
-        effort = "force" if j < 3 else "torque"
-        values = {"speed": np.abs(qd[:, j]), "accel": np.abs(qdd[:, j]),
-                  effort: np.abs(Q[:, j]), "power": np.abs(Q[:, j] * qd[:, j])}
-        for name in ("speed", "accel", effort, "power"):
-            if rec[name] is not None:
-                series[(name, act)] = (values[name], float(rec[name]))
+    keys, table = _actuator_limits(p)
     curves, w, tau = _motor_limits(p, qd, qdd, Q)
-    return _MotionLimits(t, ev, closed, ok, qd, qdd, Q, series, curves, w, tau)
+    return _MotionLimits(t, ev, closed, ok, qd, qdd, Q, keys, table, curves, w, tau)
 
 
 def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
@@ -329,7 +347,7 @@ class CheckAccumulator:
         self.driven = driven(self.p)
         self.motor_w, self.motor_tau = _Integral(len(self.driven)), _Integral(len(self.driven))
         self.any_ok = False
-        self._need = self._ratio = self._lims = None
+        self._need = self._ratio = None
 
     def update(self, motion, evaluated=None):
         """Add the next piece (its samples follow the previous piece's); ``evaluated``: a
@@ -423,23 +441,19 @@ class CheckAccumulator:
         torque, power of each actuator the robot limits; defined where ``m.ok``): the
         compiled reduction (:func:`pp3rss.fast.reduce.series_extremes`) or its numpy
         reference."""
-        if not m.series:
+        if not m.limit_keys:
             return
-        if self._lims is None:
-            self._lims = np.full((6, 4), np.nan)
-            for key, (_, lim) in m.series.items():
-                self._lims[ACTUATORS.index(key[1]), _KIND[key[0]]] = lim
         fast = self._fast()
         if fast is not None:
             first, worst = np.empty((6, 4), np.int64), np.empty((6, 4), np.int64)
             peak = np.empty((6, 4))
             fast.reduce.series_extremes(*(np.ascontiguousarray(a) for a in (
-                m.qd, m.qdd, m.Q, m.ok)), self._lims, first, worst, peak)
+                m.qd, m.qdd, m.Q, m.ok)), m.limits, first, worst, peak)
         else:
             first, worst, peak = self._series_numpy(m)
-        for key in m.series:
+        for key in m.limit_keys:
             j, s = ACTUATORS.index(key[1]), _KIND[key[0]]
-            lim = float(self._lims[j, s])
+            lim = float(m.limits[j, s])
             e = self.series.setdefault(key, [_Extreme(), lim])[0]
             if first[j, s] >= 0 and e.first is None:
                 e.first = (float(t[first[j, s]]), off + int(first[j, s]))
