@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench setup clean
+.PHONY: demo test bench setup kernels clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,13 +14,19 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-demo: $(STAMP)
+# the batch kernels compiled ahead of time (pp3rss.fast.aot: no numba import at a command's
+# start-up); ~30 s when the sources changed, nothing otherwise; without a C compiler the JIT
+# kernels are used and this says why
+kernels: $(STAMP)
+	-$(PY) -m pp3rss.fast
+
+demo: kernels
 	$(PY) -m pp3rss report --out report
 
-test: $(STAMP)
+test: kernels
 	$(PY) -m pytest -q
 
-bench: $(STAMP)
+bench: kernels
 	$(PY) benchmarks/bench.py
 
 clean:

@@ -483,7 +483,7 @@ def long_log_rows(quick, cpus, env, d, src=None):
     """sizing and check (the two file commands whose output is a table, so that their peer is
     np.loadtxt alone) on a long log: 20 minutes of a smooth 6-DOF motion at 1 kHz
     (1,200,000 samples; 5 minutes with --quick), whole process against loadtxt, best of 2,
-    on the CPUs ``cpus``.  Their start-up (numba's import is most of it) is a fixed cost, so
+    on the CPUs ``cpus``.  Their start-up (interpreter, numpy, pyarrow) is a fixed cost, so
     the ratio grows with the length; this row gives it at the length of the logs users feed a
     rig.  ``src``: the log file of a previous call (written here if None; the caller removes
     ``d``).  Returns (rows, n, src)."""
@@ -535,7 +535,7 @@ def print_file_rows(rows, n, where="one core"):
     if "simulate I/O" in rows:
         print("  (simulate I/O: read_actuators + write_motion in this process, without the "
               "integration; the other rows include start-up: interpreter, numpy, pyarrow, "
-              "numba)")
+              "and numba for fk, whose kernels are not compiled ahead of time)")
 
 
 def end_to_end(quick, cpu, allcpu):
@@ -546,8 +546,14 @@ def end_to_end(quick, cpu, allcpu):
     robot = Robot.paper()
     t = np.arange(n) / 1000.0
     pose, pd, pdd = smooth_motion(robot.params, t)
+    # as a user runs it: bytecode cached (the warm-up run writes it; with
+    # PYTHONDONTWRITEBYTECODE every run would compile pp3rss's modules again, ~50 ms)
     env = {k: v for k, v in os.environ.items() if k not in
-           ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+           ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+            "PYTHONDONTWRITEBYTECODE")}
+    from pp3rss.fast import aot
+    print(f"end to end: the batch kernels {'are' if aot.built() else 'are NOT'} compiled ahead "
+          "of time (python -m pp3rss.fast; without them every command imports numba)")
     rows = {}
     with tempfile.TemporaryDirectory() as d:
         src, out, data, peer_out = (os.path.join(d, x) for x in
@@ -626,11 +632,11 @@ def end_to_end(quick, cpu, allcpu):
         print("  " + "".join(str(c).ljust(k) for c, k in zip(
             ("", "", f"(whole process {wp:.2f} s:", f"{wp / bo:.2f}x)", "", ""), w)))
     bo1 = rows["one core"][0]
-    print(f"  pp3rss's time includes its start-up (interpreter, numba, loading the compiled "
-          f"kernels, pyarrow): {t_start:.2f} s for a 3-sample motion on one core; without it "
+    print(f"  pp3rss's time includes its start-up (interpreter, numpy, pyarrow, the compiled "
+          f"kernels): {t_start:.2f} s for a 3-sample motion on one core; without it "
           f"{n / max(bo1 - t_start, 1e-9):,.0f} samples/s on one core")
     print("  memory: pp3rss reads, computes and writes in chunks of 8,192 samples (its peak "
-          "is start-up (numba, pyarrow) plus a few chunks, whatever the length); the peer holds "
+          "is start-up (numpy, pyarrow) plus a few chunks, whatever the length); the peer holds "
           "both files' data")
     for label, rows_ in others:
         print_file_rows(rows_, n, label)

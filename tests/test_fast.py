@@ -22,6 +22,7 @@ simulate() through both paths takes the same adaptive steps (checked), so the tr
 differ by round-off only (observed <= 2e-14 on q over the 2.9 s Table 1 yaw motion).
 No timing assertions here: see benchmarks/bench.py.
 """
+import importlib
 import os
 import pathlib
 import subprocess
@@ -424,6 +425,9 @@ def test_fallback_without_numba(monkeypatch):
     q0 = kinematics.inverse_kinematics(p, X[0][0])
     args = (p, q0, X[1][0], Qref[0], X[0][0] + 0.01)
     monkeypatch.setitem(sys.modules, "numba", None)          # import numba -> ImportError
+    for name in fast._MODULES:          # imported now, so that the originals are restored
+        importlib.import_module(f"pp3rss.fast.{name}")       # (pp3rss.fast loads them lazily)
+    monkeypatch.setenv("PP3RSS_AOT", "0")      # the kernels as plain Python, none compiled
     for name in [m for m in sys.modules if m == "pp3rss.fast" or m.startswith("pp3rss.fast.")]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.delattr(pp3rss, "fast")                       # restored after the test
@@ -573,8 +577,8 @@ def test_actuator_motion_compiled_is_the_reference(name, monkeypatch):
     assert np.ptp(pose[:, 5]) > 4 * np.pi                    # theta_i turn more than twice
     m = Motion(t, pose, pd, pdd, name="m")
     calls = []
-    kernel = fast.task.batch_full
-    monkeypatch.setattr(fast.task, "batch_full", lambda *a: calls.append(1) or kernel(*a))
+    kernel = fast.kernels.batch_full
+    monkeypatch.setattr(fast.kernels, "batch_full", lambda *a: calls.append(1) or kernel(*a))
     for theta_ref in (None, [10.0, -3.0, 7.0]):
         act = actuator_motion(r, m, theta_ref=theta_ref)
         assert calls.pop() == 1
@@ -613,9 +617,9 @@ def test_cli_commands_reach_the_compiled_kernel(tmp_path, monkeypatch, capsys):
     from pp3rss.cli import main
     from pp3rss.io import read_actuators, write_motion
     from pp3rss.motions import test_motion
-    kernel = fast.task.batch_full
+    kernel = fast.kernels.batch_full
     seen = []           # (samples, a warm-up call: two samples at rest)
-    monkeypatch.setattr(fast.task, "batch_full", lambda *a: seen.append(
+    monkeypatch.setattr(fast.kernels, "batch_full", lambda *a: seen.append(
         (a[1].shape[0], a[1].shape[0] == 2 and not np.any(a[2]) and not np.any(a[3])))
         or kernel(*a))
 

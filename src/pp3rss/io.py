@@ -454,10 +454,11 @@ class DataTable:
         the exact parser must diagnose."""
         try:
             import pyarrow as pa
-            import pyarrow.compute as pc
             import pyarrow.csv as pcsv
         except ImportError:          # pragma: no cover - pyarrow is a core dependency
             raise _Fallback from None
+        if self.trailing:            # (pyarrow.compute takes 50 ms to import: only if needed)
+            import pyarrow.compute as pc
         from concurrent.futures import ThreadPoolExecutor
         names = list(self.names) + (["\x00trailing"] if self.trailing else [])
         types = {n: pa.float64() for n in self.names}

@@ -65,16 +65,20 @@ def iter_actuators(robot, pieces, measures=False, workers=None):
     name the sample by its index in the whole motion.  The pieces are computed ``workers`` at
     a time (default :func:`workers`: the CPUs this process may use; the compiled kernel
     releases the GIL), theta_i made continuous across them in order."""
-    from .kinematics import continuous_angles
+    from .rotation import wrap_near
     offset, theta_ref = 0, None
     for m, result in ahead(pieces, lambda m: actuators_of(robot, m, None, measures), workers):
         try:
             act = result()
         except Pp3rssError as exc:
             raise _relocate(exc, offset, m.t.size) from None
-        if theta_ref is not None:           # the first sample nearest the previous piece's last
-            act.q[:, 3:6] = continuous_angles(act.q[:, 3:6], theta_ref)
-        theta_ref = act.q[-1, 3:6]
+        if theta_ref is not None:
+            # the piece is continuous already: shift it by the whole turns that make its first
+            # sample the one nearest the previous piece's last (what continuous_angles(q,
+            # theta_ref) adds to a sequence without jumps)
+            th = act.q[:, 3:6]
+            th += wrap_near(th[0], theta_ref) - th[0]
+        theta_ref = act.q[-1, 3:6].copy()
         offset += m.t.size
         yield m, act
 

@@ -23,7 +23,15 @@ Layout (each module holds one kind of thing):
   (first, worst sample and used fraction of every limit);
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
   5(4), as one loop over the samples with the singularity event);
+- :mod:`~pp3rss.fast.aot`: the batch kernels compiled ahead of time into extension modules
+  (loaded without numba), the JIT kernel where they are not built (:func:`aot.kernel`);
 - :mod:`~pp3rss.fast.api`: the Python entry points, re-exported here.
+
+Importing this package does not import numba: the entry points, the layouts
+(:mod:`~pp3rss.fast.layout`, :mod:`~pp3rss.fast.admissibility_layout`) and :mod:`~pp3rss.fast.aot`
+are plain Python; a kernel module (and numba) is imported on the first call that needs its
+JIT kernel, and the other names of this package (the status bits, :data:`CHUNK`, the kernel
+modules) on first access.
 
 Compiled with ``fastmath=False`` (no reassociation, no FMA contraction), the kernels agree with
 the reference to round-off.  :mod:`pp3rss.robot` imports this package on the first compiled
@@ -38,15 +46,40 @@ error.
 """
 from .api import (admissibility_arrays, evaluate, forward_dynamics, forward_kinematics,
                   forward_kinematics_trajectory, inverse_dynamics, joint_accelerations,
-                  joint_motion, joint_state, singularity_margin, task_rates)
-from .layout import constants
-from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
-from .joint import FK_MAXITER, FK_TOL
-from . import admissibility, geometry, integrate, layout, reduce, trig
-from .task import CHUNK
+                  joint_motion, joint_state, kernels, singularity_margin, task_rates)
+from .layout import FK_MAXITER, FK_TOL, constants
 
 __all__ = ["admissibility_arrays", "available", "constants", "evaluate", "forward_dynamics",
            "forward_kinematics", "forward_kinematics_trajectory", "inverse_dynamics",
-           "joint_accelerations", "joint_motion", "joint_state", "singularity_margin",
-           "task_rates", "UNREACHABLE", "SINGULAR", "NONFINITE", "NO_FK", "FK_TOL", "FK_MAXITER",
-           "CHUNK", "trig"]
+           "joint_accelerations", "joint_motion", "joint_state", "kernels",
+           "singularity_margin", "task_rates", "UNREACHABLE", "SINGULAR", "NONFINITE", "NO_FK",
+           "FK_TOL", "FK_MAXITER", "CHUNK", "trig"]
+
+#: names read from a kernel module on first access (importing it imports numba)
+_LAZY = {"UNREACHABLE": "jit", "SINGULAR": "jit", "NONFINITE": "jit", "NO_FK": "jit",
+         "CHUNK": "task"}
+_MODULES = frozenset({"admissibility", "geometry", "integrate", "jit", "joint", "legs",
+                      "record", "reduce", "task", "trig"})
+
+
+def available() -> bool:
+    """True if the compiled kernels can be used: numba is installed (found without importing
+    it where the ahead-of-time kernels are built, which serve the batch calls without it)."""
+    from . import aot
+    if aot.load("batch_full") is not None:
+        import importlib.util
+        try:
+            return importlib.util.find_spec("numba") is not None
+        except ValueError:            # pragma: no cover - a numba module without a spec
+            return False
+    from .jit import available as jit_available
+    return jit_available()
+
+
+def __getattr__(name):
+    import importlib
+    if name in _MODULES:
+        return importlib.import_module(f"{__name__}.{name}")
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

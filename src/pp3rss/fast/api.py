@@ -13,15 +13,38 @@ located error (:class:`~pp3rss.errors.UnreachableError`, :class:`~pp3rss.errors.
 """
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 
 from ..kinematics import SINGULARITY_TOL, continuous_angles, fk_guess
-from . import admissibility as _adm, joint, task
-from .layout import constants
-from .joint import FK_TOL
+from . import admissibility_layout as _adm, aot
+from .layout import FK_TOL, constants
 
-# the kernels of the hot single-state and batch calls, bound once (no module lookup per call)
-_single, _batch = task.single, task.batch
+
+class _Kernels:
+    """The compiled kernels by name (``kernels.batch_full``), each resolved on first use and
+    kept: the ahead-of-time module's for the batch kernels of :data:`pp3rss.fast.aot.EXPORTS`
+    where it is built (:func:`pp3rss.fast.aot.kernel`), else numba's JIT kernel (importing
+    its module, and numba, then)."""
+
+    #: the other kernels: name -> module of :mod:`pp3rss.fast`
+    JIT = {"single": "task", "batch": "task", "joint_single": "joint", "margin": "joint", "fk": "joint",
+           "fk_trajectory": "joint", "fd_batch": "joint", "task_rates_batch": "joint"}
+
+    def __getattr__(self, name):
+        if name in aot.EXPORTS:
+            f = aot.kernel(name)
+        elif name in self.JIT:
+            f = getattr(importlib.import_module(f"{__package__}.{self.JIT[name]}"), name)
+        else:
+            raise AttributeError(f"no kernel {name!r}")
+        setattr(self, name, f)          # the next lookups are plain attribute reads
+        return f
+
+
+#: the kernels the entry points call (resolved on first use, :class:`_Kernels`)
+kernels = _Kernels()
 
 
 def _as_batch(pose, pose_dot, pose_ddot):
@@ -59,7 +82,7 @@ def inverse_dynamics(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=Tr
         pose_ddot = np.asarray(pose_ddot, dtype=np.float64)
         if pose.shape == (6,) and pose_dot.shape == (6,) and pose_ddot.shape == (6,):
             out = np.empty(6)
-            if _single(cst, pose, pose_dot, pose_ddot, tol, check, out):
+            if kernels.single(cst, pose, pose_dot, pose_ddot, tol, check, out):
                 return None
             return out
         shape, (X, Xd, Xdd) = _as_batch(pose, pose_dot, pose_ddot)
@@ -67,7 +90,7 @@ def inverse_dynamics(p, pose, pose_dot, pose_ddot, tol=SINGULARITY_TOL, check=Tr
         return None      # not (..., 6) floats: let the reference path report it
     Q = np.empty(X.shape)
     status = np.empty(X.shape[0], dtype=np.int8)
-    if _batch(cst, X, Xd, Xdd, tol, check, Q, status):
+    if kernels.batch(cst, X, Xd, Xdd, tol, check, Q, status):
         return None
     return Q.reshape(shape)
 
@@ -81,7 +104,7 @@ def _full(p, pose, pose_dot, pose_ddot, tol, check, margins=False):
     meas = np.empty((n, 5))
     more = np.empty((n if margins else 0, 4))
     status = np.empty(n, dtype=np.int8)
-    nbad = task.batch_full(constants(p), X, Xd, Xdd, tol, check, Q, status, q, qd, qdd, meas,
+    nbad = kernels.batch_full(constants(p), X, Xd, Xdd, tol, check, Q, status, q, qd, qdd, meas,
                            more)
     return shape, nbad, status, Q, q, qd, qdd, meas, (more if margins else None)
 
@@ -165,8 +188,8 @@ def admissibility_arrays(p, pose, q=None, tol=SINGULARITY_TOL):
     reachable = np.empty((n, 3), dtype=np.bool_)
     qout, type1 = np.empty((n, 6)), np.empty((n, 3))
     type2, euler = np.empty(n), np.empty(n)
-    _adm.evaluate(_adm.constants(p), cols, float(tol), X, Y, has_q, margin, value, limit,
-                  reachable, qout, type1, type2, euler)
+    kernels.admissibility(_adm.constants(p), cols, float(tol), X, Y, has_q, margin, value,
+                          limit, reachable, qout, type1, type2, euler)
     return {"margin": margin.reshape(shape + (K,)), "value": value.reshape(shape + (K,)),
             "limit": limit.reshape(shape + (K,)), "reachable": reachable.reshape(shape + (3,)),
             "q": qout.reshape(shape + (6,)), "type1": type1.reshape(shape + (3,)),
@@ -207,7 +230,7 @@ def joint_state(p, q, qdot, Q, pose_guess=None, fk_tol=FK_TOL):
     """
     q, qdot, Q = _vec6(q, "q"), _vec6(qdot, "qdot"), _vec6(Q, "Q")
     pose, qdd, meas = np.empty(6), np.empty(6), np.empty(5)
-    st = joint.joint_single(constants(p), q, qdot, Q, _guess6(p, q, pose_guess), fk_tol, pose,
+    st = kernels.joint_single(constants(p), q, qdot, Q, _guess6(p, q, pose_guess), fk_tol, pose,
                             qdd, meas)
     return {"pose": pose, "qddot": qdd, "type1": meas[0:3], "type2": meas[3],
             "euler": meas[4], "status": int(st)}
@@ -233,7 +256,7 @@ def singularity_margin(p, q, pose_guess=None, tol=SINGULARITY_TOL):
     y = _vec6(q, "q")
     pose = _guess6(p, y, pose_guess)
     status = np.zeros(2, dtype=np.int64)
-    m = joint.margin(constants(p), y, pose, float(tol), status)
+    m = kernels.margin(constants(p), y, pose, float(tol), status)
     return float(m), pose, int(status[0])
 
 
@@ -244,7 +267,7 @@ def forward_kinematics(p, q, guess=None, tol=FK_TOL):
     (no pose of the robot's working mode found)."""
     q = _vec6(q, "q")
     g = _guess6(p, q, guess)
-    st, r, pi, yw = joint.fk(constants(p), q[2], q[3], q[4], q[5], g[3], g[4], g[5], float(tol))
+    st, r, pi, yw = kernels.fk(constants(p), q[2], q[3], q[4], q[5], g[3], g[4], g[5], float(tol))
     return np.array([q[0], q[1], q[2], r, pi, yw]), int(st)
 
 
@@ -260,7 +283,7 @@ def forward_kinematics_trajectory(p, q, guess=None, tol=FK_TOL):
     status = np.zeros(q.shape[0], dtype=np.int64)
     if q.shape[0] == 0:
         return pose, -1
-    k = joint.fk_trajectory(constants(p), q, _guess6(p, q[0], guess), float(tol), pose, status)
+    k = kernels.fk_trajectory(constants(p), q, _guess6(p, q[0], guess), float(tol), pose, status)
     return pose, int(k)
 
 
@@ -274,7 +297,7 @@ def forward_dynamics(p, pose, q, qdot, Q):
         raise ValueError("pose, q, qdot, Q must all have shape (N, 6)")
     qdd = np.empty(shape)
     status = np.zeros(shape[0], dtype=np.int64)
-    joint.fd_batch(constants(p), *arrs, qdd, status)
+    kernels.fd_batch(constants(p), *arrs, qdd, status)
     return qdd, status
 
 
@@ -298,7 +321,7 @@ def task_rates(p, pose, qdot, qddot, tol=SINGULARITY_TOL):
     if nbad:
         return None
     pd, pdd = np.empty(shape), np.empty(shape)
-    joint.task_rates_batch(constants(p), arrs[0], q, arrs[1], arrs[2], pd, pdd)
+    kernels.task_rates_batch(constants(p), arrs[0], q, arrs[1], arrs[2], pd, pdd)
     if not (np.all(np.isfinite(pd)) and np.all(np.isfinite(pdd))):
         return None
     return pd, pdd

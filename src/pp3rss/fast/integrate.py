@@ -29,7 +29,7 @@ import numpy as np
 
 from .jit import NO_FK, jit
 from .joint import FK_TOL, fk, margin_at, rhs_into
-from .layout import unpack
+from .record import unpack
 
 #: codes returned by :func:`rk45` (info[0])
 OK = 0              #: the grid was integrated to its end

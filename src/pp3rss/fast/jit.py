@@ -16,8 +16,7 @@ plain Python: slow, but the same arithmetic (the tests use this).
 """
 from __future__ import annotations
 
-import hashlib
-import pathlib
+from .aot import package_stamp
 
 try:
     import numba
@@ -32,17 +31,6 @@ NONFINITE = 4       #: a result is not finite (a NaN or inf input, or an overflo
 NO_FK = 8           #: joint space: forward kinematics found no pose of the working mode
 
 _OPTIONS = {"fastmath": False, "error_model": "numpy", "nogil": True}
-
-
-def package_stamp(folder=None):
-    """sha256 (hex) of the names and contents of every module (*.py) of ``folder`` (default:
-    this package), in name order."""
-    folder = pathlib.Path(__file__).resolve().parent if folder is None else pathlib.Path(folder)
-    h = hashlib.sha256()
-    for f in sorted(folder.glob("*.py")):
-        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    return h.hexdigest()
-
 
 #: the hash of this package's sources, part of every kernel's cache key
 STAMP = package_stamp()

@@ -27,16 +27,12 @@ from math import atan2, isfinite, sqrt
 
 import numpy as np
 
-from .layout import OFF, unpack
+from .layout import FK_MAXITER, FK_TOL, OFF
+from .record import unpack
 from .jit import NO_FK, SINGULAR, jit
 from .legs import (LegVelocity, adjugate, assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel,
                    rotation, wsolve)
 from .trig import sincos_any
-
-#: Newton tolerance on the closure residual | |d_i|^2 - l^2 | / (2 l) [m] and its iteration limit,
-#: those of :func:`pp3rss.kinematics.forward_kinematics`
-FK_TOL = 1e-12
-FK_MAXITER = 50
 
 
 @jit()

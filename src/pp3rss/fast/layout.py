@@ -6,7 +6,9 @@ it is computed from the :class:`~pp3rss.params.RobotParams` (a schema attribute 
 already combines a payload).  Offsets are computed from the sizes (:data:`OFF`), the kernel-side
 record :class:`Constants` has one field per scalar (``c.a``, ``c.inv_l``; a vector entry of size
 n gives the fields ``name_0`` .. ``name_{n-1}``, read as ``c[OFF.name + i]``), and
-:func:`constants` fills the vector.  Adding a constant is one entry here.
+:func:`constants` fills the vector.  Adding a constant is one entry here.  (This module does
+not import numba: the entry points build the vector before any kernel is loaded; the kernels
+read it as a record through :func:`pp3rss.fast.record.unpack`.)
 """
 from __future__ import annotations
 
@@ -17,7 +19,6 @@ from typing import Callable
 import numpy as np
 
 from ..params import SCHEMA
-from .jit import jit, numba
 
 _ATTRS = frozenset(k.attr for k in SCHEMA if k.attr is not None)
 
@@ -94,39 +95,12 @@ OFF = namedtuple("Offsets", [e.name for e in ENTRIES])(**_OFFSETS)
 Constants = namedtuple("Constants", [e.name if e.size == 1 else f"{e.name}_{j}"
                                      for e in ENTRIES for j in range(e.size)])
 
-if numba is not None:
-    from numba.core import cgutils, types
-    from numba.extending import intrinsic
-
-    _RECORD = types.NamedUniTuple(types.float64, SIZE, Constants)
-
-    @intrinsic
-    def _load_record(typingctx, cst):
-        """Load the SIZE floats of a C-contiguous vector into a :class:`Constants` record,
-        element by element in straight-line code (numba's ``to_fixed_tuple`` builds it in a
-        loop through memory, which costs the single-state kernels ~0.4 us)."""
-        if not (isinstance(cst, types.Array) and cst.ndim == 1 and cst.layout == "C"
-                and cst.dtype == types.float64):
-            return None
-
-        def codegen(context, builder, sig, args):
-            ary = context.make_array(sig.args[0])(context, builder, args[0])
-            rec = context.get_constant_undef(sig.return_type)
-            for i in range(SIZE):
-                rec = builder.insert_value(rec, builder.load(cgutils.gep_inbounds(
-                    builder, ary.data, i)), i)
-            return rec
-        return _RECORD(cst), codegen
-
-    @jit(inline="always")
-    def unpack(cst):
-        """The constants vector (SIZE,) as a :class:`Constants` record, so that the kernels
-        keep the values in registers."""
-        return _load_record(cst)
-else:
-    def unpack(cst):
-        """The constants vector (SIZE,) as a :class:`Constants` record (plain Python)."""
-        return Constants(*cst)
+#: Newton tolerance of the forward kinematics' kernels on the closure residual
+#: | |d_i|^2 - l^2 | / (2 l) [m] and their iteration limit, those of
+#: :func:`pp3rss.kinematics.forward_kinematics` (here, beside the layout, so that the entry
+#: points read them without loading the kernels)
+FK_TOL = 1e-12
+FK_MAXITER = 50
 
 _CACHE: dict = {}
 

@@ -23,7 +23,8 @@ from math import atan2, isfinite, sqrt
 
 import numpy as np
 
-from .layout import OFF, unpack
+from .layout import OFF
+from .record import unpack
 from .jit import NONFINITE, SINGULAR, UNREACHABLE, jit
 from .legs import assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel, rotation
 from .trig import SINCOS_MAX, sincos, sincos_any

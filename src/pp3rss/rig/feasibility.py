@@ -400,7 +400,7 @@ class CheckAccumulator:
             K = len(ev.names)
             first, worst = np.empty(K, np.int64), np.empty(K, np.int64)
             used, any_used = np.empty(K), np.empty(K, bool)
-            fast.reduce.column_extremes(*(np.ascontiguousarray(a) for a in (
+            fast.kernels.column_extremes(*(np.ascontiguousarray(a) for a in (
                 ev.margin, ev.value, ev.limit, m.closed)), self._need, self._ratio,
                 np.asarray(ev.scale, dtype=float), first, worst, used, any_used)
             cols = np.arange(K)
@@ -447,7 +447,7 @@ class CheckAccumulator:
         if fast is not None:
             first, worst = np.empty((6, 4), np.int64), np.empty((6, 4), np.int64)
             peak = np.empty((6, 4))
-            fast.reduce.series_extremes(*(np.ascontiguousarray(a) for a in (
+            fast.kernels.series_extremes(*(np.ascontiguousarray(a) for a in (
                 m.qd, m.qdd, m.Q, m.ok)), m.limits, first, worst, peak)
         else:
             first, worst, peak = self._series_numpy(m)

@@ -1,0 +1,284 @@
+"""The batch kernels compiled ahead of time (pp3rss.fast.aot) are the JIT kernels: the same
+results bitwise on random robots (anisotropic inertias, centre-of-mass offsets, random limit
+tables) and motions that hit every status; a call whose arguments are not of the declared
+types goes to the JIT kernel (the compiled code would misread them); the compiled kernels
+release the GIL; and a file command that uses only them does not import numba.
+
+The modules are built by ``make`` (``python -m pp3rss.fast``); where they are not, the fixture
+builds them (~30 s), so that these tests never skip on a machine with a C compiler.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot, fast
+from pp3rss.fast import aot
+from pp3rss.fast.admissibility_layout import columns, constants as adm_constants
+from pp3rss.fast.layout import constants
+from pp3rss.rig import example_robot
+from pp3rss.testing import random_limits, random_params, random_states, smooth_motion
+
+numba = pytest.importorskip("numba")
+
+SEEDS = (0, 3, 6)
+
+
+@pytest.fixture(scope="module")
+def built():
+    """The compiled kernel of each name of aot.EXPORTS (a Guarded), built if missing."""
+    if not aot.enabled():
+        pytest.fail("PP3RSS_AOT=0 in the environment: these tests check the compiled kernels")
+    aot.build()
+    aot._loaded.clear()
+    out = {name: aot.kernel(name) for name in aot.EXPORTS}
+    for name, k in out.items():
+        assert isinstance(k, aot.Guarded), f"{name} is not compiled ahead of time"
+    return out
+
+
+def _task_args(p, pose, pd, pdd, margins=True, check=True):
+    n = pose.shape[0]
+    out = [np.empty((n, 6)), np.empty(n, np.int8), np.empty((n, 6)), np.empty((n, 6)),
+           np.empty((n, 6)), np.empty((n, 5)), np.empty((n if margins else 0, 4))]
+    return [constants(p), pose, pd, pdd, 1e-3, check] + out
+
+
+def _motion_with_every_status(p, seed):
+    """States about home plus an unreachable, a non-finite and a near-singular sample."""
+    pose, pd, pdd = random_states(p, 300, seed)
+    pose, pd, pdd = pose.copy(), pd.copy(), pdd.copy()
+    pose[7, 2] += 5.0                     # unreachable
+    pd[11, 4] = np.nan                    # not finite
+    pose[13, 4] = np.pi / 2 - 1e-9        # cos(pitch) ~ 0: an Euler-angle singularity
+    return pose, pd, pdd
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_batch_full_is_the_jit_kernel_bitwise(built, seed):
+    """Every output (Q, status, q, q-dot, q-ddot, the measures and the margins), with and
+    without the singularity check and the margins, is bitwise the JIT kernel's."""
+    p = random_params(seed)
+    pose, pd, pdd = _motion_with_every_status(p, seed)
+    jit = aot.jit_kernel("batch_full")
+    for margins in (True, False):
+        for check in (True, False):
+            a = _task_args(p, pose, pd, pdd, margins, check)
+            b = _task_args(p, pose, pd, pdd, margins, check)
+            na, nb = built["batch_full"](*a), jit(*b)
+            assert na == nb and na >= 3 - (not check)
+            for x, y in zip(a[6:], b[6:]):
+                np.testing.assert_array_equal(x, y)     # NaN where NaN: bitwise here
+            st = a[7]
+            assert st[7] and st[11] and (st[13] or not check) and (st == 0).sum() > 250
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_admissibility_is_the_jit_kernel_bitwise(built, seed):
+    """The admissibility predicate with random limit tables, on poses about home, beyond the
+    strokes and the reach, with and without given joint coordinates."""
+    p = random_limits(random_params(seed), seed, given=0.8)
+    rng = np.random.default_rng(seed)
+    pose = p.home + rng.uniform(-1, 1, (500, 6)) * np.array([0.3, 0.3, 0.2, 0.6, 0.6, np.pi])
+    q = np.ascontiguousarray(fast.joint_motion(p, *random_states(p, 500, seed), check=False)[0])
+    cols = columns(p)
+    K = cols.size
+    jit = aot.jit_kernel("admissibility")
+
+    def args(X, Y, has_q):
+        n = X.shape[0]
+        return [adm_constants(p), cols, 1e-3, X, Y, has_q, np.empty((n, K)), np.empty((n, K)),
+                np.empty((n, K)), np.empty((n, 3), np.bool_), np.empty((n, 6)),
+                np.empty((n, 3)), np.empty(n), np.empty(n)]
+    for X, Y, has_q in ((pose, pose, False), (random_states(p, 500, seed)[0], q, True)):
+        X = np.ascontiguousarray(X)
+        a, b = args(X, Y, has_q), args(X, Y, has_q)
+        built["admissibility"](*a)
+        jit(*b)
+        for x, y in zip(a[6:], b[6:]):
+            np.testing.assert_array_equal(x, y)
+        assert not a[9].all() or has_q        # some leg cannot close among the far poses
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_check_reductions_are_the_jit_kernels_bitwise(built, seed):
+    """column_extremes and series_extremes on data with ties, NaN, inf and undefined
+    samples."""
+    rng = np.random.default_rng(seed)
+    n, k = 301, 11
+    margin = np.round(rng.normal(0.3, 0.3, (n, k)), 2)
+    value = rng.uniform(0.0, 2.0, (n, k))
+    value[5, 1] = 0.0
+    limit = rng.uniform(0.5, 1.0, (n, k))
+    limit[7, 2], value[7, 2] = 0.0, 0.0
+    closed = rng.random(n) > 0.3
+    need, ratio = rng.random(k) > 0.5, rng.random(k) > 0.5
+    scale = rng.uniform(0.5, 2, k)
+    jit = aot.jit_kernel("column_extremes")
+
+    def outs():
+        return [np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k), np.empty(k, bool)]
+    a, b = outs(), outs()
+    built["column_extremes"](margin, value, limit, closed, need, ratio, scale, *a)
+    jit(margin, value, limit, closed, need, ratio, scale, *b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    ok = rng.random(n) > 0.2
+    qd, qdd, Q = (np.where(ok[:, None], rng.normal(0, s, (n, 6)), np.nan) for s in (1, 5, 50))
+    lims = np.where(rng.random((6, 4)) > 0.3, rng.uniform(0.5, 60, (6, 4)), np.nan)
+    jit = aot.jit_kernel("series_extremes")
+
+    def outs2():
+        return [np.empty((6, 4), np.int64), np.empty((6, 4), np.int64), np.empty((6, 4))]
+    a, b = outs2(), outs2()
+    built["series_extremes"](qd, qdd, Q, ok, lims, *a)
+    jit(qd, qdd, Q, ok, lims, *b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_arguments_of_other_types_go_to_the_jit_kernel(built, monkeypatch):
+    """The guard sends a Fortran-ordered, strided, float32, wrongly shaped or int-for-bool
+    argument to the JIT kernel, which gives the right answer, and the declared types to the
+    compiled one (a spy on each)."""
+    p = Robot.paper().params
+    t = np.linspace(0, 1, 64)
+    pose, pd, pdd = smooth_motion(p, t, seed=2)
+    g = built["batch_full"]
+    ref = _task_args(p, pose, pd, pdd)
+    assert g.matches(ref) and g(*ref) == 0
+    calls = []
+    monkeypatch.setattr(g, "fast", lambda *a: calls.append("aot") or 0)
+    jit = aot.jit_kernel("batch_full")
+    monkeypatch.setattr(g, "_jit", lambda *a: calls.append("jit") or jit(*a))
+    bad = {"Fortran": (1, np.asfortranarray(pose)), "strided": (1, np.repeat(pose, 2, 0)[::2]),
+           "float32 output": (6, np.empty((64, 6), np.float32)),
+           "1-D constants as 2-D": (0, constants(p)[None]), "int for bool": (5, 1),
+           "bool for float": (4, True), "a list": (1, pose.tolist())}
+    for what, (i, value) in bad.items():
+        args = _task_args(p, pose, pd, pdd)
+        args[i] = value
+        assert not g.matches(args), what
+        calls.clear()
+        if what != "float32 output":     # (numba writes float64 into a float32 array: no)
+            try:
+                g(*args)
+            except Exception:            # noqa: BLE001 - numba's own error for a list etc.
+                pass
+            assert calls == ["jit"], what
+    args = _task_args(p, pose, pd, pdd)
+    calls.clear()
+    g(*args)
+    assert calls == ["aot"]
+    # the Fortran-ordered pose through the JIT kernel: the reference's numbers
+    args = _task_args(p, np.asfortranarray(pose), pd, pdd)
+    monkeypatch.undo()
+    g(*args)
+    np.testing.assert_array_equal(args[6], ref[6])
+
+
+def test_compiled_kernels_release_the_gil(built):
+    """While a compiled kernel runs (~0.1-0.5 s) in a thread, Python code runs in another:
+    with the GIL held it could not run at all until the call returned."""
+    p = Robot.paper().params
+    n = 200_000
+    pose, pd, pdd = smooth_motion(p, np.linspace(0, 100, n), seed=1)
+    args = _task_args(p, pose, pd, pdd)
+    done, count = threading.Event(), [0]
+    started = threading.Event()
+
+    def run():
+        started.set()
+        built["batch_full"](*args)
+        done.set()
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    try:
+        th = threading.Thread(target=run)
+        th.start()
+        started.wait()
+        k = 0
+        while not done.is_set():
+            k += 1
+        th.join()
+    finally:
+        sys.setswitchinterval(old)
+    count[0] = k
+    assert count[0] > 100_000, count       # ~3,000 if the call held the GIL (mutation-checked)
+
+
+def test_load_is_none_where_not_built_or_disabled(built, monkeypatch):
+    """Another key (sources, CPU, Python or numpy changed) or PP3RSS_AOT=0: no compiled module,
+    the JIT kernel."""
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "_KEY", "0" * 20)
+    assert aot.load("batch_full") is None and not aot.built()
+    assert aot.kernel("batch_full") is aot.jit_kernel("batch_full")
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setattr(aot, "_KEY", None)
+    monkeypatch.setenv("PP3RSS_AOT", "0")
+    assert aot.load("batch_full") is None
+    monkeypatch.delenv("PP3RSS_AOT")
+    monkeypatch.setattr(aot, "_loaded", {})
+    assert aot.load("batch_full") is not None
+    # the key changes with the sources
+    k = aot.key()
+    monkeypatch.setattr(aot, "package_stamp", lambda folder=None: "another")
+    assert aot.key() != k
+
+
+_NO_NUMBA = r"""
+import json, sys
+from pp3rss.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "numba": "numba" in sys.modules}))
+"""
+
+
+@pytest.mark.parametrize("command", ["sizing", "check", "dynamics"])
+def test_file_commands_do_not_import_numba(built, command, tmp_path):
+    """sizing, check and dynamics of a motion file run on the compiled kernels only: numba is
+    never imported (its import and the loading of the JIT kernels were ~0.3 s of their
+    start-up), and their output is the JIT kernels' (PP3RSS_AOT=0), bitwise."""
+    from pp3rss.io import write_motion
+    from pp3rss.trajectory import Motion
+    robot = example_robot()
+    t = np.arange(3000) / 1000.0
+    m = Motion(t, *smooth_motion(robot.params, t, seed=3))
+    src = tmp_path / "m.csv"
+    write_motion(src, m)
+    import pp3rss
+    from pp3rss.rig import EXAMPLE_RIG
+    rig = os.path.join(os.path.dirname(pp3rss.__file__), EXAMPLE_RIG)
+    outs = {}
+    for mode in ("1", "0"):
+        out = tmp_path / f"out{mode}.json"
+        args = {"sizing": ["sizing", str(src), "--robot", rig, "--json", str(out)],
+                "check": ["check", str(src), "--robot", rig, "--json", str(out)],
+                "dynamics": ["dynamics", str(src), "--robot", rig, "--out",
+                             str(tmp_path / f"a{mode}.csv")]}[command]
+        env = dict(os.environ, PP3RSS_AOT=mode)
+        r = subprocess.run([sys.executable, "-c", _NO_NUMBA] + args, env=env,
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        res = json.loads(r.stdout.strip().splitlines()[-1])
+        assert res["code"] in (0, 3)
+        assert res["numba"] == (mode == "0"), (mode, res)
+        outs[mode] = (out.read_text() if command != "dynamics"
+                      else (tmp_path / f"a{mode}.csv").read_text())
+    assert outs["1"] == outs["0"]
+
+
+def test_importing_the_package_and_building_entry_point_inputs_does_not_import_numba():
+    """import pp3rss.fast, the constants vectors and the column list: plain Python."""
+    code = ("import sys; import pp3rss.fast as f; from pp3rss.rig import example_robot; "
+            "p = example_robot().params; f.constants(p); "
+            "from pp3rss.fast import admissibility_layout as a; a.constants(p); a.columns(p); "
+            "f.FK_TOL; assert 'numba' not in sys.modules, 'numba imported'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
