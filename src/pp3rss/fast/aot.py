@@ -31,6 +31,7 @@ import os
 import pathlib
 import platform
 import sys
+import threading
 
 import numpy as np
 
@@ -98,7 +99,8 @@ def key():
 
 def cache_dir() -> pathlib.Path:
     """Where the compiled modules are: ``$PP3RSS_CACHE_DIR``, else ``$XDG_CACHE_HOME/pp3rss``,
-    else ``~/.cache/pp3rss``."""
+    else ``~/.cache/pp3rss`` (about 3 MB per version of the sources; older ones are left
+    there, as numba leaves its cache: delete the folder to reclaim them)."""
     env = os.environ.get("PP3RSS_CACHE_DIR")
     if env:
         return pathlib.Path(env)
@@ -117,6 +119,7 @@ def module_path(name, k=None) -> pathlib.Path:
 
 _KEY = None             # key(), computed once per process
 _loaded: dict = {}      # kernel name -> its compiled module, or None where there is none
+_LOCK = threading.Lock()    # (the pieces' worker threads may look a kernel up at once)
 
 
 def enabled() -> bool:
@@ -127,23 +130,27 @@ def enabled() -> bool:
 def load(name):
     """The compiled module of kernel ``name`` for these sources and this machine, or None (not
     built, disabled by ``PP3RSS_AOT=0``, or it does not import); looked up once per process."""
+    with _LOCK:
+        if name not in _loaded:
+            _loaded[name] = _import(name) if enabled() else None
+        return _loaded[name]
+
+
+def _import(name):
+    """The compiled module of kernel ``name`` imported from its file, or None."""
     global _KEY
-    if name not in _loaded:
-        _loaded[name] = None
-        if enabled():
-            if _KEY is None:
-                _KEY = key()
-            path = module_path(name, _KEY)
-            if path.is_file():
-                try:
-                    spec = importlib.util.spec_from_file_location(path.name.split(".")[0],
-                                                                  path)
-                    mod = importlib.util.module_from_spec(spec)
-                    spec.loader.exec_module(mod)
-                    _loaded[name] = mod
-                except (ImportError, OSError):     # another numpy's ABI, a broken file
-                    pass
-    return _loaded[name]
+    try:
+        if _KEY is None:
+            _KEY = key()
+        path = module_path(name, _KEY)
+        if not path.is_file():
+            return None
+        spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    except (ImportError, OSError, RuntimeError):    # another numpy's ABI, a broken file, no
+        return None                                  # home directory (Path.home)
 
 
 def built() -> bool:
