@@ -9,7 +9,7 @@ of a 288,573-sample motion that is a third of the run.  numba's ahead-of-time co
 with the same options (:data:`pp3rss.fast.jit._OPTIONS`: IEEE semantics, numpy's error model,
 the GIL released during the call) for this machine's CPU, each kernel into
 ``pp3rss_<name>_<key>`` in :func:`cache_dir`; importing one takes under a millisecond.  ``<key>`` hashes the sources of
-:mod:`pp3rss.fast` (:func:`package_stamp`), the CPU, the Python and the numpy it was built
+:mod:`pp3rss.fast` (:func:`package_stamp`), the CPU, the Python, numpy and numba it was built
 for, so that any change makes the module not found instead of stale.  Where one is not built
 (or ``PP3RSS_AOT=0``), :func:`kernel` gives the JIT kernel: the same machine code from the same
 LLVM IR, the same results bitwise (tests/test_aot.py).
@@ -87,12 +87,26 @@ def _cpu():
     return "", ""
 
 
+def _numba_version():
+    """numba's version file (its text), read without importing numba ("" if not found): the
+    compiled code is numba's, so that another numba, whose JIT kernels could differ, is another
+    key."""
+    try:
+        spec = importlib.util.find_spec("numba")
+        if spec is None or spec.origin is None:
+            return ""
+        return (pathlib.Path(spec.origin).parent / "_version.py").read_text(errors="replace")
+    except (ImportError, ValueError, OSError):
+        return ""
+
+
 def key():
-    """The hex key of the compiled module for these sources, this CPU, Python and numpy."""
+    """The hex key of the compiled modules for these sources, this CPU, Python, numpy and
+    numba."""
     target, cpu = _cpu()
     h = hashlib.sha256()
     for part in (package_stamp(), target, cpu, platform.machine(), sys.implementation.cache_tag,
-                 np.__version__, repr(sorted(EXPORTS.items()))):
+                 np.__version__, _numba_version(), repr(sorted(EXPORTS.items()))):
         h.update(part.encode() + b"\0")
     return h.hexdigest()[:20]
 
