@@ -473,23 +473,39 @@ class DataTable:
                                                 quoted_strings_can_be_null=False))
         fh = self._fh
         fh.seek(self.data_offset)
-        carry = [b""]
+        # the bytes after the last line end of the previous range, and one buffer that every
+        # range is read into (fresh 8 MiB objects cost two copies and their page faults per
+        # range, ~80 ms of CPU for a 110 MB file)
+        state = {"carry": b"", "buf": bytearray(RANGE_BYTES + (64 << 10))}
+
+        def next_range():
+            """A memoryview of the next range of whole lines (the last line of the data
+            without its line end), or None at the end."""
+            carry = state["carry"]
+            while True:
+                k = len(carry)
+                if len(state["buf"]) < k + RANGE_BYTES:       # a line longer than a range
+                    state["buf"] = bytearray(2 * (k + RANGE_BYTES))
+                buf = state["buf"]
+                view = memoryview(buf)
+                view[:k] = carry
+                n = fh.readinto(view[k:k + RANGE_BYTES])
+                end = k + n
+                if not n:                     # the end: the rest (no line end after it)
+                    state["carry"] = b""
+                    return view[:k] if k else None
+                cut = buf.rfind(b"\n", 0, end) + 1
+                if cut:
+                    state["carry"] = bytes(view[cut:end])
+                    return view[:cut]
+                carry = bytes(view[:end])     # no line end yet: read on
 
         def parse_next():
             """The next range's columns (None at the end); runs on the reading thread only,
-            so that the ranges are read in order."""
-            block = carry[0]
-            while True:
-                more = fh.read(RANGE_BYTES)
-                if not more:                  # the end: the rest (no line end after it)
-                    carry[0] = b""
-                    break
-                block += more
-                cut = block.rfind(b"\n") + 1
-                if cut:                       # (else a line longer than a range: read on)
-                    block, carry[0] = block[:cut], block[cut:]
-                    break
-            if not block:
+            so that the ranges are read in order (and the buffer is free again: pyarrow's
+            columns do not refer to it)."""
+            block = next_range()
+            if block is None:
                 return None
             try:
                 table = pcsv.read_csv(pa.py_buffer(block), **options)
