@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import subprocess
 import sys
 import threading
@@ -144,9 +145,9 @@ def test_check_reductions_are_the_jit_kernels_bitwise(built, seed):
 
 
 def test_arguments_of_other_types_go_to_the_jit_kernel(built, monkeypatch):
-    """The guard sends a Fortran-ordered, strided, float32, wrongly shaped or int-for-bool
-    argument to the JIT kernel, which gives the right answer, and the declared types to the
-    compiled one (a spy on each)."""
+    """The guard sends a Fortran-ordered, strided, float32, wrongly dimensioned, read-only
+    output or int-for-bool argument to the JIT kernel, which gives the right answer (or its
+    own error), and the declared types to the compiled one (a spy on each)."""
     p = Robot.paper().params
     t = np.linspace(0, 1, 64)
     pose, pd, pdd = smooth_motion(p, t, seed=2)
@@ -160,13 +161,15 @@ def test_arguments_of_other_types_go_to_the_jit_kernel(built, monkeypatch):
     bad = {"Fortran": (1, np.asfortranarray(pose)), "strided": (1, np.repeat(pose, 2, 0)[::2]),
            "float32 output": (6, np.empty((64, 6), np.float32)),
            "1-D constants as 2-D": (0, constants(p)[None]), "int for bool": (5, 1),
-           "bool for float": (4, True), "a list": (1, pose.tolist())}
+           "bool for float": (4, True), "a list": (1, pose.tolist()),
+           "read-only output": (8, np.broadcast_to(np.zeros(6), (64, 6)).copy())}
+    bad["read-only output"][1].setflags(write=False)
     for what, (i, value) in bad.items():
         args = _task_args(p, pose, pd, pdd)
         args[i] = value
         assert not g.matches(args), what
         calls.clear()
-        if what != "float32 output":     # (numba writes float64 into a float32 array: no)
+        if what not in ("float32 output", "read-only output"):   # (numba refuses both)
             try:
                 g(*args)
             except Exception:            # noqa: BLE001 - numba's own error for a list etc.
@@ -227,10 +230,47 @@ def test_load_is_none_where_not_built_or_disabled(built, monkeypatch):
     monkeypatch.delenv("PP3RSS_AOT")
     monkeypatch.setattr(aot, "_loaded", {})
     assert aot.load("batch_full") is not None
-    # the key changes with the sources
+    # a numba setting that changes its kernels (bounds checks, pure Python, ...): JIT only
+    monkeypatch.setattr(aot, "_loaded", {})
+    monkeypatch.setenv("NUMBA_BOUNDSCHECK", "1")
+    assert aot.load("batch_full") is None
+    monkeypatch.delenv("NUMBA_BOUNDSCHECK")
+    # the key changes with the sources and with numba
+    k = aot.key()
+    monkeypatch.setattr(aot, "_numba_version", lambda: "0.0.0")
+    assert aot.key() != k
+    monkeypatch.undo()
     k = aot.key()
     monkeypatch.setattr(aot, "package_stamp", lambda folder=None: "another")
     assert aot.key() != k
+
+
+def test_a_damaged_module_is_not_loaded(built, tmp_path, monkeypatch):
+    """A truncated or altered module file (an interrupted copy, a full disk) would crash the
+    process that imports it: its sha256 is checked first, and it counts as not built (a build
+    replaces it)."""
+    import shutil
+    src = aot.module_path("column_extremes")
+    monkeypatch.setenv("PP3RSS_CACHE_DIR", str(tmp_path))
+    dst = aot.module_path("column_extremes")
+    shutil.copy(src, dst)
+    shutil.copy(f"{src}.sha256", f"{dst}.sha256")
+    monkeypatch.setattr(aot, "_loaded", {})
+    assert aot._intact(dst)
+    with open(dst, "r+b") as f:
+        f.truncate(4000)
+    assert not aot._intact(dst)
+    assert aot.load("column_extremes") is None           # (importing it: SIGBUS)
+    shutil.copy(src, dst)
+    pathlib.Path(f"{dst}.sha256").unlink()
+    assert not aot._intact(dst)                           # no digest: an unfinished build
+
+
+def test_guarded_kernels_pickle_by_name(built):
+    """A compiled kernel pickles as its name (a worker process looks it up again)."""
+    import pickle
+    g = pickle.loads(pickle.dumps(built["series_extremes"]))
+    assert isinstance(g, aot.Guarded) and g.name == "series_extremes"
 
 
 _NO_NUMBA = r"""
@@ -241,9 +281,9 @@ print(json.dumps({"code": code, "numba": "numba" in sys.modules}))
 """
 
 
-@pytest.mark.parametrize("command", ["sizing", "check", "dynamics"])
+@pytest.mark.parametrize("command", ["sizing", "check", "dynamics", "ik"])
 def test_file_commands_do_not_import_numba(built, command, tmp_path):
-    """sizing, check and dynamics of a motion file run on the compiled kernels only: numba is
+    """sizing, check, dynamics and ik of a motion file run on the compiled kernels only: numba is
     never imported (its import and the loading of the JIT kernels were ~0.3 s of their
     start-up), and their output is the JIT kernels' (PP3RSS_AOT=0), bitwise."""
     from pp3rss.io import write_motion
@@ -262,7 +302,9 @@ def test_file_commands_do_not_import_numba(built, command, tmp_path):
         args = {"sizing": ["sizing", str(src), "--robot", rig, "--json", str(out)],
                 "check": ["check", str(src), "--robot", rig, "--json", str(out)],
                 "dynamics": ["dynamics", str(src), "--robot", rig, "--out",
-                             str(tmp_path / f"a{mode}.csv")]}[command]
+                             str(tmp_path / f"a{mode}.csv")],
+                "ik": ["ik", str(src), "--robot", rig, "--out",
+                       str(tmp_path / f"a{mode}.csv")]}[command]
         env = dict(os.environ, PP3RSS_AOT=mode)
         r = subprocess.run([sys.executable, "-c", _NO_NUMBA] + args, env=env,
                            capture_output=True, text=True, timeout=300)
@@ -270,7 +312,7 @@ def test_file_commands_do_not_import_numba(built, command, tmp_path):
         res = json.loads(r.stdout.strip().splitlines()[-1])
         assert res["code"] in (0, 3)
         assert res["numba"] == (mode == "0"), (mode, res)
-        outs[mode] = (out.read_text() if command != "dynamics"
+        outs[mode] = (out.read_text() if command in ("sizing", "check")
                       else (tmp_path / f"a{mode}.csv").read_text())
     assert outs["1"] == outs["0"]
 

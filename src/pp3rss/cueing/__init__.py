@@ -39,12 +39,18 @@ __all__ = ["cue", "CueResult", "format_table", "Workspace", "VehicleMotion", "re
            "write_vehicle", "test_drive", "CueConfigError", "CueingInfeasibleError"]
 
 
+_MODULES = frozenset({"channels", "config", "limits", "lti", "optimal", "perception",
+                      "pipeline", "plots", "telemetry", "vehicle", "washout", "workspace"})
+
+
 def __getattr__(name):
+    import importlib
     if name in _NAMES:
-        import importlib
         return getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)
+    if name in _MODULES:                # pp3rss.cueing.pipeline as an attribute, as before
+        return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | _MODULES)

@@ -69,7 +69,7 @@ def available() -> bool:
     if aot.load("batch_full") is not None:
         import importlib.util
         try:
-            return importlib.util.find_spec("numba") is not None
+            return all(importlib.util.find_spec(m) is not None for m in ("numba", "llvmlite"))
         except ValueError:            # pragma: no cover - a numba module without a spec
             return False
     from .jit import available as jit_available
@@ -83,3 +83,7 @@ def __getattr__(name):
     if name in _LAZY:
         return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_LAZY) | _MODULES)

@@ -39,20 +39,21 @@ _HERE = pathlib.Path(__file__).resolve().parent
 
 #: the kernels compiled ahead of time: name (in :data:`pp3rss.fast.api.kernels`) -> (module of
 #: :mod:`pp3rss.fast`, function, return type, argument types in numba's notation: ``f8[:,::1]``
-#: a C-contiguous 2-D float64 array, ``b1`` a bool)
+#: a C-contiguous 2-D float64 array, ``b1`` a bool; the index of the first output argument:
+#: it and the arguments after it are written)
 EXPORTS = {
     "batch_full": ("task", "batch_full", "i8", (
         "f8[::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8", "b1", "f8[:,::1]", "i1[::1]",
-        "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]")),
+        "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]"), 6),
     "admissibility": ("admissibility", "evaluate", "none", (
         "f8[::1]", "i8[::1]", "f8", "f8[:,::1]", "f8[:,::1]", "b1", "f8[:,::1]", "f8[:,::1]",
-        "f8[:,::1]", "b1[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[::1]", "f8[::1]")),
+        "f8[:,::1]", "b1[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[::1]", "f8[::1]"), 6),
     "column_extremes": ("reduce", "column_extremes", "none", (
         "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "b1[::1]", "b1[::1]", "b1[::1]", "f8[::1]",
-        "i8[::1]", "i8[::1]", "f8[::1]", "b1[::1]")),
+        "i8[::1]", "i8[::1]", "f8[::1]", "b1[::1]"), 7),
     "series_extremes": ("reduce", "series_extremes", "none", (
         "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "b1[::1]", "f8[:,::1]", "i8[:,::1]",
-        "i8[:,::1]", "f8[:,::1]")),
+        "i8[:,::1]", "f8[:,::1]"), 5),
 }
 
 _DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "i1": np.dtype(np.int8),
@@ -108,13 +109,16 @@ def key():
     for part in (package_stamp(), target, cpu, platform.machine(), sys.implementation.cache_tag,
                  np.__version__, _numba_version(), repr(sorted(EXPORTS.items()))):
         h.update(part.encode() + b"\0")
-    return h.hexdigest()[:20]
+    return h.hexdigest()[:len(_KEY_CHARS)]
+
+
+_KEY_CHARS = "0" * 20           # a key is 20 hex digits
 
 
 def cache_dir() -> pathlib.Path:
     """Where the compiled modules are: ``$PP3RSS_CACHE_DIR``, else ``$XDG_CACHE_HOME/pp3rss``,
-    else ``~/.cache/pp3rss`` (about 3 MB per version of the sources; older ones are left
-    there, as numba leaves its cache: delete the folder to reclaim them)."""
+    else ``~/.cache/pp3rss`` (about 3 MB per version of the sources; the build keeps the
+    current and the :data:`KEEP` newest other versions)."""
     env = os.environ.get("PP3RSS_CACHE_DIR")
     if env:
         return pathlib.Path(env)
@@ -136,9 +140,18 @@ _loaded: dict = {}      # kernel name -> its compiled module, or None where ther
 _LOCK = threading.Lock()    # (the pieces' worker threads may look a kernel up at once)
 
 
+#: numba settings that change what its JIT kernels do (a debugging session's bounds checks,
+#: pure Python, another optimisation level or CPU): where one is set, the compiled modules,
+#: built without them, are not used
+_NUMBA_SETTINGS = ("NUMBA_DISABLE_JIT", "NUMBA_BOUNDSCHECK", "NUMBA_OPT", "NUMBA_CPU_NAME",
+                   "NUMBA_CPU_FEATURES")
+
+
 def enabled() -> bool:
-    """False where ``PP3RSS_AOT=0`` (the JIT kernels only)."""
-    return os.environ.get("PP3RSS_AOT", "1") != "0"
+    """False where ``PP3RSS_AOT=0`` or one of numba's code-generation settings
+    (:data:`_NUMBA_SETTINGS`) is set: the JIT kernels only."""
+    return os.environ.get("PP3RSS_AOT", "1") != "0" and not any(
+        os.environ.get(v) for v in _NUMBA_SETTINGS)
 
 
 def load(name):
@@ -157,7 +170,7 @@ def _import(name):
         if _KEY is None:
             _KEY = key()
         path = module_path(name, _KEY)
-        if not path.is_file():
+        if not _intact(path):
             return None
         spec = importlib.util.spec_from_file_location(path.name.split(".")[0], path)
         mod = importlib.util.module_from_spec(spec)
@@ -167,22 +180,42 @@ def _import(name):
         return None                                  # home directory (Path.home)
 
 
+def _digest(path):
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+
+
+def _intact(path) -> bool:
+    """True if the module file exists and has the sha256 its build wrote beside it (a truncated
+    or damaged file would crash the process that imports it)."""
+    try:
+        want = pathlib.Path(f"{path}.sha256").read_text().strip()
+        return path.is_file() and _digest(path) == want
+    except OSError:
+        return False
+
+
 def built() -> bool:
     """True if every kernel of :data:`EXPORTS` has its compiled module (and ``PP3RSS_AOT`` is
     not 0)."""
     return all(load(name) is not None for name in EXPORTS)
 
 
-def _spec(token):
-    """(dtype, ndim) of one argument type of :data:`EXPORTS` (ndim 0: a scalar)."""
-    base, _, dims = token.partition("[")
-    return _DTYPES[base], (dims.count(",") + 1 if dims else 0)
+def _spec(name):
+    """[(dtype, ndim, written)] of the arguments of kernel ``name`` of :data:`EXPORTS` (ndim 0:
+    a scalar; written: an output, which must be writable)."""
+    out = []
+    for i, token in enumerate(EXPORTS[name][3]):
+        base, _, dims = token.partition("[")
+        out.append((_DTYPES[base], dims.count(",") + 1 if dims else 0, i >= EXPORTS[name][4]))
+    return out
 
 
 class Guarded:
     """A compiled kernel ``fast`` that runs only on arguments of its declared types (every array
-    of the declared dtype and number of dimensions, C-contiguous; floats for ``f8``, bools for
-    ``b1``), ``fallback()`` (the JIT kernel, loaded on first use) on any other."""
+    of the declared dtype and number of dimensions, C-contiguous, the outputs writable; floats
+    for ``f8``, bools for ``b1``), ``fallback()`` (the JIT kernel, loaded on first use) on any
+    other.  Shapes are the caller's to get right, as for the JIT kernel (neither checks
+    bounds)."""
 
     __slots__ = ("fast", "spec", "fallback", "name", "_jit")
 
@@ -193,10 +226,10 @@ class Guarded:
         """True if ``args`` have the declared types."""
         if len(args) != len(self.spec):
             return False
-        for a, (dt, nd) in zip(args, self.spec):
+        for a, (dt, nd, written) in zip(args, self.spec):
             if nd:
                 if not (type(a) is np.ndarray and a.ndim == nd and a.dtype == dt
-                        and a.flags.c_contiguous):
+                        and a.flags.c_contiguous and (a.flags.writeable or not written)):
                     return False
             elif dt.kind == "b":
                 if not isinstance(a, (bool, np.bool_)):
@@ -216,6 +249,9 @@ class Guarded:
     def __repr__(self):
         return f"<ahead-of-time kernel {self.name}>"
 
+    def __reduce__(self):               # pickled by name: the receiving process looks it up
+        return kernel, (self.name,)
+
 
 def jit_kernel(name):
     """The JIT kernel of :data:`EXPORTS` ``name`` (imports its module, and numba)."""
@@ -229,8 +265,7 @@ def kernel(name):
     module (:func:`load`) is built, else the JIT kernel."""
     mod = load(name)
     if mod is not None and hasattr(mod, name):
-        return Guarded(name, getattr(mod, name), [_spec(t) for t in EXPORTS[name][3]],
-                       lambda: jit_kernel(name))
+        return Guarded(name, getattr(mod, name), _spec(name), lambda: jit_kernel(name))
     return jit_kernel(name)
 
 
@@ -240,7 +275,7 @@ def build(force=False, verbose=False, names=None) -> list:
     compiled.  Needs numba and a C compiler; raises what numba.pycc raises."""
     k = key()
     todo = [name for name in (EXPORTS if names is None else names)
-            if force or not module_path(name, k).is_file()]
+            if force or not _intact(module_path(name, k))]
     if not todo:
         return []
     import importlib
@@ -269,7 +304,7 @@ def build(force=False, verbose=False, names=None) -> list:
     done = []
     for name in todo:
         path = module_path(name, k)
-        module, function, ret, args = EXPORTS[name]
+        module, function, ret, args, _ = EXPORTS[name]
         f = getattr(importlib.import_module(f"pp3rss.fast.{module}"), function).py_func
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
@@ -285,9 +320,33 @@ def build(force=False, verbose=False, names=None) -> list:
                     cc.compile()
             finally:
                 pycc_compiler.Flags = base_flags
-            os.replace(pathlib.Path(tmp) / path.name, path)   # atomic: never half-written
+            built_file = pathlib.Path(tmp) / path.name
+            digest = tmp + "/digest"
+            pathlib.Path(digest).write_text(_digest(built_file) + "\n")
+            os.replace(built_file, path)          # atomic: never half-written, and the digest
+            os.replace(digest, f"{path}.sha256")  # last: a module without one is not used
         done.append(path)
+        _prune(name, path)
     return done
+
+
+#: compiled versions of a kernel kept besides the current one (other sources, other numbas)
+KEEP = 3
+
+
+def _prune(name, current):
+    """Remove the compiled modules of kernel ``name`` but ``current`` and the :data:`KEEP`
+    newest others (every edit of pp3rss.fast's sources is a new key)."""
+    suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+    others = [f for f in current.parent.glob(f"pp3rss_{name}_{'?' * len(_KEY_CHARS)}{suffix}")
+              if f != current]
+    others.sort(key=lambda f: f.stat().st_mtime, reverse=True)
+    for f in others[KEEP:]:
+        for g in (f, pathlib.Path(f"{f}.sha256")):
+            try:
+                g.unlink()
+            except OSError:
+                pass
 
 
 def main(argv=None) -> int:

@@ -36,7 +36,16 @@ class _Kernels:
         if name in aot.EXPORTS:
             f = aot.kernel(name)
         elif name in self.JIT:
-            f = getattr(importlib.import_module(f"{__package__}.{self.JIT[name]}"), name)
+            module = importlib.import_module(f"{__package__}.{self.JIT[name]}")
+            if importlib.import_module(f"{__package__}.jit").numba is None \
+                    and aot.load("batch_full") is not None:
+                # available() found numba without importing it (the compiled modules serve the
+                # batch kernels), but it does not import: say so rather than run this kernel
+                # as plain Python, hundreds of times slower
+                from ..errors import MissingExtraError
+                raise MissingExtraError(f"the kernel {name} needs numba, which does not import "
+                                        "(reinstall numba, or use backend='numpy')")
+            f = getattr(module, name)
         else:
             raise AttributeError(f"no kernel {name!r}")
         setattr(self, name, f)          # the next lookups are plain attribute reads
