@@ -185,7 +185,11 @@ _DEEP = {"nan": lambda r: r.replace(r.split(",")[2], "nan", 1),
          "comment line": lambda r: "# a note\n" + r,
          "blank line": lambda r: "\n" + r,
          "time back": lambda r: "0.5" + r[r.index(","):],
-         "short row": lambda r: r[:r.rindex(",")]}
+         "short row": lambda r: r[:r.rindex(",")],
+         "inf": lambda r: r.replace(r.split(",")[1], "-inf", 1),
+         # not a defect: finite values whose sum overflows (the fast path's finiteness test
+         # sums each column first)
+         "huge values": lambda r: r.replace(r.split(",")[1], "1.7e308", 1)}
 
 
 @pytest.mark.parametrize("range_bytes", [1, 37, 4096])
@@ -204,6 +208,8 @@ def test_fast_reader_in_byte_ranges_reads_and_refuses_as_the_exact_parser(
     rows = [",".join(repr(float(v)) for v in r) for r in a]
     if defect is not None:
         rows[300] = _DEEP[defect](rows[300])
+    if defect == "huge values":
+        rows[301] = _DEEP[defect](rows[301])
     f = tmp_path / "deep.csv"
     f.write_text("t,a,b\n" + "\n".join(rows) + "\n")
     skips = []                          # the rows the fast path had read when it fell back
@@ -216,7 +222,7 @@ def test_fast_reader_in_byte_ranges_reads_and_refuses_as_the_exact_parser(
 
     monkeypatch.setattr(pio.DataTable, "_exact_chunks", spy)
     fast, exact = _read_both(f, [["t", "a", "b"]])
-    if defect in (None, "blank line"):
+    if defect in (None, "blank line", "huge values"):
         assert skips == []              # read by pyarrow alone, range edges included
     elif range_bytes < 4096:
         assert skips and 0 < skips[0] <= 300     # pyarrow read up to the defect's range

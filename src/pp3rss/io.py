@@ -515,7 +515,18 @@ class DataTable:
                 col = table.column(len(self.names))
                 if table.num_rows and pc.max(pc.utf8_length(col)).as_py() != 0:
                     raise _Fallback
-            return {n: table.column(k).to_numpy() for k, n in enumerate(self.names)}
+            cols = {n: table.column(k).to_numpy() for k, n in enumerate(self.names)}
+            # every value finite: a finite sum has none of inf, -inf, NaN (one pass without a
+            # temporary; a sum that overflows is checked value by value)
+            with np.errstate(over="ignore", invalid="ignore"):
+                finite = all(np.isfinite(np.add.reduce(v)) or np.all(np.isfinite(v))
+                             for v in cols.values())
+            if not finite:
+                raise _Fallback
+            t = cols.get("t")
+            if t is not None and t.size > 1 and not np.all(t[1:] > t[:-1]):
+                raise _Fallback
+            return cols
 
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="pp3rss-csv") as pool:
             ahead = pool.submit(parse_next)
@@ -525,12 +536,9 @@ class DataTable:
                     if cols is None:
                         return
                     ahead = pool.submit(parse_next)
-                    if not all(np.all(np.isfinite(v)) for v in cols.values()):
-                        raise _Fallback
-                    if "t" in cols and cols["t"].size:
-                        t = cols["t"]
-                        if not np.all(np.diff(t) > 0) or (last_t is not None
-                                                         and not t[0] > last_t):
+                    if "t" in cols and cols["t"].size:      # (increasing within the range:
+                        t = cols["t"]                        # checked by parse_next)
+                        if last_t is not None and not t[0] > last_t:
                             raise _Fallback
                         last_t = float(t[-1])
                     if cols[self.names[0]].size:
