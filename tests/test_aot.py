@@ -144,6 +144,37 @@ def test_check_reductions_are_the_jit_kernels_bitwise(built, seed):
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+def test_forward_kinematics_and_task_rates_are_the_jit_kernels_bitwise(built, seed):
+    """fk_trajectory along a joint motion (with a sample that has no pose of the working mode,
+    where it stops) and task_rates_batch: the same poses, statuses, stop and rates bitwise."""
+    p = random_params(seed)
+    t = np.linspace(0, 2, 400)
+    pose, pd, pdd = smooth_motion(p, t, seed=seed)
+    q, qd, qdd, _ = fast.joint_motion(p, pose, pd, pdd)
+    q = np.ascontiguousarray(q)
+    q_bad = q.copy()
+    q_bad[300, 2] += 5.0                  # the piston far beyond reach: no pose there
+    cst = constants(p)
+    guess = np.ascontiguousarray(pose[0])
+    for qq in (q, q_bad):
+        out = [(np.empty((400, 6)), np.zeros(400, np.int64)) for _ in range(2)]
+        ka = built["fk_trajectory"](cst, qq, guess, 1e-12, *out[0])
+        kb = aot.jit_kernel("fk_trajectory")(cst, qq, guess, 1e-12, *out[1])
+        assert ka == kb and (ka == -1) == (qq is q)
+        np.testing.assert_array_equal(out[0][1], out[1][1])
+        stop = 400 if ka < 0 else ka
+        np.testing.assert_array_equal(out[0][0][:stop], out[1][0][:stop])
+    rates = [(np.empty((400, 6)), np.empty((400, 6))) for _ in range(2)]
+    args = (cst, np.ascontiguousarray(pose), q, np.ascontiguousarray(qd),
+            np.ascontiguousarray(qdd))
+    built["task_rates_batch"](*args, *rates[0])
+    aot.jit_kernel("task_rates_batch")(*args, *rates[1])
+    for x, y in zip(rates[0], rates[1]):
+        np.testing.assert_array_equal(x, y)
+    np.testing.assert_allclose(rates[0][0], pd, rtol=0, atol=1e-11)     # the motion's rates
+
+
 def test_arguments_of_other_types_go_to_the_jit_kernel(built, monkeypatch):
     """The guard sends a Fortran-ordered, strided, float32, wrongly dimensioned, read-only
     output or int-for-bool argument to the JIT kernel, which gives the right answer (or its
@@ -281,11 +312,11 @@ print(json.dumps({"code": code, "numba": "numba" in sys.modules}))
 """
 
 
-@pytest.mark.parametrize("command", ["sizing", "check", "dynamics", "ik"])
+@pytest.mark.parametrize("command", ["sizing", "check", "dynamics", "ik", "fk"])
 def test_file_commands_do_not_import_numba(built, command, tmp_path):
-    """sizing, check, dynamics and ik of a motion file run on the compiled kernels only: numba is
-    never imported (its import and the loading of the JIT kernels were ~0.3 s of their
-    start-up), and their output is the JIT kernels' (PP3RSS_AOT=0), bitwise."""
+    """sizing, check, dynamics, ik and fk (of ik's joint file) run on the compiled kernels
+    only: numba is never imported (its import and the loading of the JIT kernels were ~0.3 s
+    of their start-up), and their output is the JIT kernels' (PP3RSS_AOT=0), bitwise."""
     from pp3rss.io import write_motion
     from pp3rss.trajectory import Motion
     robot = example_robot()
@@ -296,6 +327,10 @@ def test_file_commands_do_not_import_numba(built, command, tmp_path):
     import pp3rss
     from pp3rss.rig import EXAMPLE_RIG
     rig = os.path.join(os.path.dirname(pp3rss.__file__), EXAMPLE_RIG)
+    joints = tmp_path / "j.csv"
+    if command == "fk":
+        from pp3rss.cli import main
+        assert main(["ik", str(src), "--robot", rig, "--out", str(joints)]) == 0
     outs = {}
     for mode in ("1", "0"):
         out = tmp_path / f"out{mode}.json"
@@ -304,6 +339,8 @@ def test_file_commands_do_not_import_numba(built, command, tmp_path):
                 "dynamics": ["dynamics", str(src), "--robot", rig, "--out",
                              str(tmp_path / f"a{mode}.csv")],
                 "ik": ["ik", str(src), "--robot", rig, "--out",
+                       str(tmp_path / f"a{mode}.csv")],
+                "fk": ["fk", str(joints), "--robot", rig, "--out",
                        str(tmp_path / f"a{mode}.csv")]}[command]
         env = dict(os.environ, PP3RSS_AOT=mode)
         r = subprocess.run([sys.executable, "-c", _NO_NUMBA] + args, env=env,

@@ -1,7 +1,7 @@
 """The batch kernels compiled ahead of time: extension modules that a command loads without
 importing numba.
 
-Why: a file command spends ~0.3 s of its start-up importing numba and loading its cached
+Why: a file command spent ~0.3 s of its start-up importing numba and loading its cached
 kernels, all of it holding the GIL, so that it neither overlaps the reading of the file nor
 runs on a second core (docs/performance.md measures it); for ``pp3rss sizing`` and ``check``
 of a 288,573-sample motion that is a third of the run.  numba's ahead-of-time compiler
@@ -54,6 +54,11 @@ EXPORTS = {
     "series_extremes": ("reduce", "series_extremes", "none", (
         "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "b1[::1]", "f8[:,::1]", "i8[:,::1]",
         "i8[:,::1]", "f8[:,::1]"), 5),
+    "fk_trajectory": ("joint", "fk_trajectory", "i8", (
+        "f8[::1]", "f8[:,::1]", "f8[::1]", "f8", "f8[:,::1]", "i8[::1]"), 4),
+    "task_rates_batch": ("joint", "task_rates_batch", "none", (
+        "f8[::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]", "f8[:,::1]",
+        "f8[:,::1]"), 5),
 }
 
 _DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "i1": np.dtype(np.int8),

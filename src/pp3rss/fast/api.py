@@ -29,8 +29,8 @@ class _Kernels:
     its module, and numba, then)."""
 
     #: the other kernels: name -> module of :mod:`pp3rss.fast`
-    JIT = {"single": "task", "batch": "task", "joint_single": "joint", "margin": "joint", "fk": "joint",
-           "fk_trajectory": "joint", "fd_batch": "joint", "task_rates_batch": "joint"}
+    JIT = {"single": "task", "batch": "task", "joint_single": "joint", "margin": "joint",
+           "fk": "joint", "fd_batch": "joint"}
 
     def __getattr__(self, name):
         if name in aot.EXPORTS:
