@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 # the batch kernels compiled ahead of time (pp3rss.fast.aot: no numba import at a command's
-# start-up); ~30 s when the sources changed, nothing otherwise; without a C compiler the JIT
+# start-up); ~50 s when the sources changed, nothing otherwise; without a C compiler the JIT
 # kernels are used and this says why
 kernels: $(STAMP)
 	-$(PY) -m pp3rss.fast

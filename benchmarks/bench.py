@@ -535,7 +535,7 @@ def print_file_rows(rows, n, where="one core"):
     if "simulate I/O" in rows:
         print("  (simulate I/O: read_actuators + write_motion in this process, without the "
               "integration; the other rows include start-up: interpreter, numpy, pyarrow, "
-              "and numba for fk, whose kernels are not compiled ahead of time)")
+              "the compiled kernels)")
 
 
 def end_to_end(quick, cpu, allcpu):

@@ -15,7 +15,7 @@ for, so that any change makes the module not found instead of stale.  Where one 
 LLVM IR, the same results bitwise (tests/test_aot.py).
 
 Build: ``python -m pp3rss.fast`` (``make`` does it before demo, test and bench; it needs
-numba and a C compiler, ~30 s; nothing to do when the modules for these sources exist).
+numba and a C compiler, ~50 s; nothing to do when the modules for these sources exist).
 
 The compiled functions do not check their arguments (an array of another dtype or layout would
 be read as if it had the declared one), so :func:`kernel` returns a guard that calls them only
