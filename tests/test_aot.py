@@ -5,7 +5,7 @@ types goes to the JIT kernel (the compiled code would misread them); the compile
 release the GIL; and a file command that uses only them does not import numba.
 
 The modules are built by ``make`` (``python -m pp3rss.fast``); where they are not, the fixture
-builds them (~30 s), so that these tests never skip on a machine with a C compiler.
+builds them (~50 s), so that these tests never skip on a machine with a C compiler.
 """
 from __future__ import annotations
 
