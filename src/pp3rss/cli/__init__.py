@@ -83,10 +83,16 @@ def run(argv=None):
     exit.  For the file commands (:data:`QUICK_EXIT`) the exit skips the interpreter's
     teardown (module clean-up with numba and pyarrow loaded, ~0.05-0.1 s of every run) by
     ``os._exit`` once standard output and error are flushed: their outputs are written and
-    closed by then (atomically), and nothing else is pending."""
+    closed by then (atomically), and nothing else is pending.  Before a file command the
+    allocator is asked to keep freed memory (:func:`pp3rss.memory.retain_freed_memory`: every
+    piece of a streamed motion allocates the same arrays again)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    quick = bool(argv) and argv[0] in QUICK_EXIT
+    if quick:
+        from ..memory import retain_freed_memory
+        retain_freed_memory()
     status = main(argv)
-    if argv and argv[0] in QUICK_EXIT:
+    if quick:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
