@@ -395,6 +395,39 @@ def test_check_in_chunks_equals_the_whole_motion(tmp_path, robot_file):
         [(v.limit, v.item, v.first_sample, v.worst_t) for v in whole.violations]
 
 
+def test_check_rms_integrates_the_defined_intervals_only():
+    """The RMS limits of a motion with undefined samples (out of reach for a while): int Q^2 dt
+    by the trapezoidal rule over the intervals whose two ends are defined, over their total
+    duration, by a plain loop over the intervals with the numpy reference's Q; in one piece,
+    in pieces of 37 samples (intervals across pieces) and with the undefined run starting a
+    piece (rows=100)."""
+    from pp3rss.rig import check, example_robot
+    robot = example_robot()
+    m = _motion(robot.params, n=500, seed=12)
+    m.pose[300:320, 2] += 0.5                                  # out of reach: undefined
+    defined = np.ones(500, bool)
+    defined[300:320] = False
+    Q = np.full((500, 6), np.nan)
+    Q[defined] = robot.inverse_dynamics(m.pose[defined], m.pose_dot[defined],
+                                        m.pose_ddot[defined], backend="numpy")
+    total, span = np.zeros(6), 0.0
+    for j in range(499):
+        if defined[j] and defined[j + 1]:
+            dt = m.t[j + 1] - m.t[j]
+            total += 0.5 * dt * (Q[j] ** 2 + Q[j + 1] ** 2)
+            span += dt
+    rms = np.sqrt(total / span)
+    lim = robot.params.limits
+    assert all(lim.actuator(j) is not None for j in range(6))
+    for rows in (10 ** 9, 37, 100):
+        res = check(robot, m, rows=rows)
+        assert res.undefined == 20
+        for j, act in enumerate(("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")):
+            name = "force_rms" if j < 3 else "torque_rms"
+            got = res.usage[(name, act)] * lim.actuator(j)[name]
+            assert got == pytest.approx(rms[j], rel=1e-12), (rows, act)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_check_reductions_compiled_equal_their_numpy_reference(seed):
     """fast.reduce's one-pass reductions equal the numpy reductions of CheckAccumulator

@@ -293,16 +293,19 @@ class _Integral:
         self.sum, self.span, self.last = np.zeros(k), 0.0, None
 
     def update(self, t, y, valid):
-        y0 = np.where(valid[:, None], y, 0.0)
-        if self.last is None:
-            tt, yy, vv = t, y0, valid
-        else:
+        every = bool(valid.all())
+        y0 = y if every else np.where(valid[:, None], y, 0.0)   # no NaN * 0 of undefined rows
+        if self.last is not None:             # the interval from the previous piece's last
             tl, yl, vl = self.last
-            tt, yy = np.concatenate([[tl], t]), np.concatenate([yl[None], y0])
-            vv = np.concatenate([[vl], valid])
-        if tt.size > 1:
-            dt = np.diff(tt) * (vv[1:] & vv[:-1])
-            self.sum += (0.5 * (yy[1:] + yy[:-1]) * dt[:, None]).sum(axis=0)
+            if vl and valid[0]:
+                self.sum += 0.5 * (t[0] - tl) * (yl + y0[0])
+                self.span += float(t[0] - tl)
+        if t.size > 1:
+            dt = np.diff(t) if every else np.diff(t) * (valid[1:] & valid[:-1])
+            # sum_j dt_j (y_j + y_j+1) / 2 as two sums of products (einsum: no (n, k)
+            # temporaries and no BLAS threads)
+            self.sum += 0.5 * (np.einsum("j,jk->k", dt, y0[1:]) +
+                               np.einsum("j,jk->k", dt, y0[:-1]))
             self.span += float(dt.sum())
         self.last = (float(t[-1]), y0[-1].copy(), bool(valid[-1]))
 
