@@ -776,7 +776,8 @@ def unwrap_angles(angles, carry=None):
     so the result does not depend on how a file is split in chunks).
 
     carry : (last raw angles (3,), turns so far (3,) int) of the previous chunk, or None.
-    Returns (unwrapped (n, 3), carry for the next chunk).
+    Returns (unwrapped (n, 3), carry for the next chunk); the unwrapped angles are ``angles``
+    itself where no turn is removed.
     """
     angles = np.asarray(angles, dtype=float)
     prev = angles[:1] if carry is None else carry[0][None]
@@ -784,6 +785,8 @@ def unwrap_angles(angles, carry=None):
     d = np.diff(np.concatenate([prev, angles]), axis=0)
     jump = np.abs(d) > np.pi
     if not jump.any():                  # the common case: no jump in this chunk
+        if not turns0.any():            # nor before it: the angles as they are
+            return angles, (angles[-1].copy(), turns0.copy())
         turns = np.broadcast_to(turns0, angles.shape)
     else:
         step = np.where(jump, np.round(d / (2 * np.pi)), 0.0).astype(np.int64)
@@ -852,7 +855,9 @@ def iter_motion(path, rows=CHUNK_ROWS, check=True):
                 warnings.warn(note, DerivedRatesWarning, stacklevel=2)
             notes = []
             pose = _stack(cols, POSE_COLUMNS)
-            pose[:, 3:6], carry = unwrap_angles(pose[:, 3:6], carry)
+            angles, carry = unwrap_angles(pose[:, 3:6], carry)
+            if not np.may_share_memory(angles, pose):     # else: unchanged, in place
+                pose[:, 3:6] = angles
             piece = {"t": cols["t"], "pose": pose}
             if has_d:
                 piece["pose_dot"] = _stack(cols, POSE_DOT_COLUMNS)
