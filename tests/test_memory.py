@@ -10,7 +10,7 @@ import pytest
 import pp3rss.cli as cli
 
 # ten 1.5 MB arrays (the size of check's admissibility columns of a piece) allocated and freed
-# 20 times after a first round: 20 * 10 * 384 pages touched
+# 20 times after a first round: 20 * 10 * 1.5 MB of pages touched
 _FAULTS = r"""
 import resource, sys, numpy as np
 if sys.argv[1] == "retain":
@@ -25,7 +25,7 @@ for _ in range(20):
     piece()
 print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
 """
-PAGES = 20 * 10 * 196_608 * 8 // 4096
+PAGES = 20 * 10 * 196_608 * 8 // os.sysconf("SC_PAGE_SIZE")
 
 
 def _faults(mode):
@@ -39,9 +39,7 @@ def _faults(mode):
 def test_freed_blocks_are_reused_without_page_faults():
     """By default glibc returns the freed blocks and every round faults its pages in again
     (about one fault per page: the baseline shows that this test can fail); with
-    retain_freed_memory the rounds reuse them (page size 4 KiB assumed: faults are counted
-    against the pages, a larger page size only lowers both counts)."""
-    assert os.sysconf("SC_PAGE_SIZE") == 4096
+    retain_freed_memory the rounds reuse them."""
     assert _faults("default") > PAGES // 2
     assert _faults("retain") < PAGES // 100
 
