@@ -114,10 +114,11 @@ def key():
     for part in (package_stamp(), target, cpu, platform.machine(), sys.implementation.cache_tag,
                  np.__version__, _numba_version(), repr(sorted(EXPORTS.items()))):
         h.update(part.encode() + b"\0")
-    return h.hexdigest()[:len(_KEY_CHARS)]
+    return h.hexdigest()[:KEY_DIGITS]
 
 
-_KEY_CHARS = "0" * 20           # a key is 20 hex digits
+#: hex digits of a key
+KEY_DIGITS = 20
 
 
 def cache_dir() -> pathlib.Path:
@@ -260,7 +261,6 @@ class Guarded:
 
 def jit_kernel(name):
     """The JIT kernel of :data:`EXPORTS` ``name`` (imports its module, and numba)."""
-    import importlib
     module, function = EXPORTS[name][:2]
     return getattr(importlib.import_module(f"pp3rss.fast.{module}"), function)
 
@@ -283,7 +283,6 @@ def build(force=False, verbose=False, names=None) -> list:
             if force or not _intact(module_path(name, k))]
     if not todo:
         return []
-    import importlib
     import tempfile
     import warnings
 
@@ -309,8 +308,8 @@ def build(force=False, verbose=False, names=None) -> list:
     done = []
     for name in todo:
         path = module_path(name, k)
-        module, function, ret, args, _ = EXPORTS[name]
-        f = getattr(importlib.import_module(f"pp3rss.fast.{module}"), function).py_func
+        ret, args = EXPORTS[name][2:4]
+        f = jit_kernel(name).py_func
         path.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
             cc = CC(path.name.split(".")[0])
@@ -343,7 +342,7 @@ def _prune(name, current):
     """Remove the compiled modules of kernel ``name`` but ``current`` and the :data:`KEEP`
     newest others (every edit of pp3rss.fast's sources is a new key)."""
     suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-    others = [f for f in current.parent.glob(f"pp3rss_{name}_{'?' * len(_KEY_CHARS)}{suffix}")
+    others = [f for f in current.parent.glob(f"pp3rss_{name}_{'?' * KEY_DIGITS}{suffix}")
               if f != current]
     others.sort(key=lambda f: f.stat().st_mtime, reverse=True)
     for f in others[KEEP:]:
