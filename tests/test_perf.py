@@ -66,21 +66,70 @@ def test_kernel_condition_and_reach_equal_the_numpy_reference(seed):
 def test_kernel_condition_of_an_ill_conditioned_leg_set():
     """Near a type II singularity (cond ~ 1e8 .. 1e12) the Jacobi condition number still agrees
     with the SVD's to their common backward error, eps cond relative; at k_i = 0 it is inf."""
-    from pp3rss.fast.task import condition
-    from pp3rss.fast.legs import LegGeometry
+    from pp3rss.fast.task import condition_of
     rng = np.random.default_rng(5)
     for scale in (1e-4, 1e-8, 1e-12):
         W = rng.normal(size=(3, 3))
         W[2] = W[0] + scale * rng.normal(size=3)          # nearly dependent rows
         k = rng.uniform(0.5, 2.0, 3)
-        G = [LegGeometry(0, 0, 0, 1, 0, 0, 0, 0, 0, k[i], *W[i]) for i in range(3)]
         sv = np.linalg.svd(W / k[:, None], compute_uv=False)
         ref = sv[0] / sv[-1]
         # both backward stable: the relative difference is within eps cond (measured
         # 0.03 .. 0.2 eps cond)
-        assert condition(*G) == pytest.approx(ref, rel=2.2e-16 * ref + 1e-15)
-    G0 = [LegGeometry(0, 0, 0, 1, 0, 0, 0, 0, 0, 0.0, 1, 0, 0)] + G[1:]
-    assert condition(*G0) == np.inf
+        args = [v for i in range(3) for v in (*W[i], k[i])]
+        assert condition_of(*args) == pytest.approx(ref, rel=2.2e-16 * ref + 1e-15)
+    args[3] = 0.0                                          # k_1 = 0
+    assert condition_of(*args) == np.inf
+
+
+def _condition_lanes(rng, n):
+    """(38, n) result-buffer columns (pp3rss.fast.task._F) whose w_i, k_i are the lanes of a
+    chunk that needs from 1 to many Jacobi sweeps: random, nearly dependent (1e-4 .. 1e-14),
+    orthogonal already, with a zero row, a zero or negative k_i, NaN and inf."""
+    from pp3rss.fast.task import _F
+    res = np.full((len(_F), n), np.nan)
+    W = rng.normal(size=(n, 3, 3))
+    k = rng.uniform(0.2, 3.0, (n, 3)) * rng.choice([-1.0, 1.0], (n, 3))
+    for j in range(n):
+        kind = j % 8
+        if kind == 1:
+            W[j, 2] = W[j, 0] + 10.0 ** -rng.uniform(4, 14) * rng.normal(size=3)
+        elif kind == 2:
+            W[j] = np.diag(rng.uniform(0.1, 5.0, 3))[rng.permutation(3)]
+        elif kind == 3:
+            W[j, rng.integers(3)] = 0.0
+        elif kind == 4:
+            k[j, rng.integers(3)] = 0.0
+        elif kind == 5:
+            W[j, 1, rng.integers(3)] = np.nan
+        elif kind == 6:
+            W[j, 0, 0] = np.inf
+    for i in range(3):
+        for c, name in enumerate(("wx", "wy", "wz")):
+            res[getattr(_F, f"{name}{i + 1}")] = W[:, i, c]
+        res[getattr(_F, f"k{i + 1}")] = k[:, i]
+    return res
+
+
+@pytest.mark.parametrize("m", [128, 77, 1])
+def test_batch_condition_numbers_are_the_single_states_bitwise(m):
+    """The batch kernel's condition numbers run the Jacobi sweeps over a whole chunk at once
+    (fast.task.conditions, vectorised across samples): each lane must be bitwise what the
+    one-state iteration (condition_of) gives, whatever number of sweeps each lane needs and
+    for lanes with k_i = 0, NaN, inf, a zero row, on full and partial chunks.  A lane that
+    kept rotating after its own convergence, or a sweep loop that stopped at the first
+    converged lane, would differ in the last bits of the ill-conditioned lanes."""
+    from pp3rss.fast.task import CHUNK, _F, condition_of, conditions
+    rng = np.random.default_rng(m)
+    res = _condition_lanes(rng, CHUNK)
+    work, out = np.empty((9, CHUNK)), np.full(CHUNK, -1.0)
+    conditions(res, m, work, out)
+    one = np.array([condition_of(*[res[getattr(_F, f"{c}{i}"), j] for i in (1, 2, 3)
+                                   for c in ("wx", "wy", "wz", "k")]) for j in range(m)])
+    assert out[:m].tobytes() == one.tobytes()
+    assert np.all(out[m:] == -1.0)                         # lanes past m are not written
+    assert np.isinf(one[4::8]).all() and np.isnan(one[5::8]).all()
+    assert np.isfinite(one[0::8]).all() and (one[1::8] > 1e3).all()
 
 
 def test_cached_kernels_load_without_numbas_full_refresh(tmp_path):

@@ -227,19 +227,20 @@ def _orthogonalise(ax, ay, az, bx, by, bz):
 
 
 @jit(inline="always")
-def condition(G1, G2, G3):
-    """cond(W^-1 diag(k_i)) = cond(diag(k_i)^-1 W) (a matrix and its inverse share it) of the
-    legs' frames (:class:`~pp3rss.fast.legs.LegGeometry`), as
+def condition_of(w1x, w1y, w1z, k1, w2x, w2y, w2z, k2, w3x, w3y, w3z, k3):
+    """cond(W^-1 diag(k_i)) = cond(diag(k_i)^-1 W) (a matrix and its inverse share it) of one
+    state, from the rows w_i (3,) [m] of W and the k_i [m] (eqs. 9-11), as
     :func:`pp3rss.kinematics.singularity_measures` computes it by an SVD: here by one-sided
     Jacobi (Hestenes) on the rows w_i / k_i until they are orthogonal to eps (at most 30
     sweeps), the singular values being the lengths of the rotated rows; inf where some k_i is
-    0 or the smallest singular value is 0; NaN for NaN input."""
-    if G1.k == 0.0 or G2.k == 0.0 or G3.k == 0.0:
+    0 or the smallest singular value is 0; NaN for NaN input.  The batch kernel computes it
+    over a chunk at once (:func:`conditions`, the same bits)."""
+    if k1 == 0.0 or k2 == 0.0 or k3 == 0.0:
         return np.inf
-    i1, i2, i3 = 1.0 / G1.k, 1.0 / G2.k, 1.0 / G3.k
-    ax, ay, az = G1.wx * i1, G1.wy * i1, G1.wz * i1
-    bx, by, bz = G2.wx * i2, G2.wy * i2, G2.wz * i2
-    cx, cy, cz = G3.wx * i3, G3.wy * i3, G3.wz * i3
+    i1, i2, i3 = 1.0 / k1, 1.0 / k2, 1.0 / k3
+    ax, ay, az = w1x * i1, w1y * i1, w1z * i1
+    bx, by, bz = w2x * i2, w2y * i2, w2z * i2
+    cx, cy, cz = w3x * i3, w3y * i3, w3z * i3
     for _ in range(30):
         r1, ax, ay, az, bx, by, bz = _orthogonalise(ax, ay, az, bx, by, bz)
         r2, ax, ay, az, cx, cy, cz = _orthogonalise(ax, ay, az, cx, cy, cz)
@@ -249,11 +250,58 @@ def condition(G1, G2, G3):
     s1 = ax * ax + ay * ay + az * az
     s2 = bx * bx + by * by + bz * bz
     s3 = cx * cx + cy * cy + cz * cz
+    if s1 != s1 or s2 != s2 or s3 != s3:
+        return np.nan                    # (max and min would pass over a NaN)
     hi = max(s1, max(s2, s3))
     lo = min(s1, min(s2, s3))
     if lo == 0.0:
         return np.inf
     return sqrt(hi) / sqrt(lo)
+
+
+@jit(inline="always")
+def conditions(res, m, work, out):
+    """:func:`condition_of` of samples 0 .. m - 1 of the result buffer (:data:`_F`) into out
+    (m,), bitwise as one sample at a time, vectorised across samples: each sweep of the
+    one-sided Jacobi iteration runs over the whole chunk (a lane whose rows are orthogonal
+    already is left exactly as it is: :func:`_orthogonalise` does not rotate it), until a
+    sweep rotates no lane or 30 sweeps.  work: (9, >= m) scratch."""
+    for j in range(m):
+        i1, i2, i3 = 1.0 / res[_F.k1, j], 1.0 / res[_F.k2, j], 1.0 / res[_F.k3, j]
+        work[0, j], work[1, j], work[2, j] = (res[_F.wx1, j] * i1, res[_F.wy1, j] * i1,
+                                              res[_F.wz1, j] * i1)
+        work[3, j], work[4, j], work[5, j] = (res[_F.wx2, j] * i2, res[_F.wy2, j] * i2,
+                                              res[_F.wz2, j] * i2)
+        work[6, j], work[7, j], work[8, j] = (res[_F.wx3, j] * i3, res[_F.wy3, j] * i3,
+                                              res[_F.wz3, j] * i3)
+    for _ in range(30):
+        turned = 0
+        for j in range(m):
+            ax, ay, az = work[0, j], work[1, j], work[2, j]
+            bx, by, bz = work[3, j], work[4, j], work[5, j]
+            cx, cy, cz = work[6, j], work[7, j], work[8, j]
+            r1, ax, ay, az, bx, by, bz = _orthogonalise(ax, ay, az, bx, by, bz)
+            r2, ax, ay, az, cx, cy, cz = _orthogonalise(ax, ay, az, cx, cy, cz)
+            r3, bx, by, bz, cx, cy, cz = _orthogonalise(bx, by, bz, cx, cy, cz)
+            turned += r1 + r2 + r3
+            work[0, j], work[1, j], work[2, j] = ax, ay, az
+            work[3, j], work[4, j], work[5, j] = bx, by, bz
+            work[6, j], work[7, j], work[8, j] = cx, cy, cz
+        if turned == 0:
+            break
+    for j in range(m):
+        s1 = work[0, j] * work[0, j] + work[1, j] * work[1, j] + work[2, j] * work[2, j]
+        s2 = work[3, j] * work[3, j] + work[4, j] * work[4, j] + work[5, j] * work[5, j]
+        s3 = work[6, j] * work[6, j] + work[7, j] * work[7, j] + work[8, j] * work[8, j]
+        hi = max(s1, max(s2, s3))
+        lo = min(s1, min(s2, s3))
+        v = sqrt(hi) / sqrt(lo)
+        # condition_of's early returns, the first that applies last
+        v = np.inf if lo == 0.0 else v
+        v = np.nan if (s1 != s1 or s2 != s2 or s3 != s3) else v
+        v = np.inf if (res[_F.k1, j] == 0.0 or res[_F.k2, j] == 0.0
+                       or res[_F.k3, j] == 0.0) else v
+        out[j] = v
 
 
 @jit(inline="always")
@@ -266,7 +314,31 @@ def reach(c, G, z):
     r = sqrt(G.px * G.px + G.py * G.py)
     dmin = sqrt((r - c.a) * (r - c.a) + h * h)
     dmax = sqrt((r + c.a) * (r + c.a) + h * h)
-    return min(c.l - dmin, dmax - c.l)
+    lo, hi = c.l - dmin, dmax - c.l
+    return hi if hi < lo else lo        # min(lo, hi), as a select (vectorised)
+
+
+#: rows of batch_full's result buffer: Q, det(W) / b^3, cos(pitch), then per leg n_i . (e3 x
+#: u_i), sin and cos theta_i, theta_i-dot, theta_i-ddot, the reach margin, w_i and k_i
+_F = namedtuple("FullRows", "fx fy fz tau1 tau2 tau3 type2 euler " + " ".join(
+    f"nt{i} sth{i} cth{i} thd{i} thdd{i} reach{i} wx{i} wy{i} wz{i} k{i}" for i in (1, 2, 3)))(
+        *range(8 + 3 * 10))
+
+
+@jit(inline="always")
+def _put_leg(res, j, first, c, L, z):
+    """Leg L's columns of the result buffer (:data:`_F`) from row ``first`` on."""
+    G = L.geometry
+    res[first, j] = G.nt
+    res[first + 1, j] = G.sth
+    res[first + 2, j] = G.cth
+    res[first + 3, j] = L.thd
+    res[first + 4, j] = L.thdd
+    res[first + 5, j] = reach(c, G, z)
+    res[first + 6, j] = G.wx
+    res[first + 7, j] = G.wy
+    res[first + 8, j] = G.wz
+    res[first + 9, j] = G.k
 
 
 @jit()
@@ -274,40 +346,63 @@ def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas, marg
     """As :func:`batch`, and also the joint motion q, qd, qdd (N, 6) [m, rad; m/s, rad/s;
     m/s^2, rad/s^2] (theta_i = atan2(sin, cos) in (-pi, pi]) and meas (N, 5) = type1 (3),
     type2, euler; if ``margins`` has N rows (else give it 0 rows), also margins (N, 4) =
-    cond(W^-1 diag(k_i)) (:func:`condition`) and the reach margin of each leg [m]
-    (:func:`reach`).  (Not vectorised: the atan2 calls stay in the loop.)"""
+    cond(W^-1 diag(k_i)) (:func:`condition_of`) and the reach margin of each leg [m]
+    (:func:`reach`).
+
+    As :func:`batch`, in chunks: the straight-line model and the reach margins over the chunk
+    into a structure-of-arrays buffer (:data:`_F`; vectorised across samples), then a scalar
+    loop scattering the outputs with the calls that stay scalar (atan2, the Jacobi
+    iteration of the condition number, only with ``margins``)."""
     c = unpack(cst)
     n = pose.shape[0]
     more = margins.shape[0] == n
     buf = np.empty((len(_R), CHUNK))
+    res = np.empty((len(_F), CHUNK))
+    sta = np.empty(CHUNK, dtype=np.int64)
+    work = np.empty((9, CHUNK))
+    cond = np.empty(CHUNK)
     nbad = 0
     for j0 in range(0, n, CHUNK):
         m = min(CHUNK, n - j0)
         gather(pose, pd, pdd, j0, m, buf)
         for j in range(m):
-            k = j0 + j
             r = core_at(c, buf, j, tol, check)
-            status[k] = r.status
-            if r.status != 0:
-                nbad += 1
+            sta[j] = r.status
             F = r.forces
-            Q[k, 0], Q[k, 1], Q[k, 2] = F.fx, F.fy, F.fz
-            Q[k, 3], Q[k, 4], Q[k, 5] = F.tau1, F.tau2, F.tau3
-            meas[k, 3], meas[k, 4] = r.type2, r.euler
+            res[_F.fx, j] = F.fx
+            res[_F.fy, j] = F.fy
+            res[_F.fz, j] = F.fz
+            res[_F.tau1, j] = F.tau1
+            res[_F.tau2, j] = F.tau2
+            res[_F.tau3, j] = F.tau3
+            res[_F.type2, j] = r.type2
+            res[_F.euler, j] = r.euler
+            z = buf[_R.z, j]
+            _put_leg(res, j, _F.nt1, c, r.leg1, z)
+            _put_leg(res, j, _F.nt2, c, r.leg2, z)
+            _put_leg(res, j, _F.nt3, c, r.leg3, z)
+        if more:
+            conditions(res, m, work, cond)
+        for j in range(m):
+            k = j0 + j
+            status[k] = sta[j]
+            if sta[j] != 0:
+                nbad += 1
+            for i in range(6):
+                Q[k, i] = res[_F.fx + i, j]
             for i in range(3):
                 q[k, i], qd[k, i], qdd[k, i] = pose[k, i], pd[k, i], pdd[k, i]
-            for i, L in ((0, r.leg1), (1, r.leg2), (2, r.leg3)):
-                meas[k, i] = L.geometry.nt
-                q[k, 3 + i] = atan2(L.geometry.sth, L.geometry.cth)
-                qd[k, 3 + i] = L.thd
-                qdd[k, 3 + i] = L.thdd
+                L = _F.nt1 + 10 * i
+                meas[k, i] = res[L, j]
+                q[k, 3 + i] = atan2(res[L + 1, j], res[L + 2, j])
+                qd[k, 3 + i] = res[L + 3, j]
+                qdd[k, 3 + i] = res[L + 4, j]
+            meas[k, 3], meas[k, 4] = res[_F.type2, j], res[_F.euler, j]
             if more:
-                G1, G2, G3 = r.leg1.geometry, r.leg2.geometry, r.leg3.geometry
-                z = pose[k, 2]
-                margins[k, 0] = condition(G1, G2, G3)
-                margins[k, 1] = reach(c, G1, z)
-                margins[k, 2] = reach(c, G2, z)
-                margins[k, 3] = reach(c, G3, z)
+                margins[k, 0] = cond[j]
+                margins[k, 1] = res[_F.reach1, j]
+                margins[k, 2] = res[_F.reach2, j]
+                margins[k, 3] = res[_F.reach3, j]
     return nbad
 
 
