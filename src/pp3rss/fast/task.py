@@ -296,7 +296,7 @@ def conditions(res, m, work, out):
         hi = max(s1, max(s2, s3))
         lo = min(s1, min(s2, s3))
         v = sqrt(hi) / sqrt(lo)
-        # condition_of's early returns, the first that applies last
+        # condition_of's early returns, in reverse order: the first of them that applies wins
         v = np.inf if lo == 0.0 else v
         v = np.nan if (s1 != s1 or s2 != s2 or s3 != s3) else v
         v = np.inf if (res[_F.k1, j] == 0.0 or res[_F.k2, j] == 0.0
@@ -318,27 +318,29 @@ def reach(c, G, z):
     return hi if hi < lo else lo        # min(lo, hi), as a select (vectorised)
 
 
-#: rows of batch_full's result buffer: Q, det(W) / b^3, cos(pitch), then per leg n_i . (e3 x
-#: u_i), sin and cos theta_i, theta_i-dot, theta_i-ddot, the reach margin, w_i and k_i
+#: a leg's rows in batch_full's result buffer, from its first: n_i . (e3 x u_i), sin and cos
+#: theta_i, theta_i-dot, theta_i-ddot, the reach margin, w_i and k_i
+_LEG = namedtuple("LegRows", "nt sth cth thd thdd reach wx wy wz k")(*range(10))
+#: rows of batch_full's result buffer: Q, det(W) / b^3, cos(pitch), then legs 1, 2, 3
+#: (:data:`_LEG` each)
 _F = namedtuple("FullRows", "fx fy fz tau1 tau2 tau3 type2 euler " + " ".join(
-    f"nt{i} sth{i} cth{i} thd{i} thdd{i} reach{i} wx{i} wy{i} wz{i} k{i}" for i in (1, 2, 3)))(
-        *range(8 + 3 * 10))
+    f"{name}{i}" for i in (1, 2, 3) for name in _LEG._fields))(*range(8 + 3 * len(_LEG)))
 
 
 @jit(inline="always")
 def _put_leg(res, j, first, c, L, z):
-    """Leg L's columns of the result buffer (:data:`_F`) from row ``first`` on."""
+    """Leg L's rows (:data:`_LEG`) of sample j in the result buffer, from row ``first``."""
     G = L.geometry
-    res[first, j] = G.nt
-    res[first + 1, j] = G.sth
-    res[first + 2, j] = G.cth
-    res[first + 3, j] = L.thd
-    res[first + 4, j] = L.thdd
-    res[first + 5, j] = reach(c, G, z)
-    res[first + 6, j] = G.wx
-    res[first + 7, j] = G.wy
-    res[first + 8, j] = G.wz
-    res[first + 9, j] = G.k
+    res[first + _LEG.nt, j] = G.nt
+    res[first + _LEG.sth, j] = G.sth
+    res[first + _LEG.cth, j] = G.cth
+    res[first + _LEG.thd, j] = L.thd
+    res[first + _LEG.thdd, j] = L.thdd
+    res[first + _LEG.reach, j] = reach(c, G, z)
+    res[first + _LEG.wx, j] = G.wx
+    res[first + _LEG.wy, j] = G.wy
+    res[first + _LEG.wz, j] = G.wz
+    res[first + _LEG.k, j] = G.k
 
 
 @jit()
@@ -392,11 +394,11 @@ def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas, marg
                 Q[k, i] = res[_F.fx + i, j]
             for i in range(3):
                 q[k, i], qd[k, i], qdd[k, i] = pose[k, i], pd[k, i], pdd[k, i]
-                L = _F.nt1 + 10 * i
-                meas[k, i] = res[L, j]
-                q[k, 3 + i] = atan2(res[L + 1, j], res[L + 2, j])
-                qd[k, 3 + i] = res[L + 3, j]
-                qdd[k, 3 + i] = res[L + 4, j]
+                L = _F.nt1 + len(_LEG) * i
+                meas[k, i] = res[L + _LEG.nt, j]
+                q[k, 3 + i] = atan2(res[L + _LEG.sth, j], res[L + _LEG.cth, j])
+                qd[k, 3 + i] = res[L + _LEG.thd, j]
+                qdd[k, 3 + i] = res[L + _LEG.thdd, j]
             meas[k, 3], meas[k, 4] = res[_F.type2, j], res[_F.euler, j]
             if more:
                 margins[k, 0] = cond[j]
