@@ -84,26 +84,38 @@ def test_kernel_condition_of_an_ill_conditioned_leg_set():
 
 def _condition_lanes(rng, n):
     """(38, n) result-buffer columns (pp3rss.fast.task._F) whose w_i, k_i are the lanes of a
-    chunk that needs from 1 to many Jacobi sweeps: random, nearly dependent (1e-4 .. 1e-14),
-    orthogonal already, with a zero row, a zero or negative k_i, NaN and inf."""
+    chunk that needs from 1 to 30 Jacobi sweeps: random, nearly dependent (1e-4 .. 1e-14),
+    orthogonal already, with a zero row; k_i = 0 or -0.0 where w_i has zeros (so that only
+    the k_i = 0 rule gives inf) and together with a NaN; a negative k_i, NaN and inf; all of W
+    zero; W scaled by 1e-156 (eps sqrt(alpha beta) underflows: the lane never converges and
+    its result depends on the 30th sweep)."""
     from pp3rss.fast.task import _F
     res = np.full((len(_F), n), np.nan)
     W = rng.normal(size=(n, 3, 3))
     k = rng.uniform(0.2, 3.0, (n, 3)) * rng.choice([-1.0, 1.0], (n, 3))
     for j in range(n):
-        kind = j % 8
+        kind, i = j % 12, rng.integers(3)
         if kind == 1:
             W[j, 2] = W[j, 0] + 10.0 ** -rng.uniform(4, 14) * rng.normal(size=3)
         elif kind == 2:
             W[j] = np.diag(rng.uniform(0.1, 5.0, 3))[rng.permutation(3)]
         elif kind == 3:
-            W[j, rng.integers(3)] = 0.0
-        elif kind == 4:
-            k[j, rng.integers(3)] = 0.0
+            W[j, i] = 0.0
+        elif kind == 4:                  # k_i = 0, w_i with a zero component
+            k[j, i] = 0.0 if j % 24 < 12 else -0.0
+            W[j, i, rng.integers(3)] = 0.0
         elif kind == 5:
-            W[j, 1, rng.integers(3)] = np.nan
+            W[j, 1, i] = np.nan
         elif kind == 6:
             W[j, 0, 0] = np.inf
+        elif kind == 7:                  # k_i = 0 with w_i = 0
+            k[j, i], W[j, i] = 0.0, 0.0
+        elif kind == 8:                  # k_i = 0 and a NaN in another row
+            k[j, i], W[j, (i + 1) % 3, 0] = 0.0, np.nan
+        elif kind == 9:
+            W[j] = 0.0
+        elif kind == 10:
+            W[j] *= 1e-156
     for i in range(3):
         for c, name in enumerate(("wx", "wy", "wz")):
             res[getattr(_F, f"{name}{i + 1}")] = W[:, i, c]
@@ -116,9 +128,10 @@ def test_batch_condition_numbers_are_the_single_states_bitwise(m):
     """The batch kernel's condition numbers run the Jacobi sweeps over a whole chunk at once
     (fast.task.conditions, vectorised across samples): each lane must be bitwise what the
     one-state iteration (condition_of) gives, whatever number of sweeps each lane needs and
-    for lanes with k_i = 0, NaN, inf, a zero row, on full and partial chunks.  A lane that
-    kept rotating after its own convergence, or a sweep loop that stopped at the first
-    converged lane, would differ in the last bits of the ill-conditioned lanes."""
+    for lanes with k_i = 0, NaN, inf, a zero row or matrix, on full and partial chunks.  A
+    sweep loop that stopped at the first converged lane or one sweep early, or an early
+    return of condition_of missing or out of order, would differ (each of these mutations
+    fails this test)."""
     from pp3rss.fast.task import CHUNK, _F, condition_of, conditions
     rng = np.random.default_rng(m)
     res = _condition_lanes(rng, CHUNK)
@@ -128,8 +141,11 @@ def test_batch_condition_numbers_are_the_single_states_bitwise(m):
                                    for c in ("wx", "wy", "wz", "k")]) for j in range(m)])
     assert out[:m].tobytes() == one.tobytes()
     assert np.all(out[m:] == -1.0)                         # lanes past m are not written
-    assert np.isinf(one[4::8]).all() and np.isnan(one[5::8]).all()
-    assert np.isfinite(one[0::8]).all() and (one[1::8] > 1e3).all()
+    # the lanes are what their kinds say (so that each rule of condition_of is exercised)
+    assert np.isfinite(one[0::12]).all() and (one[1::12] > 1e3).all()
+    for kind in (4, 7, 8, 9):
+        assert np.isinf(one[kind::12]).all(), kind
+    assert np.isnan(one[5::12]).all()
 
 
 def test_cached_kernels_load_without_numbas_full_refresh(tmp_path):

@@ -110,7 +110,8 @@ def sample(c, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
 
 # --- batch kernels ---------------------------------------------------------------------------------
 
-#: samples per chunk of the batch kernels (their buffers, 26 x 128 doubles, stay in L1)
+#: samples per chunk of the batch kernels (batch's buffers, 26 x 128 doubles, stay in L1;
+#: batch_full's 69 x 128 in L2: a 64-sample chunk was no faster)
 CHUNK = 128
 #: rows of the chunk buffer: cos, sin of roll, pitch, yaw; the inputs Q depends on; the angles
 _R = namedtuple("Rows", "cf sf ct st cp sp z zd rolld pitchd yawd xdd ydd zdd rolldd pitchdd "
@@ -233,8 +234,9 @@ def condition_of(w1x, w1y, w1z, k1, w2x, w2y, w2z, k2, w3x, w3y, w3z, k3):
     :func:`pp3rss.kinematics.singularity_measures` computes it by an SVD: here by one-sided
     Jacobi (Hestenes) on the rows w_i / k_i until they are orthogonal to eps (at most 30
     sweeps), the singular values being the lengths of the rotated rows; inf where some k_i is
-    0 or the smallest singular value is 0; NaN for NaN input.  The batch kernel computes it
-    over a chunk at once (:func:`conditions`, the same bits)."""
+    0, else NaN where a rotated row's length is NaN (NaN input), else inf where the smallest
+    singular value is 0.  The batch kernel computes it over a chunk at once
+    (:func:`conditions`, the same bits)."""
     if k1 == 0.0 or k2 == 0.0 or k3 == 0.0:
         return np.inf
     i1, i2, i3 = 1.0 / k1, 1.0 / k2, 1.0 / k3
@@ -352,9 +354,9 @@ def batch_full(cst, pose, pd, pdd, tol, check, Q, status, q, qd, qdd, meas, marg
     (:func:`reach`).
 
     As :func:`batch`, in chunks: the straight-line model and the reach margins over the chunk
-    into a structure-of-arrays buffer (:data:`_F`; vectorised across samples), then a scalar
-    loop scattering the outputs with the calls that stay scalar (atan2, the Jacobi
-    iteration of the condition number, only with ``margins``)."""
+    into a structure-of-arrays buffer (:data:`_F`; vectorised across samples); with
+    ``margins`` the condition numbers of the chunk (:func:`conditions`, vectorised too); then
+    a scalar loop scattering the outputs, with libm's atan2 for theta_i."""
     c = unpack(cst)
     n = pose.shape[0]
     more = margins.shape[0] == n
