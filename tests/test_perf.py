@@ -87,8 +87,8 @@ def _condition_lanes(rng, n):
     chunk that needs from 1 to 30 Jacobi sweeps: random, nearly dependent (1e-4 .. 1e-14),
     orthogonal already, with a zero row; k_i = 0 or -0.0 where w_i has zeros (so that only
     the k_i = 0 rule gives inf) and together with a NaN; a negative k_i, NaN and inf; all of W
-    zero; W scaled by 1e-156 (eps sqrt(alpha beta) underflows: the lane never converges and
-    its result depends on the 30th sweep)."""
+    zero; W scaled by 1e-156 (eps sqrt(alpha beta) underflows: the lane never converges, so
+    that the 30-sweep cap decides where it stops)."""
     from pp3rss.fast.task import _F
     res = np.full((len(_F), n), np.nan)
     W = rng.normal(size=(n, 3, 3))
