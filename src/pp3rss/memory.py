@@ -5,11 +5,10 @@ piece allocates the same arrays again: the pose, rate and acceleration blocks (8
 doubles, 393 KB each), the kernels' outputs, check's 8,192 x 23 admissibility columns (1.5 MB
 each).  glibc's malloc serves blocks above its mmap threshold (128 KB, raised only as such
 blocks are freed) by ``mmap`` and returns them with ``munmap``, and trims the heap's free top
-beyond 128 KB: each new piece then faults its pages in again, zeroed by the kernel.  For
-``pp3rss check`` of a 288,573-sample motion that was ~45,000 page faults and 0.1 s of system
-time on one core (docs/performance.md); with the thresholds below ~13,000 faults (those of
-the start-up and of the first pieces) and the same peak memory, since the pieces are all the
-same size.
+beyond 128 KB: each new piece then faults its pages in again, zeroed by the kernel.  With
+the thresholds below only the start-up and the first pieces fault their pages in, and the
+peak memory stays the same, since the pieces are all the same size (the measured counts are
+in docs/performance.md).
 
 This is a setting of the whole process, so the library never makes it on its own: the
 ``pp3rss`` program calls :func:`retain_freed_memory` before a file command, and a program
