@@ -140,27 +140,37 @@ def _prefetch(iterable, depth=PREFETCH):
     """Iterate ``iterable`` in a background thread, at most ``depth`` items ahead (so that
     reading and parsing overlap the loading of the kernels and the computation on this
     chunk; pyarrow and numba's kernels release the GIL).  Exceptions of the iterable are
-    raised here, in order."""
+    raised here, in order.
+
+    The thread ends when the consumer goes away (the generator closed, e.g. by ``break``, or
+    collected): closing sets a stop event and empties the queue, and every put to the queue
+    (items, the end marker and the exception alike) waits at most 0.1 s at a time and gives
+    up once the stop event is set.  Closing waits up to 1 s for the thread to end (it may take
+    longer only if the iterable itself is blocked in a read: the thread ends after it)."""
     q = queue.Queue(maxsize=depth)
     stop = threading.Event()
     done = object()
 
+    def put(entry):
+        """Put ``entry``; False if the consumer stopped first."""
+        while not stop.is_set():
+            try:
+                q.put(entry, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
     def run():
         try:
             for item in iterable:
-                while not stop.is_set():
-                    try:
-                        q.put((True, item), timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if stop.is_set():
+                if not put((True, item)):
                     return
-            q.put((True, done))
+            put((True, done))
         except BaseException as exc:        # re-raised in the consumer
-            q.put((False, exc))
+            put((False, exc))
 
-    th = threading.Thread(target=run, daemon=True)
+    th = threading.Thread(target=run, name="pp3rss-prefetch", daemon=True)
     th.start()
     try:
         while True:
@@ -172,6 +182,12 @@ def _prefetch(iterable, depth=PREFETCH):
             yield item
     finally:
         stop.set()
+        try:                # wake a producer blocked in a put to the full queue
+            while True:
+                q.get_nowait()
+        except queue.Empty:
+            pass
+        th.join(timeout=1.0)
 
 
 def _warm_up(robot, work=None):
