@@ -3,25 +3,29 @@
 An executor maps a pure function ``fn(shared, item)`` over a list of items and yields
 ``(index, result)`` pairs as they complete (in any order); ``shared`` is sent once to each
 worker, not with every item.  The function knows nothing of where it runs, and the caller sorts
-by index, so results are the same whatever executes them.
+by index, so results are the same whatever executes them.  An item whose workers all died
+computing it (a Dask worker killed, e.g. out of memory) yields a :class:`WorkerDied` instead of
+a result; the other items go on.
 
 - :class:`SerialExecutor`: in this process, in order (``--workers 1``);
 - :class:`ProcessExecutor`: a local pool of processes (:class:`concurrent.futures.
   ProcessPoolExecutor` with the ``spawn`` start method: each worker is a fresh interpreter that
-  imports pp3rss and loads the compiled kernels from numba's on-disk cache once);
+  imports pp3rss and loads the compiled kernels from numba's on-disk cache once); a worker that
+  dies breaks the pool, which stops the map with an error (the results so far are kept);
 - :class:`DaskExecutor`: an existing dask.distributed cluster through its client API
-  (``Client(address)``, ``scatter(shared, broadcast=True)``, ``submit``, ``as_completed``): a
-  ``LocalCluster`` in the tests, ``dask scheduler`` / ``dask worker`` on a real cluster.  The
-  workers need pp3rss installed (the same version).
+  (``Client(address)``, ``submit``, ``as_completed``): a ``LocalCluster`` in the tests, ``dask
+  scheduler`` / ``dask worker`` on a real cluster.  The workers need pp3rss installed (the same
+  version).
 
-At most ``in_flight`` items are submitted ahead of the results (a few per worker), so a sweep
-of a million designs holds only a few thousand pending tasks and an interrupted sweep loses
-little work.
+At most ``in_flight`` items are submitted ahead of the results (a few per worker thread), so a
+sweep of a million designs holds only a few thousand pending tasks and an interrupted sweep
+loses little work.
 """
 from __future__ import annotations
 
 import os
 from collections import deque
+from dataclasses import dataclass
 
 from ..errors import MissingExtraError, Pp3rssError
 
@@ -32,6 +36,14 @@ def default_workers():
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:          # pragma: no cover (not Linux)
         return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class WorkerDied:
+    """What an executor yields for an item whose every worker died computing it: ``message``
+    (one line) says how many and which was the last."""
+
+    message: str
 
 
 class SerialExecutor:
@@ -143,10 +155,32 @@ class ProcessExecutor:
 
 # --- an existing Dask cluster --------------------------------------------------------------------
 
+def _shared_data(shared):
+    """A task that returns ``shared``: the designs depend on it, so the scheduler holds the
+    data in the task's arguments and can compute it again on any worker."""
+    return shared
+
+
 class DaskExecutor:
     """Submit to the dask.distributed scheduler at ``address`` (``tcp://HOST:PORT``), or use a
     given ``client``; ``workers``: wait until that many workers are connected (a cluster just
-    started)."""
+    started).
+
+    ``workers`` (the attribute) is the cluster's capacity, the sum of its workers' threads
+    (``Client.nthreads``), counted again at every :meth:`map_unordered`; ``in_flight``
+    defaults to four designs per thread.
+
+    The shared data is not scattered: scattered data lives only in the workers' memory, and
+    a worker that dies takes its copy with it (the scheduler cannot recompute it, and cancels
+    every design that needs it).  It is the argument of one task (:func:`_shared_data`) that
+    every design depends on: sent to the scheduler once, copied between workers as they need
+    it, and computed again if every copy was lost.  A design whose workers die
+    (``distributed.scheduler.allowed-failures`` + 1 of them, 3 + 1 by default: the scheduler
+    then raises ``KilledWorker`` for it) yields a :class:`WorkerDied`; the other designs go
+    on.  Every worker death counts against each design that worker held, so a design that
+    happened to be queued on the same worker as a killer may be retried elsewhere, and fails
+    only if that happens more than ``allowed-failures`` times.
+    """
 
     def __init__(self, address=None, client=None, workers=None, timeout=30.0, in_flight=None):
         try:
@@ -166,21 +200,26 @@ class DaskExecutor:
             try:
                 client.wait_for_workers(int(workers), timeout=timeout)
             except (OSError, TimeoutError):
-                n = len(client.scheduler_info().get("workers", {}))
+                n = len(client.nthreads())
                 raise Pp3rssError(f"the Dask scheduler at {address} has {n} workers, fewer "
                                   f"than --workers {workers} after {timeout:g} s") from None
-        self.workers = max(1, len(client.scheduler_info().get("workers", {})))
+        self.workers = self._capacity()
         self.in_flight = in_flight
-        self.description = f"Dask scheduler {client.scheduler.address} ({self.workers} workers)"
+        self.description = (f"Dask scheduler {client.scheduler.address} "
+                            f"({len(client.nthreads())} workers, {self.workers} threads)")
+
+    def _capacity(self):
+        """The threads of every worker connected now (at least 1)."""
+        return max(1, sum(self.client.nthreads().values()))
 
     def map_unordered(self, fn, shared, items):
-        from distributed import as_completed
+        from distributed import KilledWorker, as_completed
         items = list(items)
         if not items:
             return
-        n_workers = max(1, len(self.client.scheduler_info().get("workers", {})))
-        in_flight = self.in_flight or 4 * n_workers
-        shared_f = self.client.scatter(shared, broadcast=True, hash=False)
+        self.workers = self._capacity()
+        in_flight = self.in_flight or 4 * self.workers
+        shared_f = self.client.submit(_shared_data, shared, pure=False)
         todo = deque(enumerate(items))
         index = {}
 
@@ -197,6 +236,11 @@ class DaskExecutor:
                 i = index.pop(fut.key)
                 try:
                     result = fut.result()
+                except KilledWorker as exc:
+                    result = WorkerDied(
+                        f"{exc.allowed_failures + 1} Dask workers died while computing this "
+                        f"design (out of memory, a crash or a kill; the last was "
+                        f"{exc.last_worker.address})")
                 finally:
                     fut.release()
                 yield i, result
@@ -205,6 +249,7 @@ class DaskExecutor:
         finally:
             for fut in list(ac.futures):
                 fut.cancel()
+            shared_f.release()
 
     def close(self):
         if self._own and self.client is not None:

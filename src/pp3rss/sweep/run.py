@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import Pp3rssError
 from ..io import atomic_write, make_folder
 from ..progress import bar as progress_bar
-from .evaluate import context_of, evaluate_design
+from .evaluate import context_of, design_mapping, evaluate_design, mapping_toml
 from .spec import Sweep
 
 STATE = "sweep.json"
@@ -120,7 +120,8 @@ class SweepResult:
 
 def _failure_kind(status):
     s = status.lower()
-    for word, kind in (("internal error", "internal error"), ("unreachable", "unreachable"),
+    for word, kind in (("worker died", "worker died"),
+                       ("internal error", "internal error"), ("unreachable", "unreachable"),
                        ("singular", "singular"), ("not admissible", "home not admissible"),
                        ("outside its own stroke", "home outside a stroke"), ("cone", "home cone"),
                        ("clearance", "home clearance"), ("key '", "invalid robot")):
@@ -191,8 +192,9 @@ def prepare(sw: Sweep, out):
 
 
 def load_chunks(out):
-    """{design: row} of every chunk file in ``out``; a damaged chunk (an interrupted write
-    cannot leave one, but a hand-edited file can) is an error naming it."""
+    """{design: row} of every chunk file in ``out`` (a design in several chunks, computed again
+    after its workers died: the row of the newest chunk); a damaged chunk (an interrupted
+    write cannot leave one, but a hand-edited file can) is an error naming it."""
     done = {}
     for f in sorted((Path(out) / CHUNKS).glob("chunk-*.json")):
         try:
@@ -245,12 +247,35 @@ def _check_reused(row, design, names, values, out):
                               "holds other results; choose another --out")
 
 
+#: how the status of a design whose workers died begins (:class:`~.executors.WorkerDied`)
+WORKER_DIED = "worker died: "
+
+
+def worker_died(ctx, item, message):
+    """The row and robot file of a design whose workers all died computing it: its parameters,
+    ``status`` = :data:`WORKER_DIED` + ``message``, no metrics; the robot file is the design's
+    mapping with the status as a comment."""
+    design, values = item
+    row = {"design": int(design)}
+    for par, v in zip(ctx.params, values):
+        row[par.name] = float(v)
+    row["status"] = WORKER_DIED + message
+    row.update({c: None for c in ctx.columns})
+    toml = (f"# design {design} of sweep {ctx.source}\n"
+            + "".join(f"# {par.name} = {float(v)!r}\n" for par, v in zip(ctx.params, values))
+            + f"# {row['status']}\n" + mapping_toml(design_mapping(ctx, values)))
+    return {"row": row, "toml": toml}
+
+
 class Runner:
     """Evaluates designs through an executor, reusing the folder's chunks (one per sweep run).
 
     :meth:`evaluate` takes [(design, values)] and returns their rows (reused or computed), in
     the order given; ``on_result(row)`` is called in this process for each computed row (a
-    test's hook; an exception there interrupts the sweep, completed rows kept).
+    test's hook; an exception there interrupts the sweep, completed rows kept).  A design whose
+    workers died is a row with that status (:func:`worker_died`); such a row in the chunks is
+    computed again (a worker's death depends on the cluster, not only on the design), and the
+    newer chunk's row replaces it.
     """
 
     def __init__(self, sw, out, executor, progress=True, on_result=None):
@@ -267,18 +292,21 @@ class Runner:
         rows = {}
         missing = []
         for design, values in items:
-            if design in self.done:
+            if design in self.done and not self.done[design]["status"].startswith(WORKER_DIED):
                 _check_reused(self.done[design], design, self.sw.names, values, self.out)
                 rows[design] = self.done[design]
                 self.reused.add(design)
             else:
                 missing.append((design, values))
         self.bar.update(len(items) - len(missing))
+        from .executors import WorkerDied
+        work = [(d, [float(x) for x in v]) for d, v in missing]
         try:
             with closing(self.executor.map_unordered(evaluate_design, self.ctx,
-                                                     [(d, [float(x) for x in v])
-                                                      for d, v in missing])) as results:
+                                                     work)) as results:
                 for i, res in results:
+                    if isinstance(res, WorkerDied):
+                        res = worker_died(self.ctx, work[i], res.message)
                     row = res["row"]
                     if extra:
                         row.update(extra)
