@@ -361,6 +361,110 @@ def test_another_sweep_in_the_same_folder_is_refused(grid_file, serial_run, tmp_
         run_sweep(load_sweep(grid_file), foreign, executor=SerialExecutor(), progress=False)
 
 
+# --- the pp3rss version; one run at a time -----------------------------------------------------
+
+def test_rows_and_state_carry_the_version(serial_run):
+    import pp3rss
+    res, out = serial_run
+    assert all(r["pp3rss_version"] == pp3rss.__version__ for r in res.rows)
+    assert all(r["pp3rss_version"] == pp3rss.__version__
+               for r in read_results(out / "results.csv"))
+    assert json.loads((out / "sweep.json").read_text())["pp3rss_version"] == pp3rss.__version__
+
+
+def test_resume_across_versions_is_refused_naming_both(serial_run, tmp_path):
+    """A folder another pp3rss version computed is not resumed: its rows and this version's
+    would be merged into one results file and one Pareto front."""
+    import shutil
+
+    import pp3rss
+    from pp3rss import Pp3rssError
+    res, ref = serial_run
+    sw = load_sweep(res.source)
+    for old, named in (("0.0.9", "pp3rss 0.0.9"), (None, "a pp3rss version that did not "
+                                                         "record itself")):
+        out = tmp_path / f"copy-{old}"
+        shutil.copytree(ref, out)
+        state = json.loads((out / "sweep.json").read_text())
+        if old is None:
+            del state["pp3rss_version"]
+        else:
+            state["pp3rss_version"] = old
+        (out / "sweep.json").write_text(json.dumps(state))
+        with pytest.raises(Pp3rssError) as err:
+            run_sweep(sw, out, executor=SerialExecutor(), progress=False)
+        assert str(err.value) == (f"{out}: computed by {named}; this is pp3rss "
+                                  f"{pp3rss.__version__}: resume it with that version, or "
+                                  "choose another --out (or delete the folder) to run the "
+                                  "sweep again with this one")
+
+
+def test_a_worker_of_another_version_stops_the_sweep(grid_file, tmp_path):
+    import pp3rss
+    from pp3rss import Pp3rssError
+
+    class OldWorkers(SerialExecutor):
+        description = "old workers"
+
+        def map_unordered(self, fn, shared, items):
+            for i, res in super().map_unordered(fn, shared, items):
+                res["row"]["pp3rss_version"] = "0.0.9"
+                yield i, res
+    with pytest.raises(Pp3rssError, match=re.escape(
+            f"design 0 was computed by pp3rss 0.0.9 on old workers; this is pp3rss "
+            f"{pp3rss.__version__}: install the same version on every worker")):
+        run_sweep(load_sweep(grid_file), tmp_path / "out", executor=OldWorkers(),
+                  progress=False)
+
+
+def test_a_second_run_on_the_same_folder_is_refused(grid_file, tmp_path, capsys):
+    """While a sweep runs (here: paused in its first design's on_result hook), another run on
+    its folder, by the library or the command, is refused in one line naming the folder and
+    the running process; the lock ends with the run."""
+    import os
+    import socket
+
+    from pp3rss import Pp3rssError
+    sw = load_sweep(grid_file)
+    out = tmp_path / "out"
+    seen = {}
+
+    def second_run(row):
+        if seen:
+            return
+        with pytest.raises(Pp3rssError) as err:
+            run_sweep(sw, out, executor=SerialExecutor(), progress=False)
+        seen["error"] = str(err.value)
+        seen["exit"] = main(["sweep", str(grid_file), "--out", str(out), "--workers", "1",
+                             "--no-progress"])
+    res = run_sweep(sw, out, executor=SerialExecutor(), progress=False, on_result=second_run)
+    assert res.evaluated == 4
+    assert re.fullmatch(rf"{re.escape(str(out))}: another pp3rss sweep is running in this "
+                        rf"folder \(pid {os.getpid()} on {re.escape(socket.gethostname())} "
+                        r"since [0-9T:\-]+Z\); wait for it to end, or choose another --out",
+                        seen["error"]), seen["error"]
+    err = capsys.readouterr().err
+    assert seen["exit"] == 1 and err.endswith(f"\npp3rss: error: {seen['error']}\n")
+    assert not (out / "sweep.lock").exists()
+    assert run_sweep(sw, out, executor=SerialExecutor(), progress=False).evaluated == 0
+
+
+def test_a_lock_left_by_a_dead_process_is_taken_over(grid_file, tmp_path):
+    """A run killed (SIGKILL: no clean-up) leaves its lock file; the kernel released its lock,
+    so the next run takes the folder, also one the dead run had only just created."""
+    out = tmp_path / "out"
+    code = ("import os, signal, sys; from pp3rss.sweep.run import FolderLock; "
+            "FolderLock(sys.argv[1]).__enter__(); os.kill(os.getpid(), signal.SIGKILL)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(out)], stderr=subprocess.PIPE)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == -9, stderr.decode()
+    assert [p.name for p in out.iterdir()] == ["sweep.lock"]
+    assert (out / "sweep.lock").read_text().startswith(f"pid {proc.pid} on ")
+    res = run_sweep(load_sweep(grid_file), out, executor=SerialExecutor(), progress=False,
+                    figures=False)
+    assert res.evaluated == 4 and not (out / "sweep.lock").exists()
+
+
 # --- a design's metrics are those of the commands on its robot file ------------------------------
 
 def test_metrics_equal_the_commands_on_the_design_robot_file(serial_run, tmp_path, capsys):

@@ -2,8 +2,10 @@
 
 The folder (created if needed):
 
-- ``sweep.json``: the sweep's fingerprint (:meth:`~pp3rss.sweep.spec.Sweep.fingerprint`), its
-  method, size and columns; a folder holding another sweep is refused;
+- ``sweep.json``: the sweep's fingerprint (:meth:`~pp3rss.sweep.spec.Sweep.fingerprint`), the
+  pp3rss version computing it, its method, size and columns; a folder holding another sweep,
+  or computed by another pp3rss version, is refused (:func:`prepare`);
+- ``sweep.lock`` while a run is on (:class:`FolderLock`): a second concurrent run is refused;
 - ``chunks/chunk-NNNNNN.json``: the rows of the designs computed so far, a file per batch of
   ``chunk`` designs, each written atomically as the batch completes (and whatever completed when
   a run is interrupted);
@@ -11,19 +13,22 @@ The folder (created if needed):
   its chunk);
 - after the last design, merged: ``results.csv`` and ``results.parquet`` (one row per design,
   sorted by design number: ``design``, the parameters, ``status``, the metrics of
-  :mod:`.evaluate`; nsga2 adds ``generation``), ``pareto.png``, ``parallel.png`` and
+  :mod:`.evaluate`, ``pp3rss_version``; nsga2 adds ``generation``), ``pareto.png``, ``parallel.png`` and
   ``summary.json`` (counts, the Pareto front, timing).
 
 Resume: a run on a folder that holds chunks of the same sweep computes only the designs that
 no chunk holds (an nsga2 run replays the optimiser, deterministic from its seed, taking every
-design it has already evaluated from the chunks), then merges.  Results are identical whatever
+design it has already evaluated from the chunks), then merges; a design whose workers died
+(``worker died`` status) is computed again.  Results are identical whatever
 executes them and however often the sweep was interrupted: every design is a pure function of
 the sweep file, and the rows are sorted by design number.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
+import os
 import time
 from contextlib import closing
 from dataclasses import dataclass, field
@@ -31,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..errors import Pp3rssError
 from ..io import atomic_write, make_folder
 from ..progress import bar as progress_bar
@@ -38,6 +44,7 @@ from .evaluate import context_of, design_mapping, evaluate_design, mapping_toml
 from .spec import Sweep
 
 STATE = "sweep.json"
+LOCK = "sweep.lock"
 CHUNKS = "chunks"
 ROBOTS = "robots"
 #: seconds after which completed designs are written to a chunk even if the batch is not full
@@ -149,38 +156,52 @@ def _json_value(v):
 # --- the folder ---------------------------------------------------------------------------------
 
 def columns_of(sw: Sweep):
-    """{column: kind} of the results file: design, parameters, status, [generation], metrics."""
+    """{column: kind} of the results file: design, parameters, status, [generation], metrics,
+    pp3rss_version (of the process that computed the row)."""
     cols = {"design": "int"}
     cols.update({n: "float" for n in sw.names})
     cols["status"] = "str"
     if sw.method == "nsga2":
         cols["generation"] = "int"
     cols.update(sw.metrics())
+    cols["pp3rss_version"] = "str"
     return cols
 
 
 def prepare(sw: Sweep, out):
-    """Create (or reopen) the sweep folder ``out``; refuse one that holds another sweep or
-    other files.  Returns the path."""
+    """Create (or reopen) the sweep folder ``out``; refuse one that holds another sweep, one
+    that another pp3rss version computed, or one with other files.  Returns the path.
+
+    ``sweep.json`` records the sweep's fingerprint and the pp3rss version that computes it:
+    a resume by another version is refused (naming both), since its rows and the folder's
+    would be merged into one results file; the other version can resume it, or this one run
+    it again in another folder."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise Pp3rssError(f"{out}: exists and is not a directory")
     if str(out.parent) and not out.parent.is_dir():
         raise Pp3rssError(f"{out}: directory {out.parent} does not exist")
-    state = {"fingerprint": sw.fingerprint(), "sweep": sw.source, "method": sw.method,
-             "size": sw.size, "parameters": sw.names, "columns": list(columns_of(sw))}
+    state = {"fingerprint": sw.fingerprint(), "pp3rss_version": __version__,
+             "sweep": sw.source, "method": sw.method, "size": sw.size,
+             "parameters": sw.names, "columns": list(columns_of(sw))}
     path = out / STATE
     if out.is_dir() and path.exists():
         try:
             old = json.loads(path.read_text())
         except (OSError, ValueError) as exc:
             raise Pp3rssError(f"{path}: not a sweep state file ({exc})") from None
+        if old.get("pp3rss_version") != __version__:
+            by = (f"pp3rss {old['pp3rss_version']}" if "pp3rss_version" in old
+                  else "a pp3rss version that did not record itself")
+            raise Pp3rssError(f"{out}: computed by {by}; this is pp3rss {__version__}: resume "
+                              "it with that version, or choose another --out (or delete the "
+                              "folder) to run the sweep again with this one")
         if old.get("fingerprint") != state["fingerprint"]:
             raise Pp3rssError(f"{out}: holds the results of another sweep ({old.get('sweep')}, "
                               "or the same file since changed: method, parameters, ranges, "
                               "seed, base robot, motions or settings differ); choose another "
                               "--out or delete the folder")
-    elif out.is_dir() and any(out.iterdir()):
+    elif out.is_dir() and any(p.name != LOCK for p in out.iterdir()):
         raise Pp3rssError(f"{out}: exists, is not empty and holds no sweep ({STATE} missing); "
                           "choose another --out")
     make_folder(out, CHUNKS, ROBOTS)
@@ -189,6 +210,63 @@ def prepare(sw: Sweep, out):
             json.dump(state, fh, indent=1)
             fh.write("\n")
     return out
+
+
+class FolderLock:
+    """One run at a time in a sweep folder: an exclusive :func:`fcntl.flock` on ``DIR/sweep.lock``
+    (created with the folder if missing), held from before the folder is checked until the
+    results are merged; the file holds ``pid PID on HOST since TIME`` of the run that holds it.
+
+    A second run is refused with one line naming the folder and that process.  The kernel
+    releases the lock of a process that dies, however it dies, so a lock file left by a killed
+    run is stale by construction and the next run takes it over.  On exit the file is removed
+    while still locked; a run that opened it just before checks, once it holds the lock, that
+    the file it locked is still the one at that path, and otherwise locks the new one.  On a
+    platform without :mod:`fcntl` (Windows) the folder is not locked.
+    """
+
+    def __init__(self, out):
+        self.out = Path(out)
+        self.path = self.out / LOCK
+        self.fd = None
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:     # pragma: no cover (not POSIX)
+            return self
+        import socket
+        make_folder(self.out)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 512).decode(errors="replace").strip() or "starting"
+                os.close(fd)
+                raise Pp3rssError(f"{self.out}: another pp3rss sweep is running in this folder "
+                                  f"({holder}); wait for it to end, or choose another --out") \
+                    from None
+            try:
+                if os.stat(self.path).st_ino == os.fstat(fd).st_ino:
+                    break
+            except FileNotFoundError:
+                pass
+            os.close(fd)        # removed by the run that just ended: lock the file now there
+        since = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()} since {since}\n".encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            try:
+                os.unlink(self.path)
+            except FileNotFoundError:
+                pass
+            os.close(self.fd)
+            self.fd = None
 
 
 def load_chunks(out):
@@ -261,10 +339,19 @@ def worker_died(ctx, item, message):
         row[par.name] = float(v)
     row["status"] = WORKER_DIED + message
     row.update({c: None for c in ctx.columns})
+    row["pp3rss_version"] = __version__
     toml = (f"# design {design} of sweep {ctx.source}\n"
             + "".join(f"# {par.name} = {float(v)!r}\n" for par, v in zip(ctx.params, values))
             + f"# {row['status']}\n" + mapping_toml(design_mapping(ctx, values)))
     return {"row": row, "toml": toml}
+
+
+def versioned(evaluate, ctx, item):
+    """``evaluate(ctx, item)`` with the pp3rss version of the process that computed it in its
+    row (``pp3rss_version``): the executors run this, so a worker of another version shows."""
+    res = evaluate(ctx, item)
+    res["row"]["pp3rss_version"] = __version__
+    return res
 
 
 class Runner:
@@ -302,12 +389,17 @@ class Runner:
         from .executors import WorkerDied
         work = [(d, [float(x) for x in v]) for d, v in missing]
         try:
-            with closing(self.executor.map_unordered(evaluate_design, self.ctx,
-                                                     work)) as results:
+            fn = functools.partial(versioned, evaluate_design)
+            with closing(self.executor.map_unordered(fn, self.ctx, work)) as results:
                 for i, res in results:
                     if isinstance(res, WorkerDied):
                         res = worker_died(self.ctx, work[i], res.message)
                     row = res["row"]
+                    if row["pp3rss_version"] != __version__:
+                        raise Pp3rssError(
+                            f"design {row['design']} was computed by pp3rss "
+                            f"{row['pp3rss_version']} on {self.executor.description}; this is "
+                            f"pp3rss {__version__}: install the same version on every worker")
                     if extra:
                         row.update(extra)
                     self.chunks.add(row, res["toml"])
@@ -340,22 +432,24 @@ def run_sweep(sw: Sweep, out, executor=None, workers=None, scheduler=None, progr
     if own:                  # first: a scheduler that cannot be reached leaves no folder behind
         executor = make_executor(workers, scheduler)
     try:
-        out = prepare(sw, out)
-        runner = Runner(sw, out, executor, progress=progress, on_result=on_result)
-        try:
-            if sw.method == "nsga2":
-                from .optimize import run_nsga2
-                rows = run_nsga2(sw, runner)
-            else:
-                designs = sw.designs()
-                rows = runner.evaluate(list(enumerate(designs)))
-        finally:
-            runner.close()
+        with FolderLock(out):
+            out = prepare(sw, out)
+            runner = Runner(sw, out, executor, progress=progress, on_result=on_result)
+            try:
+                if sw.method == "nsga2":
+                    from .optimize import run_nsga2
+                    rows = run_nsga2(sw, runner)
+                else:
+                    designs = sw.designs()
+                    rows = runner.evaluate(list(enumerate(designs)))
+            finally:
+                runner.close()
+            return merge(sw, out, rows, evaluated=runner.evaluated,
+                         reused=len(runner.reused), wall=time.perf_counter() - t0,
+                         executor=executor.description, figures=figures)
     finally:
         if own:
             executor.close()
-    return merge(sw, out, rows, evaluated=runner.evaluated, reused=len(runner.reused),
-                 wall=time.perf_counter() - t0, executor=executor.description, figures=figures)
 
 
 def merge(sw, out, rows, evaluated=0, reused=0, wall=0.0, executor="", figures=True):
