@@ -131,8 +131,8 @@ def ahead(items, fn, n=None):
 
 
 #: pieces that :func:`_prefetch` reads ahead at most: enough for the reader to go on while
-#: numba loads the kernels at start-up (about 0.4 s; 32 pieces of 8,192 motion samples are
-#: 40 MB), a bound that does not grow with the file
+#: numba loads the kernels at start-up (its time: docs/performance.md); 32 pieces of 8,192
+#: motion samples are 40 MB, a bound that does not grow with the file
 PREFETCH = 32
 
 
