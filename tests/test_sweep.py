@@ -620,6 +620,37 @@ def test_nsga2_is_deterministic_resumable_and_within_bounds(tmp_path):
     assert sorted(computed) == sorted(lost) and c.rows == a.rows
 
 
+class DiesOn(SerialExecutor):
+    """In this process, but design ``design`` is lost as a dead Dask worker loses it."""
+
+    def __init__(self, design):
+        self.design = design
+
+    def map_unordered(self, fn, shared, items):
+        from pp3rss.sweep.executors import WorkerDied
+        for i, item in enumerate(items):
+            yield i, (WorkerDied("killed") if item[0] == self.design else fn(shared, item))
+
+
+def test_worker_died_rows_are_retried_by_a_grid_resume_and_kept_by_nsga2(grid_file, tmp_path):
+    """A grid's designs are fixed by the file: a resume computes the lost one again.  NSGA-II
+    drew its later generations from the lost design's row: a resume keeps it, so that the
+    replay draws the same designs as the chunks hold (else it would meet other values)."""
+    sw = load_sweep(grid_file)
+    res = run_sweep(sw, tmp_path / "grid", executor=DiesOn(2), progress=False, figures=False)
+    assert res.rows[2]["status"] == "worker died: killed" and res.rows[2]["peak_F_z"] is None
+    again = run_sweep(sw, tmp_path / "grid", executor=SerialExecutor(), progress=False,
+                      figures=False)
+    assert again.evaluated == 1 and again.rows[2]["status"] == "ok"
+    pytest.importorskip("pymoo")
+    sw = load_sweep(write(tmp_path, NSGA))
+    a = run_sweep(sw, tmp_path / "nsga", executor=DiesOn(3), progress=False, figures=False)
+    assert a.rows[3]["status"] == "worker died: killed"
+    b = run_sweep(sw, tmp_path / "nsga", executor=SerialExecutor(), progress=False,
+                  figures=False)
+    assert b.evaluated == 0 and b.rows == a.rows
+
+
 # --- the command line and the floors --------------------------------------------------------------
 
 def test_sweep_command(tmp_path, capsys):

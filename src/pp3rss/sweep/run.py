@@ -13,15 +13,15 @@ The folder (created if needed):
   its chunk);
 - after the last design, merged: ``results.csv`` and ``results.parquet`` (one row per design,
   sorted by design number: ``design``, the parameters, ``status``, the metrics of
-  :mod:`.evaluate`, ``pp3rss_version``; nsga2 adds ``generation``), ``pareto.png``, ``parallel.png`` and
-  ``summary.json`` (counts, the Pareto front, timing).
+  :mod:`.evaluate`, ``pp3rss_version``; nsga2 adds ``generation``), ``pareto.png``,
+  ``parallel.png`` and ``summary.json`` (counts, the Pareto front, timing).
 
 Resume: a run on a folder that holds chunks of the same sweep computes only the designs that
 no chunk holds (an nsga2 run replays the optimiser, deterministic from its seed, taking every
-design it has already evaluated from the chunks), then merges; a design whose workers died
-(``worker died`` status) is computed again.  Results are identical whatever
-executes them and however often the sweep was interrupted: every design is a pure function of
-the sweep file, and the rows are sorted by design number.
+design it has already evaluated from the chunks), then merges; a design of a grid, random or
+sobol sweep whose workers died (``worker died`` status) is computed again.  Results are
+identical whatever executes them and however often the sweep was interrupted: every design is
+a pure function of the sweep file, and the rows are sorted by design number.
 """
 from __future__ import annotations
 
@@ -213,9 +213,10 @@ def prepare(sw: Sweep, out):
 
 
 class FolderLock:
-    """One run at a time in a sweep folder: an exclusive :func:`fcntl.flock` on ``DIR/sweep.lock``
-    (created with the folder if missing), held from before the folder is checked until the
-    results are merged; the file holds ``pid PID on HOST since TIME`` of the run that holds it.
+    """One run at a time in a sweep folder: an exclusive :func:`fcntl.flock` on
+    ``DIR/sweep.lock`` (created with the folder if missing), held from before the folder is
+    checked until the results are merged; the file holds ``pid PID on HOST since TIME`` of the
+    run that holds it.
 
     A second run is refused with one line naming the folder and that process.  The kernel
     releases the lock of a process that dies, however it dies, so a lock file left by a killed
@@ -360,9 +361,10 @@ class Runner:
     :meth:`evaluate` takes [(design, values)] and returns their rows (reused or computed), in
     the order given; ``on_result(row)`` is called in this process for each computed row (a
     test's hook; an exception there interrupts the sweep, completed rows kept).  A design whose
-    workers died is a row with that status (:func:`worker_died`); such a row in the chunks is
-    computed again (a worker's death depends on the cluster, not only on the design), and the
-    newer chunk's row replaces it.
+    workers died is a row with that status (:func:`worker_died`); in a grid, random or sobol
+    sweep such a row in the chunks is computed again (a worker's death depends on the cluster,
+    not only on the design), and the newer chunk's row replaces it.  In nsga2 it stays: the
+    generations after it were drawn from it, and the replay must draw them again.
     """
 
     def __init__(self, sw, out, executor, progress=True, on_result=None):
@@ -373,13 +375,15 @@ class Runner:
         self.on_result = on_result
         self.evaluated = 0
         self.reused = set()
+        self.retry_died = sw.method != "nsga2"
         self.bar = progress_bar(sw.size, "sweep", "design", enabled=progress, leave=True)
 
     def evaluate(self, items, extra=None):
         rows = {}
         missing = []
         for design, values in items:
-            if design in self.done and not self.done[design]["status"].startswith(WORKER_DIED):
+            if design in self.done and not (self.retry_died and
+                                            self.done[design]["status"].startswith(WORKER_DIED)):
                 _check_reused(self.done[design], design, self.sw.names, values, self.out)
                 rows[design] = self.done[design]
                 self.reused.add(design)
