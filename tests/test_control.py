@@ -120,6 +120,38 @@ def test_saturation_at_the_torque_limit_and_the_motor_curve():
     assert res2.metrics["saturation"]["time"] > 0.05
 
 
+def test_saturated_forces_are_within_the_checks_motor_peak_model():
+    """Issue 21, item 9: a drive with friction and efficiency 0.8 whose peak curve is below
+    what the yaw motion needs.  The saturated forces at the control instants (the motion's
+    samples, rate = sample rate), fed with the plant's rates there to the check's motor_peak
+    model (:func:`~pp3rss.drives.motor_torque`, :func:`~pp3rss.drives.peak_margin`), are within
+    the curve (margin >= -1e-12: the rounding of the inverse), on the curve where saturated, in
+    both directions of the power flow (motoring and driven back).  The old saturation (ratio
+    T_peak, an ideal transmission) went beyond it by the efficiency and the friction."""
+    from test_drives import _drive
+
+    from pp3rss.drives import motor_torque, peak_margin
+    robot = Robot.paper()
+    m = test_motion("yaw", robot.home, rate=1000)
+    need = track(robot, m).metrics["effort"]["theta1"]["peak"]
+    ratio = 50.0
+    curve = [[0.0, 0.9 * need / ratio], [1e4, 0.9 * need / ratio]]
+    d = _drive("theta", ratio=ratio, peak_torque_curve=curve, efficiency=0.8, viscous=1e-3,
+               coulomb=0.05)
+    p = verify(dataclasses.replace(robot.params, drives={"theta": d}))
+    res = track(Robot(p), m)           # rotor inertia 0: u is the mechanism's joint force
+    K = res.u.shape[0]
+    np.testing.assert_array_equal(res.t_control[:K], m.t[:K])
+    qd = res.qdot[:K]
+    tau = motor_torque(p, qd, np.zeros_like(qd), res.u)      # theta1..3
+    margin = peak_margin(curve, ratio * qd[:, 3:], tau)
+    assert margin.min() >= -1e-12
+    sat = res.saturated[:, 3:]
+    assert sat.sum() > 50 and np.abs(margin[sat]).max() < 1e-12
+    power = (res.u[:, 3:] * qd[:, 3:])[sat]
+    assert (power > 0).sum() > 10 and (power < 0).sum() > 10
+
+
 def test_noise_is_seeded_and_delay_costs_accuracy(smooth):
     robot, m = smooth
     short = Motion(m.t[:1001], m.pose[:1001], m.pose_dot[:1001], m.pose_ddot[:1001])

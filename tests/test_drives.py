@@ -194,6 +194,37 @@ def _with_curves(p, peak=None, cont=None):
     return verify(dataclasses.replace(p, drives=drives))
 
 
+def test_peak_force_bounds_invert_the_drive_model(run):
+    """The joint-force bounds of the peak curve (used by the closed loop's saturation) are the
+    exact inverse of the drive formula above (both efficiency branches, rotor inertia, friction):
+    tau_m(lo) = -T_peak, tau_m(hi) = T_peak to rounding, and a force just inside (outside) is
+    inside (outside) the curve; no bounds on the actuators without a curve."""
+    from pp3rss.drives import available_torque, peak_force_bounds
+    robot, m, act = run
+    curve = [[0.0, 3.0], [200.0, 2.0], [400.0, 0.5]]
+    drives = {n: _drive(n, **{**{k: v for k, v in robot.params.drives[n].items()
+                                 if v is not None}, "peak_torque_curve": curve})
+              for n in ("q_x", "theta")}
+    drives["q_z"] = robot.params.drives["q_z"]
+    p = verify(dataclasses.replace(robot.params, drives=drives))
+    lo, hi = peak_force_bounds(p, act.qdot, act.qddot)
+    assert np.isinf(lo[:, [1, 2]]).all() and np.isinf(hi[:, [1, 2]]).all()
+    for j, name in ((0, "q_x"), (3, "theta1"), (5, "theta3")):
+        w = formula(p, act.qdot, act.qddot, act.Q)[name][0]
+        T = available_torque(curve, w)
+        assert (T > 0).all() and (act.qdot[:, j] != 0).all()   # hi and lo: both branches
+        for bound, sign in ((lo, -1.0), (hi, 1.0)):
+            Q = act.Q.copy()
+            Q[:, j] = bound[:, j]
+            tau = formula(p, act.qdot, act.qddot, Q)[name][1]
+            np.testing.assert_allclose(tau, sign * T, rtol=1e-12, atol=1e-12 * T.max())
+            delta = 1e-6 * (np.abs(bound[:, j]) + 1.0)
+            for shift, inside in ((-sign * delta, True), (sign * delta, False)):
+                Q[:, j] = bound[:, j] + shift
+                tau = formula(p, act.qdot, act.qddot, Q)[name][1]
+                assert ((np.abs(tau) <= T) == inside).all()
+
+
 def test_check_reports_motor_peak_and_continuous(run):
     """Peak curves set between the motion's own torques: the first and worst samples are the
     ones found here from the formula; a speed cut-off below the motion's speed is infeasible

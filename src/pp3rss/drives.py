@@ -29,7 +29,9 @@ operating point of the whole motion, RMS tau_m <= T_cont(mean |w_m|) (:func:`con
 The mean absolute speed is the operating speed of the continuous (S1) check as servo sizing
 tools use it: the copper losses follow the RMS torque, the speed-dependent (iron, friction)
 losses grow about linearly with speed and so follow its time average.  Both are checked by
-:func:`pp3rss.rig.check` (limits ``motor_peak`` and ``motor_continuous``).
+:func:`pp3rss.rig.check` (limits ``motor_peak`` and ``motor_continuous``); the closed loop
+(:func:`pp3rss.control.track`) saturates its forces to the same peak model
+(:func:`peak_force_bounds`, its exact inverse).
 
 This module uses the parameters only (no kinematics); the core never imports it.
 """
@@ -98,8 +100,45 @@ def motor_torque(p, qdot, qddot, Q) -> np.ndarray:
     qdd = np.asarray(qddot, dtype=float)[..., idx]
     Qj = np.asarray(Q, dtype=float)[..., idx]
     w = ratio * qd
-    e = np.where(Qj * qd >= 0.0, eff, 1.0 / eff)
-    return J * ratio * qdd + visc * w + coul * np.sign(w) + Qj / (ratio * e)
+    return J * ratio * qdd + visc * w + coul * np.sign(w) + Qj / (ratio * _direction(Qj, qd, eff))
+
+
+def _direction(Q, qd, eff):
+    """The transmission's factor of the module doc: eff where Q q-dot >= 0 (the motor drives the
+    load), 1 / eff otherwise (the load drives the motor back)."""
+    return np.where(Q * qd >= 0.0, eff, 1.0 / eff)
+
+
+def peak_force_bounds(p, qdot, qddot=None):
+    """The joint forces the peak torque curves allow: (lo, hi) (..., 6) [N, N m] such that at
+    joint rates qdot and accelerations qddot (..., 6) [m/s, rad/s; m/s^2, rad/s^2] (default 0)
+    :func:`motor_torque` is within the peak torque curve, |tau_m| <= T_peak(|w_m|), iff
+    lo_j <= Q_j <= hi_j; -inf, inf where an actuator has no drive or no peak curve.
+
+    The exact inverse of the drive model: with a = J_r ratio q-ddot + viscous w_m + coulomb
+    sign(w_m), tau_m = a + Q / (ratio eff(Q q-dot)) increases with Q (continuously through
+    Q = 0, where tau_m = a), so the bounds are Q(+T_peak) and Q(-T_peak) with Q(tau) = ratio
+    eff (tau - a), eff taken in the direction (:func:`motor_torque`) of the sign of tau - a.
+    Beyond the curve's last speed T_peak = 0 and lo = hi, the force of tau_m = 0 (the sample
+    is still outside the curve for its speed, :func:`peak_margin` < 0)."""
+    qd = np.asarray(qdot, dtype=float)
+    qdd = np.zeros_like(qd) if qddot is None else np.asarray(qddot, dtype=float)
+    shape = np.broadcast_shapes(qd.shape, qdd.shape)
+    lo, hi = np.full(shape, -np.inf), np.full(shape, np.inf)
+    ratio, J, visc, coul, eff = _table(p)
+    for j in range(6):
+        d = p.drives.actuator(j)
+        if d is None or d.peak_torque_curve is None:
+            continue
+        v = np.broadcast_to(qd[..., j], shape[:-1])
+        w = ratio[j] * v
+        a = J[j] * ratio[j] * np.broadcast_to(qdd[..., j], shape[:-1]) + visc[j] * w \
+            + coul[j] * np.sign(w)
+        T = available_torque(d.peak_torque_curve, w)
+        for bound, tau in ((hi, T), (lo, -T)):
+            x = tau - a
+            bound[..., j] = ratio[j] * _direction(x, v, eff[j]) * x
+    return lo, hi
 
 
 @dataclass

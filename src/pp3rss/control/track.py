@@ -12,9 +12,13 @@ interpolation on the pose and its rate, the rate likewise on the rate and the ac
 acceleration linearly).
 
 Saturation: u_k is clipped, per actuator, to the plant's peak force or torque (``[limits.*]``
-force / torque) and, for an actuator with a drive and a ``peak_torque_curve``, to ratio
-T_peak(|w_m|) with w_m = ratio q-dot of the plant at t_k (the motor's peak referred to the joint
-through an ideal transmission; no torque beyond the curve's last speed).
+force / torque) and, for an actuator with a drive and a ``peak_torque_curve``, to the joint
+forces whose motor torque is within the curve by the drive model that ``check``'s
+``motor_peak`` uses (:func:`pp3rss.drives.peak_force_bounds`: rotor inertia, friction, the
+efficiency in the direction of the power flow; no torque beyond the curve's last speed), at the
+plant's joint rates at t_k and its accelerations there under the force held before t_k (the
+rotor term of the efficiency is one step behind; it vanishes with efficiency 1 or no rotor
+inertia, and then the applied forces at t_k are within the curve exactly).
 
 The plant is integrated by the compiled RK45 loop of :func:`pp3rss.simulate.simulate`
 (:func:`pp3rss.fast.integrate.rk45`) on the union of the control instants and the motion's sample
@@ -184,11 +188,20 @@ def _constants(fast, p):
 
 
 class _Saturation:
-    """The plant's actuator bounds |u_j| <= min(force/torque limit, ratio T_peak(|w_m|))."""
+    """The plant's actuator bounds: |u_j| <= its force/torque limit, and the joint force of a
+    drive within its peak torque curve by the drive model of the check's ``motor_peak``
+    (:func:`pp3rss.drives.peak_force_bounds`: friction and the transmission's efficiency in
+    the direction of the power flow).  The plant carries the rotor inertia on M's diagonal, so
+    the mechanism's joint force is Q = u - ratio^2 J_r q-ddot: the bounds on u are those on Q
+    plus ratio^2 J_r q-ddot, at the plant's joint rates and accelerations at t_k (the
+    acceleration under the force held before t_k; with efficiency 1 it cancels out)."""
 
     def __init__(self, p, enabled=True):
+        from ..drives import has_drives, reflected_inertia
+        self.p = p
         self.static = np.full(6, np.inf)
-        self.curves = []
+        self.curves = False
+        self.rotor = np.zeros(6)
         if not enabled:
             return
         for j in range(6):
@@ -198,21 +211,24 @@ class _Saturation:
                 self.static[j] = float(lim)
             d = p.drives.actuator(j)
             if d is not None and d.peak_torque_curve is not None:
-                c = np.asarray(d.peak_torque_curve, dtype=float)
-                self.curves.append((j, float(d.ratio), c[:, 0].copy(), c[:, 1].copy()))
+                self.curves = True
+        if has_drives(p):
+            self.rotor = reflected_inertia(p)
 
     @property
     def active(self):
         return bool(np.isfinite(self.static).any() or self.curves)
 
-    def bounds(self, qdot):
-        """u_max (6,) [N, N m] at the plant's joint rates qdot (6,)."""
-        b = self.static.copy()
-        for j, ratio, w, tau in self.curves:
-            s = abs(ratio * qdot[j])
-            avail = 0.0 if s > w[-1] else float(np.interp(s, w, tau))
-            b[j] = min(b[j], ratio * avail)
-        return b
+    def bounds(self, qdot, qddot):
+        """(lo, hi) (6,) each [N, N m]: the bounds of u at the plant's joint rates qdot and
+        accelerations qddot (6,)."""
+        lo, hi = -self.static, self.static.copy()
+        if self.curves:
+            from ..drives import peak_force_bounds
+            a, b = peak_force_bounds(self.p, qdot, qddot)
+            r = self.rotor * qddot
+            lo, hi = np.maximum(lo, a + r), np.minimum(hi, b + r)
+        return lo, hi
 
 
 def _interp_state(T, Y, row, tm):
@@ -419,8 +435,8 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
             raise exc
         Uc[k] = u
         if sat.active:
-            b = sat.bounds(Y[r0, 6:])
-            ua = np.clip(u, -b, b)
+            lo, hi = sat.bounds(Y[r0, 6:], qdd[r0])
+            ua = np.clip(u, lo, hi)
             S[k] = ua != u
         else:
             ua = u
