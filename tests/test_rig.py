@@ -293,6 +293,38 @@ def test_example_rig_envelope():
     assert "unlimited" in env.table()
 
 
+def test_an_empty_acceleration_interval_is_none_and_exits_3(tmp_path, capsys):
+    """Issue 21, item 10: a piston force limit below the static load at home (gravity alone
+    needs more than 50 N of q_z): every DOF's acceleration interval at rest is empty.  The table
+    says "none" and the reason naming the limit (not "unlimited"), the JSON has null bounds and
+    the reason under "empty", and the command exits 3 as ``check`` does for an infeasible
+    motion; the other DOFs' excursions and velocities are still given."""
+    rig = tmp_path / "rig.toml"
+    text = example_robot().params.to_toml()
+    assert text.count("force = 3000.0") == 1
+    rig.write_text(text.replace("force = 3000.0", "force = 50.0"))
+    out = tmp_path / "e.json"
+    assert main(["envelope", "--robot", str(rig), "--json", str(out)]) == 3
+    table = capsys.readouterr().out
+    acc_rows = [ln for ln in table.splitlines() if "acceleration [" in ln]
+    assert len(acc_rows) == 6 and not any("unlimited" in ln for ln in acc_rows)
+    assert all(ln.count("none") == 2 and "force q_z" in ln for ln in acc_rows)
+    assert "none: acceleration of x, y, z, roll, pitch, yaw: the robot cannot hold its home " \
+           "pose at rest within the force limit of q_z (gravity alone needs" in table
+    assert "> 50 N)" in table
+    d = json.loads(out.read_text())
+    for dof in DOF_NAMES:
+        a = d["acceleration"][dof]
+        assert a["min"] is None and a["max"] is None
+        assert a["binding_min"] == a["binding_max"] == {"limit": "force", "item": "q_z"}
+        assert "force limit of q_z" in a["empty"]
+        assert d["velocity"][dof]["max"] is not None
+    # a rig that holds its home pose: no empty interval, "empty" is null, exit 0
+    rig.write_text(text)
+    assert main(["envelope", "--robot", str(rig), "--json", str(out)]) == 0
+    assert all(a["empty"] is None for a in json.loads(out.read_text())["acceleration"].values())
+
+
 # --- workspace ------------------------------------------------------------------------------------
 
 def test_workspace_volume_converges_and_matches_monte_carlo():

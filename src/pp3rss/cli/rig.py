@@ -39,6 +39,7 @@ def cmd_envelope(args):
         with atomic_write(args.out, "wb") as fh:
             plot_envelope(robot, fh)
         _info(f"wrote the combined-envelope figure to {args.out}")
+    return INFEASIBLE if env.empty else 0
 
 
 def cmd_workspace(args):
@@ -86,7 +87,12 @@ def register(sub):
                                    "(moving that DOF alone, every pose on the way admissible), "
                                    "the largest velocity (speed limits) and acceleration at "
                                    "rest (force, torque and acceleration limits, gravity "
-                                   "included), each with the limit that binds it.",
+                                   "included), each with the limit that binds it.  An "
+                                   "acceleration interval that is empty (gravity alone "
+                                   "exceeds a force or torque limit at home) is printed "
+                                   "\"none\" with the reason (JSON: null bounds and "
+                                   "\"empty\": the reason); exit status 3 then, 0 otherwise, "
+                                   "1 for bad input.",
                        epilog=CONVENTIONS, formatter_class=fmt)
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json", help="write the envelope as JSON")

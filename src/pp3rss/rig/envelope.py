@@ -20,7 +20,9 @@ per degree of freedom, each number with the limit that binds it (robot-model.md,
   so each limit bounds r to an interval and the answer is their intersection.
 
 Every number comes with its binding ``{"limit": ..., "item": ...}`` (robot-model.md names), or
-null where nothing limits it.
+null where nothing limits it.  Where gravity alone exceeds a force/torque limit at home, the
+acceleration interval is empty (none, not unlimited): its bounds are null, its bindings the
+limit, and ``"empty"`` says why; ``pp3rss envelope`` then exits 3 as ``check`` does.
 """
 from __future__ import annotations
 
@@ -49,8 +51,12 @@ class Envelope:
 
     excursion[dof] = {"min", "max" [m or rad, absolute coordinate], "binding_min",
     "binding_max"}; velocity[dof] = {"max" [m/s or rad/s], "binding"}; acceleration[dof] =
-    {"min" (<= 0), "max" (>= 0) [m/s^2 or rad/s^2], "binding_min", "binding_max"}.  A value is
-    None where nothing limits it (its binding then None); a binding is {"limit", "item"}.
+    {"min" (<= 0), "max" (>= 0) [m/s^2 or rad/s^2], "binding_min", "binding_max", "empty"}.
+    A value is None where nothing limits it (its binding then None); a binding is {"limit",
+    "item"}.  An empty acceleration interval (the robot cannot hold its home pose at rest
+    within a force/torque limit) has min = max = None, both bindings that limit, and "empty"
+    the reason (a sentence naming the limit and the load); "empty" is None otherwise.  The
+    table prints such an interval as "none" and the reason in :attr:`notes`.
     """
 
     excursion: dict
@@ -69,11 +75,11 @@ class Envelope:
         unit = {d: ("m", "m/s", "m/s^2") if d in ("x", "y", "z") else ("rad", "rad/s", "rad/s^2")
                 for d in DOF_NAMES}
 
-        def num(v):
-            return "unlimited" if v is None else f"{v:.6g}"
+        def num(v, empty=None):
+            return "none" if empty else "unlimited" if v is None else f"{v:.6g}"
 
-        def bind(b):
-            return "-" if b is None else f"{b['limit']} {b['item']}"
+        def bind(b, empty=None):
+            return "-" if b is None else f"{'empty: ' if empty else ''}{b['limit']} {b['item']}"
         out = []
         for d in DOF_NAMES:
             e, v, a = self.excursion[d], self.velocity[d], self.acceleration[d]
@@ -82,9 +88,15 @@ class Envelope:
             out.append(["", f"velocity [{unit[d][1]}]", num(None if v["max"] is None
                                                              else -v["max"]), num(v["max"]),
                         bind(v["binding"]), bind(v["binding"])])
-            out.append(["", f"acceleration [{unit[d][2]}]", num(a["min"]), num(a["max"]),
-                        bind(a["binding_min"]), bind(a["binding_max"])])
+            x = a.get("empty")
+            out.append(["", f"acceleration [{unit[d][2]}]", num(a["min"], x), num(a["max"], x),
+                        bind(a["binding_min"], x), bind(a["binding_max"], x)])
         return out
+
+    @property
+    def empty(self):
+        """{dof: the reason} of the DOFs whose acceleration interval at rest is empty."""
+        return {d: a["empty"] for d, a in self.acceleration.items() if a.get("empty")}
 
     HEADER = ["DOF", "quantity", "min", "max", "bound by (min)", "bound by (max)"]
 
@@ -188,7 +200,7 @@ def accelerations(robot):
     p = robot.params
     zero = np.zeros(6)
     G = robot.inverse_dynamics(p.home, zero, zero, check=False)
-    out, notes = {}, []
+    out = {}
     for j, d in enumerate(DOF_NAMES):
         e = np.zeros(6)
         e[j] = 1.0
@@ -204,7 +216,7 @@ def accelerations(robot):
                 if lim is None:
                     continue
                 if abs(slope) <= 1e-12 * scale:
-                    if abs(offset) > lim:
+                    if abs(offset) > lim and empty is None:
                         empty = (name, ACTUATORS[k])
                     continue
                 a, b = sorted(((-lim - offset) / slope, (lim - offset) / slope))
@@ -215,14 +227,22 @@ def accelerations(robot):
         if empty is None and not lo <= 0.0 <= hi:
             empty = b_hi if hi < 0 else b_lo
         if empty is not None:
-            notes.append(f"note: {d}: the robot cannot hold its home pose at rest within "
-                         f"{empty[0]} of {empty[1]} (gravity alone exceeds it)")
+            k = ACTUATORS.index(empty[1])
+            unit = "N" if k < 3 else "N m"
+            why = (f"the robot cannot hold its home pose at rest within the {empty[0]} limit "
+                   f"of {empty[1]} (gravity alone needs {abs(G[k]):.6g} {unit} > "
+                   f"{_actuator_limit(p, k, 'effort')[1]:.6g} {unit})")
             out[d] = {"min": None, "max": None, "binding_min": _binding(empty),
-                      "binding_max": _binding(empty)}
+                      "binding_max": _binding(empty), "empty": why}
             continue
         out[d] = {"min": None if not np.isfinite(lo) else float(lo),
                   "max": None if not np.isfinite(hi) else float(hi),
-                  "binding_min": _binding(b_lo), "binding_max": _binding(b_hi)}
+                  "binding_min": _binding(b_lo), "binding_max": _binding(b_hi), "empty": None}
+    reasons = {}
+    for d in DOF_NAMES:
+        if out[d]["empty"] is not None:
+            reasons.setdefault(out[d]["empty"], []).append(d)
+    notes = [f"none: acceleration of {', '.join(dofs)}: {why}" for why, dofs in reasons.items()]
     return out, notes
 
 
