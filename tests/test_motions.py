@@ -129,3 +129,45 @@ def test_scurve_rates_are_derivatives(name):
     # positions' check fails where the jerk is on
     assert j * h ** 2 / 6 > 10 * tol1
     assert np.abs(D(pose)[away] - vel[1:-1][away]).max() > tol1
+
+
+@pytest.mark.parametrize("fade", [None, 0.4])
+def test_a_sine_starts_at_rest_with_exact_rates(fade):
+    """Issue 21, item 11: a sine of a custom motion fades in (quintic smoothstep over one period
+    by default, or ``fade`` s), so the motion starts at home at rest: pose, rate and
+    acceleration of the sine are 0 at t = 0 (the plain sine started heave at A 2 pi f = 0.314
+    m/s); from the fade time on it is A sin(2 pi f t + phase).  Rates and accelerations are
+    the exact derivatives: central differences at h = 1e-5 s agree within h^2 / 6 times a
+    bound of the next derivative of g(t) sin (Leibniz, with max |g'| = 1.875 / T_f,
+    |g''| = 5.774 / T_f^2, |g'''| = 60 / T_f^3, |g''''| = 360 / T_f^4), away from t = T_f where
+    g''' jumps."""
+    from pp3rss.motions import Sine, custom_motion
+    A, f, phase = 0.05, 1.0, 0.7
+    sn = Sine("heave", A, f, phase, fade)
+    Tf = sn.fade_time
+    assert Tf == (1.0 if fade is None else fade)
+    h = 1e-5
+    m = custom_motion(HOME, sines=[sn], duration=2.0, rate=1 / h)
+    assert m.pose[0, 2] == HOME[2] and m.pose_dot[0, 2] == 0.0 and m.pose_ddot[0, 2] == 0.0
+    np.testing.assert_array_equal(m.pose[:, [0, 1, 3, 4, 5]], np.tile(HOME[[0, 1, 3, 4, 5]],
+                                                                       (m.t.size, 1)))
+    w = 2 * np.pi * f
+    after = m.t >= Tf
+    np.testing.assert_allclose(m.pose[after, 2], HOME[2] + A * np.sin(w * m.t[after] + phase),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(m.pose_dot[after, 2], A * w * np.cos(w * m.t[after] + phase),
+                               rtol=0, atol=1e-14)
+    g = [1.0, 1.875 / Tf, 5.774 / Tf ** 2, 60 / Tf ** 3, 360 / Tf ** 4]
+    m3 = A * sum(c * g[k] * w ** (3 - k) for k, c in enumerate((1, 3, 3, 1)))
+    m4 = A * sum(c * g[k] * w ** (4 - k) for k, c in enumerate((1, 4, 6, 4, 1)))
+    ok = np.abs(m.t[1:-1] - Tf) > 2 * h
+    d1 = (m.pose[2:, 2] - m.pose[:-2, 2]) / (2 * h) - m.pose_dot[1:-1, 2]
+    d2 = (m.pose_dot[2:, 2] - m.pose_dot[:-2, 2]) / (2 * h) - m.pose_ddot[1:-1, 2]
+    # round-off: eps |pose| / h for the position, eps |rate| / h for the rate
+    assert np.abs(d1[ok]).max() <= h ** 2 / 6 * m3 + 4e-16 * 0.6 / h
+    assert np.abs(d2[ok]).max() <= h ** 2 / 6 * m4 + 4e-16 * A * w / h * 4
+    # fade=0: the plain sine, which starts moving
+    plain = custom_motion(HOME, sines=[Sine("z", A, f, 0.0, 0.0)], duration=1.0, rate=100.0)
+    assert plain.pose_dot[0, 2] == pytest.approx(A * w, rel=1e-15)
+    with pytest.raises(Pp3rssError, match="fade-in time must be a finite number of seconds"):
+        custom_motion(HOME, sines=[Sine("z", A, f, 0.0, -1.0)], duration=1.0)

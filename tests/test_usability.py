@@ -651,7 +651,8 @@ def test_sizing_json_envelope_over_two_motions(tmp_path, capsys):
 
 def test_custom_motion_has_exact_rates_and_ends_on_the_grid():
     moves = [Move(2, 0.03, 0.05, 0.4), Move("roll", 0.1, 0.2, 2.0, "step")]
-    sines = [Sine("yaw", 0.4, 0.7, 0.3), Sine(0, 0.02, 1.3)]
+    # plain sines (fade 0); the default fade-in is tested in test_motions
+    sines = [Sine("yaw", 0.4, 0.7, 0.3, 0.0), Sine(0, 0.02, 1.3, 0.0, 0.0)]
     m = custom_motion(HOME, moves, sines, duration=2.0, rate=500.0)
     np.testing.assert_array_equal(m.t, np.arange(m.t.size) / 500.0)
     # Table 1 pattern at z: 4 moves of 0.03/0.05 + 0.05/0.4 = 0.725 s each -> 2.9 s > 2.0

@@ -186,23 +186,53 @@ class Move:
 
 @dataclass(frozen=True)
 class Sine:
-    """A sin(2 pi f t + phase) added to one DOF: A [m or rad], f [Hz], phase [rad]."""
+    """A g(t) sin(2 pi f t + phase) added to one DOF: A [m or rad], f [Hz], phase [rad].
+
+    The amplitude fades in over ``fade`` [s] (default None: one period, 1 / f) so that the
+    motion starts at rest: g(t) = 10 s^3 - 15 s^4 + 6 s^5 with s = t / fade (quintic
+    smoothstep, g = 1 from t = fade on), so g(0) = g'(0) = g''(0) = 0 and the sine adds
+    nothing to the pose, rate or acceleration at t = 0; rates and accelerations are the exact
+    derivatives of the product.  ``fade=0``: the plain sine from t = 0 (at A sin(phase), rate
+    A 2 pi f cos(phase))."""
 
     dof: int
     A: float
     f: float
     phase: float = 0.0
+    fade: float | None = None
+
+    @property
+    def fade_time(self):
+        """The fade-in time [s]: ``fade``, or one period 1 / f by default."""
+        return 1.0 / self.f if self.fade is None else float(self.fade)
+
+    def evaluate(self, t):
+        """Value, rate and acceleration (N,) each of the sine at times t (N,) [s]."""
+        w = 2 * math.pi * self.f
+        arg = w * t + self.phase
+        S, C = np.sin(arg), np.cos(arg)
+        Tf = self.fade_time
+        if Tf > 0:
+            u = np.clip(t / Tf, 0.0, 1.0)
+            g = u ** 3 * (10 - 15 * u + 6 * u ** 2)
+            g1 = 30 * u ** 2 * (1 - u) ** 2 / Tf
+            g2 = 60 * u * (1 - u) * (1 - 2 * u) / Tf ** 2
+        else:
+            g, g1, g2 = np.ones_like(t), np.zeros_like(t), np.zeros_like(t)
+        A = self.A
+        return (A * g * S, A * (g1 * S + g * w * C),
+                A * (g2 * S + 2 * g1 * w * C - g * w * w * S))
 
 
 def dof_index(dof):
-    """Pose index 0..5 of a DOF given by index or name (x, y, z, roll, pitch, yaw, surge,
-    sway, heave)."""
+    """Pose index 0..5 of a DOF given by index or name (x, y, z, roll, pitch, yaw, or the
+    aliases surge, sway, heave of x, y, z)."""
     if isinstance(dof, (int, np.integer)) and 0 <= int(dof) < 6:
         return int(dof)
     key = str(dof).lower()
     if key not in DOF_INDEX:
         raise Pp3rssError(f"unknown degree of freedom '{dof}' (expected x, y, z, roll, pitch "
-                          "or yaw)")
+                          "or yaw, or surge, sway, heave for x, y, z)")
     return DOF_INDEX[key]
 
 
@@ -218,7 +248,9 @@ def custom_motion(home, moves=(), sines=(), duration=None, rate=1000.0, profile=
     (several DOFs at once, all starting at t = 0), with exact rates and accelerations.
 
     moves : :class:`Move` list (trapezoidal velocity, or jerk-limited S-curve with ``j_max``);
-    a DOF holds its end value once its moves are done.  sines : :class:`Sine` list.
+    a DOF holds its end value once its moves are done.  sines : :class:`Sine` list (each fades
+    in from rest, over one period by default).  The motion starts at rest at ``home`` unless a
+    sine has ``fade=0``; it ends at rest only if the sines do.
     duration : length [s]; default (and at least) the longest move's; required with sines only.
     Samples at k / rate for k = 0 .. ceil(T rate): the motion ends on the sample grid, holding
     the final pose after the end of the moves.
@@ -242,6 +274,9 @@ def custom_motion(home, moves=(), sines=(), duration=None, rate=1000.0, profile=
         _finite("sine amplitude", sn.A)
         _finite("sine frequency", sn.f, positive=True)
         _finite("sine phase", sn.phase)
+        if sn.fade is not None and not (math.isfinite(sn.fade) and sn.fade >= 0):
+            raise Pp3rssError(f"sine fade-in time must be a finite number of seconds >= 0, "
+                              f"got {sn.fade!r}")
         dof_index(sn.dof)
     if duration is not None:
         _finite("duration", duration, positive=True)
@@ -260,11 +295,11 @@ def custom_motion(home, moves=(), sines=(), duration=None, rate=1000.0, profile=
         pd[:, j] += vel
         pdd[:, j] += acc
     for sn in sines:
-        j, w = dof_index(sn.dof), 2 * math.pi * sn.f
-        arg = w * t + sn.phase
-        pose[:, j] += sn.A * np.sin(arg)
-        pd[:, j] += sn.A * w * np.cos(arg)
-        pdd[:, j] -= sn.A * w * w * np.sin(arg)
+        j = dof_index(sn.dof)
+        val, vel, acc = sn.evaluate(t)
+        pose[:, j] += val
+        pd[:, j] += vel
+        pdd[:, j] += acc
     return Motion(t, pose, pd, pdd, name=name)
 
 

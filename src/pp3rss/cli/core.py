@@ -40,14 +40,15 @@ def _custom_parts(args):
                               num(spec[2], f"--{opt} v_max") * k,
                               num(spec[3], f"--{opt} a_max") * k, pattern))
     for spec in args.sine or []:
-        if len(spec) not in (3, 4):
-            raise Pp3rssError(f"--sine takes DOF AMPLITUDE FREQUENCY [PHASE], got {len(spec)} "
-                              "values")
+        if len(spec) not in (3, 4, 5):
+            raise Pp3rssError(f"--sine takes DOF AMPLITUDE FREQUENCY [PHASE [FADE]], got "
+                              f"{len(spec)} values")
         d = dof_index(spec[0])
         phase = num(spec[3], "--sine phase") * (np.pi / 180 if args.deg else 1.0) \
-            if len(spec) == 4 else 0.0
+            if len(spec) >= 4 else 0.0
+        fade = num(spec[4], "--sine fade-in time") if len(spec) == 5 else None
         sines.append(Sine(d, num(spec[1], "--sine amplitude") * scale(d),
-                          num(spec[2], "--sine frequency"), phase))
+                          num(spec[2], "--sine frequency"), phase, fade))
     return moves, sines
 
 
@@ -302,14 +303,17 @@ def register(sub):
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("name", nargs="?", help="surge, sway, heave, roll, pitch or yaw (Table 1)")
     p.add_argument("--move", nargs=4, action="append", metavar=("DOF", "A", "V_MAX", "A_MAX"),
-                   help="DOF (x y z roll pitch yaw) through home -> +A -> home -> -A -> home "
+                   help="DOF (x y z roll pitch yaw; surge sway heave are x y z) through "
+                        "home -> +A -> home -> -A -> home "
                         "(the Table 1 pattern) at v_max, a_max [m, m/s, m/s^2 or rad, rad/s, "
                         "rad/s^2; deg with --deg]")
     p.add_argument("--step", nargs=4, action="append", metavar=("DOF", "A", "V_MAX", "A_MAX"),
                    help="DOF from home to home + A, then held")
     p.add_argument("--sine", nargs="+", action="append", metavar="V",
-                   help="DOF AMPLITUDE FREQUENCY [PHASE]: A sin(2 pi f t + phase) added to "
-                        "the DOF [m or rad (deg with --deg), Hz, rad (deg)]")
+                   help="DOF AMPLITUDE FREQUENCY [PHASE [FADE]]: A g(t) sin(2 pi f t + "
+                        "phase) added to the DOF [m or rad (deg with --deg), Hz, rad (deg), "
+                        "s]; the amplitude fades in from rest over FADE seconds (default one "
+                        "period 1/f; 0: the plain sine, which starts moving)")
     p.add_argument("--duration", type=float, metavar="T",
                    help="length [s] of a custom motion (default: its longest move; required "
                         "for sines only)")
