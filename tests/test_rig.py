@@ -464,3 +464,36 @@ def test_report_rig_section(tmp_path):
     empty = Document()
     section_rig(empty, ReportContext(Robot.paper(), tmp_path, results, (), {}, 100.0, {}))
     assert "gives no limits" in to_markdown(empty)
+
+
+def test_check_warns_about_a_motion_that_starts_moving(tmp_path, capsys):
+    """Issue 21, item 11: ``check`` of a motion whose first sample moves (a plain sine: heave
+    0.05 m at 1 Hz starts at 0.314 m/s) warns, naming the DOF, its rate and t0, and still
+    checks it; a motion that starts at rest (the faded sine, Table 1) does not warn.
+    :func:`rest_warnings` gives the same for the end."""
+    import warnings
+
+    from pp3rss.motions import Sine, custom_motion
+    from pp3rss.rig.feasibility import NotAtRestWarning, rest_warnings
+    robot = example_robot()
+    plain = custom_motion(robot.home, sines=[Sine("heave", 0.05, 1.0, 0.0, 0.0)],
+                          duration=1.1, rate=200.0)
+    with pytest.warns(NotAtRestWarning, match=r"starts away from rest: at t = 0 s its rate "
+                                              r"is z 0.314159 m/s \(a rig starts at rest"):
+        res = check(robot, plain)
+    assert res.samples == plain.t.size
+    (end,) = rest_warnings(plain, "end")
+    assert "ends away from rest: at t = 1.1 s its rate is z 0.25416 m/s" in str(end)
+    assert rest_warnings(plain, "end", tol=1.0) == []
+    faded = custom_motion(robot.home, sines=[Sine("heave", 0.05, 1.0)], duration=2.0, rate=200.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotAtRestWarning)
+        check(robot, faded)
+        check(robot, test_motion("yaw", robot.home, rate=100.0))
+    # the command line, on a file read in chunks
+    rig, f = tmp_path / "rig.toml", tmp_path / "plain.csv"
+    rig.write_text(robot.params.to_toml())
+    write_motion(f, plain)
+    main(["check", str(f), "--robot", str(rig)])
+    err = capsys.readouterr().err
+    assert err.count("starts away from rest") == 1 and "z 0.314159 m/s" in err

@@ -33,6 +33,9 @@ not the singularities, cones and clearances of the nearest configuration that
 are undefined, the RMS integrates
 over the intervals whose two ends are defined, divided by their total duration.
 
+A motion whose first sample moves (|pose rate| > :data:`REST_TOL`) is checked as given, with a
+:class:`NotAtRestWarning` naming the DOFs and their rates (:func:`rest_warnings`).
+
 Each violation names ``limit`` and ``item`` (robot-model.md), ``first_t`` / ``first_sample``
 (the first sample beyond the limit, 0-based row of the motion file), ``worst_t``,
 ``worst_value`` (the measured quantity at its worst sample) and ``limit_value`` (what it is
@@ -45,11 +48,13 @@ for singularities (``limit_value`` the tolerance) and the reach margin sqrt(E1^2
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..admissibility import evaluate
+from ..errors import Pp3rssWarning
 from ..kinematics import state_from_task
 from ..params import ACTUATORS
 
@@ -72,6 +77,40 @@ def _unit(limit, item):
     return {"speed": ("m/s", "rad/s"), "accel": ("m/s^2", "rad/s^2"), "force": ("N", "N"),
             "force_rms": ("N", "N"), "torque": ("N m", "N m"),
             "torque_rms": ("N m", "N m")}[limit][rot]
+
+
+class NotAtRestWarning(Pp3rssWarning):
+    """A motion starts (or ends) moving: a rig starts and ends at rest, so its first (last)
+    sample's rate would be a jump in speed."""
+
+
+#: the pose rate [m/s, rad/s] above which a motion's end sample is not at rest
+REST_TOL = 1e-6
+
+
+def rest_warnings(motion, at="start", tol=REST_TOL):
+    """The :class:`NotAtRestWarning` (a list, empty or of one) of a motion whose first
+    (``at="start"``) or last (``at="end"``) sample moves: every DOF whose |pose rate| > tol
+    [m/s for x, y, z; rad/s for the Euler-angle rates] is named with its rate.  ``motion``: a
+    :class:`~pp3rss.trajectory.Motion` (or the piece holding that sample); the caller warns
+    them (``warnings.warn(w)``)."""
+    if at not in ("start", "end"):
+        raise ValueError(f"at must be 'start' or 'end', got {at!r}")
+    if np.asarray(motion.t).size == 0:
+        return []
+    k = 0 if at == "start" else -1
+    rate = np.asarray(motion.pose_dot[k], dtype=float)
+    moving = [j for j in range(6) if abs(rate[j]) > tol]
+    if not moving:
+        return []
+    from ..motions import DOF_NAMES
+    what = ", ".join(f"{DOF_NAMES[j]} {rate[j]:.6g} {'m/s' if j < 3 else 'rad/s'}"
+                     for j in moving)
+    name = motion.source or motion.name or "the motion"
+    verb = "starts" if at == "start" else "ends"
+    return [NotAtRestWarning(
+        f"{name} {verb} away from rest: at t = {float(motion.t[k]):.6g} s its rate is {what} "
+        f"(a rig {verb} at rest: this is a jump in speed)")]
 
 
 @dataclass
@@ -367,6 +406,8 @@ class CheckAccumulator:
             self.names, self.scale = list(ev.names), ev.scale
             self.name = motion.source or motion.name
             self.first_sample = (np.abs(m.Q[0]), bool(m.ok[0]))
+            for w in rest_warnings(motion, "start"):
+                warnings.warn(w, stacklevel=2)
         self.t0 = float(t[0]) if self.t0 is None else self.t0
         self.t1 = float(t[-1])
         self.n += t.size
