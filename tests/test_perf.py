@@ -202,11 +202,11 @@ def test_ik_file_error_names_the_sample_in_the_whole_motion(tmp_path):
     assert "not checked yet" not in str(info.value)
     assert not (tmp_path / "j.csv").exists()
     # bad samples up to the end of a piece (94 .. 103, pieces of 32: 64 .. 95): the message
-    # names the first and says that those after the piece were not checked
+    # names the first and counts those after the piece too (issue 21: one count)
     m.pose[94:104, 2] = 5.0
     write_table(src, MOTION_COLUMNS, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
-    with pytest.raises(Pp3rssError, match=r"sample 94\b.*sample 95\b.*\(samples after 95 "
-                                          r"not checked yet\)") as info:
+    with pytest.raises(Pp3rssError, match=r"sample 94\b.*sample 95 \(t = [^)]*\) and 8 "
+                                          r"more \(") as info:
         joints_file(Robot.paper(), str(src), str(tmp_path / "j.csv"), rows=32)
     assert "sample 96" not in str(info.value)
 

@@ -822,3 +822,32 @@ def test_middle_link_axial_inertia_may_be_zero():
     Q0 = robot.inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot)
     Q2 = PAPER.inverse_dynamics(m.pose, m.pose_dot, m.pose_ddot)
     np.testing.assert_allclose(Q0, Q2, rtol=1e-12, atol=1e-9)      # I_la never enters Q
+
+
+def test_unreachable_samples_are_counted_over_the_whole_file(tmp_path, capsys):
+    """Issue 21, item 11: a file with unreachable samples in three runs, across the 8192-row
+    chunk boundaries, and past them: every command that stops on them (ik, dynamics, sizing,
+    read in chunks, and the whole-motion inverse kinematics) lists the first 5 and counts the
+    rest of the whole file, the same number (it counted the first chunk's only: "and 186 more"
+    in one command, "892" in another)."""
+    from pp3rss import Robot, UnreachableError
+    from pp3rss.trajectory import Motion
+    robot = Robot.paper()
+    t = np.arange(20000) / 1000.0
+    pose = np.tile(robot.home, (t.size, 1))
+    bad = np.zeros(t.size, bool)
+    bad[8000:8300] = bad[16380:16390] = bad[19990:] = True
+    pose[bad, 2] += 5.0
+    zero = np.zeros_like(pose)
+    f = tmp_path / "bad.csv"
+    write_motion(f, Motion(t, pose, zero, zero))
+    want = f"sample 8004 (t = 8.004 s) and {bad.sum() - 5} more ("
+    with pytest.raises(UnreachableError) as info:
+        robot.inverse_kinematics(pose, time=t)
+    assert want in str(info.value)
+    for argv in (["ik", str(f), "--out", str(tmp_path / "j.csv")],
+                 ["dynamics", str(f), "--out", str(tmp_path / "a.csv")],
+                 ["sizing", str(f)]):
+        assert main(argv) == 1
+        err = capsys.readouterr().err
+        assert want in err and "not checked" not in err, (argv, err)

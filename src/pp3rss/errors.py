@@ -126,6 +126,32 @@ def raise_nonfinite(name, a, sample=None, time=None):
     raise InputError(f"{name} is not finite{where}, {comp}: {float(a[sample + (j,)])!r}")
 
 
+#: a list of samples as :func:`describe_samples` writes it, with its "and k more"
+_SAMPLE_LIST = (r"sample \d+(?: \(t = [^)]*\))?(?:, sample \d+(?: \(t = [^)]*\))?)*"
+                r"(?: and \d+ more)?")
+
+
+def recounted(exc, total, complete=True, limit=5):
+    """The same error with the "and k more" of its first sample list (:func:`describe_samples`)
+    counting ``total`` offending samples in all (k = total minus the ``limit`` listed; "at
+    least" unless ``complete``); ``exc.total`` = total.  For an error found in one piece of a
+    motion whose other pieces were counted too, so that every command says the same number."""
+    import re
+    listed = min(len(getattr(exc, "samples", ())), limit)
+    more = total - listed
+
+    def fix(m):
+        text = re.sub(r" and \d+ more$", "", m.group(0))
+        if more > 0:
+            text += f" and {'' if complete else 'at least '}{more} more"
+        return text
+    new = exc.__class__.__new__(exc.__class__)
+    new.__dict__.update(exc.__dict__)
+    new.args = (re.sub(_SAMPLE_LIST, fix, str(exc), count=1),)
+    new.total = int(total)
+    return new
+
+
 def relocated(exc, offset):
     """The same error with the sample numbers of its message ("sample 12") and its
     ``samples`` attribute shifted by ``offset`` (an error of a piece of a motion, named in the

@@ -19,23 +19,71 @@ import numpy as np
 
 from . import kinematics
 from .analysis import ActuatorMotion
-from .errors import Pp3rssError, relocated
+from .errors import Pp3rssError, UnreachableError, recounted, relocated
 from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
                  JOINT_DOT_COLUMNS, TableWriter, actuator_block, actuator_columns, iter_motion)
 from .trajectory import Motion
 
 
-def _relocate(exc, offset, n=None):
+def _relocate(exc, offset, n=None, pulled=None, p=None):
     """The same error with chunk-local sample numbers shifted by ``offset``
-    (:func:`pp3rss.errors.relocated`); for a piece of ``n`` samples whose bad samples reach its
-    last one, the message says that the samples after it were not checked (its "and k more"
-    counts this piece only)."""
+    (:func:`pp3rss.errors.relocated`).  An :class:`~pp3rss.errors.UnreachableError` with the
+    piece's source ``pulled`` (:class:`_Pulled`) and the robot parameters ``p``: its "and k
+    more" counts the unreachable samples of the whole motion (the rest read and tested for
+    reach only), whatever the pieces.  Otherwise, for a piece of ``n`` samples whose bad samples
+    reach its last one, the message says that the samples after it were not checked."""
     new = relocated(exc, offset)
     samples = getattr(exc, "samples", None)
+    if isinstance(exc, UnreachableError) and pulled is not None and samples is not None \
+            and np.size(samples):
+        extra, complete = pulled.unreachable_after(p, offset + n)
+        return recounted(new, len(samples) + extra, complete)
     if n is not None and samples is not None and np.size(samples) \
             and int(np.max(np.asarray(samples)[:, 0])) == n - 1:
         new.args = (f"{new.args[0]} (samples after {offset + n - 1} not checked yet)",)
     return new
+
+
+class _Pulled:
+    """An iterator of motion pieces that keeps each piece pulled (with the sample number of its
+    first row) until the consumer is past it (:meth:`passed`), so that after an error in one
+    piece the rest of the motion, pulled ahead or not, can still be tested
+    (:meth:`unreachable_after`)."""
+
+    def __init__(self, pieces):
+        from collections import deque
+        self._it, self._kept, self._n = iter(pieces), deque(), 0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        m = next(self._it)
+        self._kept.append((self._n, m))
+        self._n += m.t.size
+        return m
+
+    def passed(self, offset):
+        """The consumer is at sample ``offset``: forget the pieces before it."""
+        while self._kept and self._kept[0][0] < offset:
+            self._kept.popleft()
+
+    def unreachable_after(self, p, start):
+        """(number of unreachable samples from sample ``start`` on, True if the whole rest was
+        read): the inverse kinematics' reach test (|E3| <= sqrt(E1^2 + E2^2), eq. 8) of every
+        piece from ``start``; a read error ends the count (False)."""
+        def bad(m):
+            E1, E2, E3 = kinematics.ik_coefficients(p, m.pose)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = E3 / np.hypot(E1, E2)
+            return int((~(np.abs(c) <= 1.0)).any(axis=-1).sum())
+        count = sum(bad(m) for k, m in self._kept if k >= start)
+        try:
+            for m in self._it:
+                count += bad(m)
+        except Pp3rssError:
+            return count, False
+        return count, True
 
 
 def pieces_of(source, rows=CHUNK_ROWS, check=True):
@@ -67,11 +115,13 @@ def iter_actuators(robot, pieces, measures=False, workers=None):
     releases the GIL), theta_i made continuous across them in order."""
     from .rotation import wrap_near
     offset, theta_ref = 0, None
-    for m, result in ahead(pieces, lambda m: actuators_of(robot, m, None, measures), workers):
+    pulled = _Pulled(pieces)
+    for m, result in ahead(pulled, lambda m: actuators_of(robot, m, None, measures), workers):
+        pulled.passed(offset)
         try:
             act = result()
         except Pp3rssError as exc:
-            raise _relocate(exc, offset, m.t.size) from None
+            raise _relocate(exc, offset, m.t.size, pulled, robot.params) from None
         if theta_ref is not None:
             # the piece is continuous already: shift it by the whole turns that make its first
             # sample the one nearest the previous piece's last (what continuous_angles(q,
@@ -299,11 +349,13 @@ def joints_file(robot, motion, out, branches=None, rows=CHUNK_ROWS):
 
     def blocks():
         offset, theta_ref = 0, None
-        for m in _prefetch(pieces_of(motion, rows)):
+        pulled = _Pulled(_prefetch(pieces_of(motion, rows)))
+        for m in pulled:
+            pulled.passed(offset)
             try:
                 q, qd, qdd = joint_motion(robot, m, branches=branches, theta_ref=theta_ref)
             except Pp3rssError as exc:
-                raise _relocate(exc, offset, m.t.size) from None
+                raise _relocate(exc, offset, m.t.size, pulled, robot.params) from None
             theta_ref = q[-1, 3:6]
             offset += m.t.size
             span[0] = m.t[0] if span[0] is None else span[0]
