@@ -497,3 +497,26 @@ def test_check_warns_about_a_motion_that_starts_moving(tmp_path, capsys):
     main(["check", str(f), "--robot", str(rig)])
     err = capsys.readouterr().err
     assert err.count("starts away from rest") == 1 and "z 0.314159 m/s" in err
+
+
+def test_workspace_progress_counts_whole_steps(monkeypatch):
+    """Issue 21, item 11: the workspace bar showed 59.29166666666667/73 (the tilt scan added
+    fractions of a height): its updates are whole steps that add up to its total."""
+    import importlib
+    wsmod = importlib.import_module("pp3rss.rig.workspace")
+    calls = {}
+
+    class Bar:
+        def __init__(self, total, desc, unit, enabled=True):
+            calls["total"], calls["updates"] = total, []
+
+        def update(self, n=1):
+            calls["updates"].append(n)
+
+        def close(self):
+            pass
+    monkeypatch.setattr(wsmod, "progress_bar", Bar)
+    workspace(example_robot(), resolution=(6, 8, 8), heights=5, directions=7)
+    ups = calls["updates"]
+    assert all(isinstance(n, (int, np.integer)) and n >= 0 for n in ups), ups
+    assert sum(ups) == calls["total"] == 6 + 5

@@ -278,18 +278,24 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     level_ok = evaluate(p, start, tol=tol).admissible
     tilt = np.full(start.shape[0], np.nan)
     bind = np.full(start.shape[0], -1)
+    counted = 0                         # heights of the tilt scan shown on the bar
     if level_ok.any():
-        done = [0]
+        done = [0, 0]                   # rays done, whole heights counted
 
-        def tick(n):
+        def tick(n):                    # the bar counts whole heights (integers)
             done[0] += n
-            bar.update(n / directions)
+            whole = min(done[0] // directions, heights)
+            if whole > done[1]:
+                bar.update(whole - done[1])
+                done[1] = whole
         s, b_idx, _ = first_exits(p, start[level_ok], direc[level_ok], np.pi / 2, tol,
                                   step=tilt_step, block=48, progress=tick)
         ends = start[level_ok] + np.where(np.isfinite(s), s, np.pi / 2)[:, None] * \
             direc[level_ok]
         tilt[level_ok] = np.arccos(np.clip(np.cos(ends[:, 3]) * np.cos(ends[:, 4]), -1, 1))
         bind[level_ok] = b_idx
+        counted = done[1]
+    bar.update(heights - counted)       # the heights whose level pose is not admissible
     bar.close()
     tilt = tilt.reshape(heights, directions)
     bind = bind.reshape(heights, directions)
