@@ -153,6 +153,37 @@ def test_help_explains_units(capsys):
         assert "Euler" in capsys.readouterr().out
 
 
+def test_every_option_has_help_and_shows_its_default():
+    """Issue 21, item 11: every option of every command has a help text (report --rate had
+    none) and, where it has a default (not None or a flag), its help shows it (vehicle
+    --help showed none: its defaults depend on the drive, so its description lists them);
+    the DOF aliases of --move are listed."""
+    import argparse
+
+    from pp3rss.cli import build_parser
+    top = build_parser()
+    sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
+    missing, silent = [], []
+    for name, parser in sub.choices.items():
+        for a in parser._actions:
+            if not a.option_strings or a.help == argparse.SUPPRESS or "-h" in a.option_strings:
+                continue
+            if not a.help:
+                missing.append(f"{name} {a.option_strings[0]}")
+                continue
+            d = a.default
+            if d is not None and not isinstance(d, bool) and "default" not in \
+                    parser.formatter_class(name)._get_help_string(a):
+                silent.append(f"{name} {a.option_strings[0]}")
+    assert missing == [] and silent == []
+    vehicle = sub.choices["vehicle"].format_help()
+    assert "braking: from speed m/s" in vehicle and "(defaults: duration 12, speed 20" in vehicle
+    assert "--rate HZ             sample rate [Hz] of the Table 1 motions (default: 1000.0)" \
+        in " ".join(sub.choices["report"].format_help().split("\n")).replace("  ", " ") or \
+        "sample rate [Hz] of the Table 1" in sub.choices["report"].format_help()
+    assert "surge sway heave are x y z" in " ".join(sub.choices["motion"].format_help().split())
+
+
 def test_fk_file_without_rates_warns(tmp_path, capsys):
     from pp3rss.io import write_joints
     robot = Robot.paper()

@@ -6,6 +6,7 @@ written atomically, errors naming the file).
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
 import sys
 
@@ -22,6 +23,19 @@ conventions (robot-model.md):
   files   CSV with a header row, SI units, radians; robot files are TOML (SI)
   --robot defaults to the paper's robot (Table 2) everywhere
 """
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Every command's help: the description as written, and each option's help ending with
+    its default where it has one (not None or False) and the help does not say it already."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        d = action.default
+        if (not action.option_strings or d is None or isinstance(d, bool)
+                or d is argparse.SUPPRESS or "default" in text):
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
 
 
 def _robot(args):

@@ -1,11 +1,10 @@
 """``pp3rss track``: closed-loop tracking of a motion by a plant under a controller."""
 from __future__ import annotations
 
-import argparse
-
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      _writable_data, one_stdout, table_stream, write_json, write_partial)
+from .common import HelpFormatter
 
 
 def _print_metrics(res, file=None):
@@ -107,7 +106,8 @@ def register(sub):
                     "space, q_r the model's inverse kinematics of the motion.  Measurements: "
                     "the plant's joint state delayed by --delay plus Gaussian noise (--noise, "
                     "--seed).  Forces saturate at the plant's [limits.*] force/torque and, "
-                    "with drives, the motor's peak torque-speed curve (ratio T_peak(|w_m|)); "
+                    "with drives, the motor's peak torque-speed curve (by check's motor_peak "
+                    "model: friction and efficiency included); "
                     "with drives the plant and the model include the reflected rotor inertia "
                     "ratio^2 J_r.  Output: the plant's motion file at the motion's sample "
                     "times, a table of RMS and max pose and joint errors, peak and RMS effort "
@@ -117,7 +117,7 @@ def register(sub):
                     "reached, and exits with status 3.  Example: "
                     "pp3rss track yaw.csv --plant heavy.toml --controller pd --out sim.csv "
                     "--json metrics.json --plot track.png",
-        epilog=CONVENTIONS, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=CONVENTIONS, formatter_class=HelpFormatter)
     p.add_argument("motion", metavar="MOTION.csv", help="the desired motion (motion file)")
     _add_robot(p, singular=True)
     p.add_argument("--plant", metavar="PLANT.toml",

@@ -1,12 +1,11 @@
 """The core commands: motion, dynamics, ik, fk, simulate, validate, report, peaks."""
 from __future__ import annotations
 
-import argparse
-
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      _writable_data, one_stdout, parse_vector, print_six, table_stream,
                      write_json, write_partial)
+from .common import HelpFormatter
 
 
 def _command(args):
@@ -287,7 +286,7 @@ STREAMED = ("  With --out - (standard output) rows are sent as they are computed
 
 def register(sub):
     """Add the core commands to the subparsers ``sub``."""
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
 
     p = sub.add_parser("motion", help="write a Table 1 test motion or a custom one (motion file)",
                        description="Write one of the paper's Table 1 test motions about the "
@@ -326,7 +325,7 @@ def register(sub):
                    help="velocity profile: the paper's trapezoid (default) or jerk-limited")
     p.add_argument("--jerk", type=float, default=None, metavar="J",
                    help="jerk limit for --profile scurve [m/s^3 or rad/s^3]")
-    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.add_argument("--out", required=True, metavar="motion.csv", help="the motion file to write")
     p.set_defaults(func=cmd_motion)
 
     p = sub.add_parser("dynamics", help="inverse dynamics of a motion file -> actuator file",
@@ -342,7 +341,8 @@ def register(sub):
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("motion", metavar="motion.csv")
     _add_robot(p, singular=True)
-    p.add_argument("--out", required=True, metavar="actuators.csv")
+    p.add_argument("--out", required=True, metavar="actuators.csv",
+                   help="the actuator file to write")
     p.set_defaults(func=cmd_dynamics)
 
     p = sub.add_parser("ik", help="inverse kinematics of a pose or a motion file",
@@ -362,7 +362,9 @@ def register(sub):
     p.add_argument("--branches", nargs=3, type=int, choices=[-1, 1], metavar="S",
                    help="working mode s_1 s_2 s_3 (default: the robot's)")
     _add_robot(p, singular=True)
-    p.add_argument("--out", metavar="joints.csv")
+    p.add_argument("--out", metavar="joints.csv",
+                   help="the joint file to write (needed with a motion file; - for standard "
+                        "output)")
     p.set_defaults(func=cmd_ik)
 
     p = sub.add_parser("fk", help="forward kinematics of joint values or a joint file",
@@ -391,7 +393,9 @@ def register(sub):
                    help="do not check the joint file's sidecar (FILE.meta.json: the robot "
                         "and working mode that made it; another robot is an error)")
     _add_robot(p, singular=True)
-    p.add_argument("--out", metavar="motion.csv")
+    p.add_argument("--out", metavar="motion.csv",
+                   help="the motion file to write (needed with a joint file; - for standard "
+                        "output)")
     p.set_defaults(func=cmd_fk)
 
     p = sub.add_parser("simulate", help="forward dynamics: platform motion under actuator forces",
@@ -439,7 +443,7 @@ def register(sub):
     p.add_argument("--deg", action="store_true", help="--guess angles in degrees")
     p.add_argument("--ignore-meta", action="store_true",
                    help="do not check the actuator file's sidecar (FILE.meta.json)")
-    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.add_argument("--out", required=True, metavar="motion.csv", help="the motion file to write")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("validate", help="compare our forces with Exudyn and/or Pinocchio",
@@ -481,7 +485,8 @@ def register(sub):
     p.add_argument("--out", default="report", metavar="DIR", help="output folder (report/)")
     p.add_argument("--engine", default="all",
                    help="exudyn, pinocchio, all (default) or none")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate [Hz] of the Table 1 motions")
     p.add_argument("--step", type=float, default=None, metavar="H",
                    help="Exudyn integrator step [s] (default: chosen per motion, see validate)")
     p.add_argument("--motion", action="append", metavar="FILE",
@@ -492,7 +497,8 @@ def register(sub):
     p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",
                        epilog=CONVENTIONS, formatter_class=fmt)
     _add_robot(p, singular=True)
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate [Hz] of the Table 1 motions")
     p.set_defaults(func=cmd_peaks)
 
 

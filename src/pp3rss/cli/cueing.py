@@ -1,12 +1,12 @@
 """Motion-cueing commands: cue, vehicle, record."""
 from __future__ import annotations
 
-import argparse
 import sys
 
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      _writable_data)
+from .common import HelpFormatter
 
 VEHICLE_FORMAT = """\
 vehicle motion file (CSV): t, f_x, f_y, f_z, omega_x, omega_y, omega_z
@@ -110,7 +110,7 @@ def cmd_record(args):
 def register(sub):
     """Add the cueing commands to the subparsers ``sub``."""
     from ..cueing.vehicle import DRIVES
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
 
     p = sub.add_parser(
         "cue", help="motion cueing: vehicle motion file -> platform motion file",
@@ -146,7 +146,10 @@ def register(sub):
     p = sub.add_parser(
         "vehicle", help="write a standard cueing test drive (vehicle motion file)",
         description="Standard cueing test drives, planar and smooth, starting at rest: "
-                    + "; ".join(f"{k}: {v[0]}" for k, v in DRIVES.items()) + ".",
+                    + "; ".join(f"{k}: {v[0]} (defaults: " + ", ".join(
+                        f"{o} {x:g}" if not isinstance(x, str) else f"{o} {x}"
+                        for o, x in v[1].items()) + ")" for k, v in DRIVES.items())
+                    + "; every drive: rate 100 Hz.",
         epilog=VEHICLE_FORMAT, formatter_class=fmt)
     p.add_argument("name", choices=list(DRIVES))
     p.add_argument("--duration", type=float, metavar="S", help="length [s]")
@@ -161,7 +164,7 @@ def register(sub):
     p.add_argument("--axis", help="sine-sweep axis: f_x, f_y, f_z, omega_x, omega_y, omega_z")
     p.add_argument("--f0", type=float, metavar="HZ", help="sine-sweep start frequency")
     p.add_argument("--f1", type=float, metavar="HZ", help="sine-sweep end frequency")
-    p.add_argument("--out", required=True, metavar="V.csv")
+    p.add_argument("--out", required=True, metavar="V.csv", help="vehicle motion file to write")
     p.set_defaults(func=cmd_vehicle)
 
     p = sub.add_parser(
@@ -174,10 +177,10 @@ def register(sub):
                     "orientation R = Rz(heading) Rx(pitch) Ry(roll).  See "
                     "pp3rss.cueing.telemetry for the packet layout.",
         epilog=VEHICLE_FORMAT, formatter_class=fmt)
-    p.add_argument("--port", type=int, required=True, metavar="P")
+    p.add_argument("--port", type=int, required=True, metavar="P", help="UDP port to listen on")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1)")
-    p.add_argument("--format", default="outsim", choices=["outsim"])
+    p.add_argument("--format", default="outsim", choices=["outsim"], help="packet format")
     p.add_argument("--outsim-opts", default="0", metavar="HEX",
                    help="LFS 'OutSim Opts' (hexadecimal; 0: the classic 64/68-byte packet)")
     p.add_argument("--frame", default="world", choices=["world", "car"],
@@ -186,6 +189,6 @@ def register(sub):
                    help="recording time [s]")
     p.add_argument("--packets", type=int, default=None, metavar="N",
                    help="stop after N packets")
-    p.add_argument("--out", required=True, metavar="V.csv")
+    p.add_argument("--out", required=True, metavar="V.csv", help="vehicle motion file to write")
     p.set_defaults(func=cmd_record)
 

@@ -1,10 +1,9 @@
 """The rig commands: check (feasibility of a motion), envelope (datasheet table), workspace."""
 from __future__ import annotations
 
-import argparse
-
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable, one_stdout,
                      table_stream, write_json)
+from .common import HelpFormatter
 
 #: exit status of ``pp3rss check`` when a limit is violated (errors exit 1, feasible 0)
 INFEASIBLE = 3
@@ -62,7 +61,7 @@ def cmd_workspace(args):
 
 def register(sub):
     """Add check, envelope and workspace to the subparsers ``sub``."""
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
     p = sub.add_parser("check", help="can this rig do this motion? every violated limit",
                        description="Check a motion file against the limits of the robot file "
                                    "(strokes, speeds, accelerations, forces/torques, RMS, "

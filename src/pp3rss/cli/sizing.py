@@ -1,10 +1,9 @@
 """``pp3rss sizing``: actuator sizing figures and margins along a user's own motions."""
 from __future__ import annotations
 
-import argparse
-
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      table_stream, write_json)
+from .common import HelpFormatter
 
 
 def _source(name, home, rate):
@@ -102,7 +101,7 @@ def register(sub):
                     "\"rms\": ..., \"peak_speed\": {\"q_x\": ...}, \"peak_power\": ..., "
                     "\"margins\": ...} (the worst over all motions) and \"motions\": {name: "
                     "the same per motion}.",
-        epilog=CONVENTIONS, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=CONVENTIONS, formatter_class=HelpFormatter)
     p.add_argument("motion", nargs="+", metavar="MOTION", help="motion file(s) or Table 1 names")
     _add_robot(p, singular=True)
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",

@@ -1,9 +1,8 @@
 """``pp3rss sweep``: design sweeps and optimisation, locally or on a Dask cluster."""
 from __future__ import annotations
 
-import argparse
-
 from .common import _info, _writable, table_stream, write_json
+from .common import HelpFormatter
 
 EPILOG = """\
 sweep file (TOML; paths relative to it):
@@ -60,7 +59,7 @@ def register(sub):
                     "an existing Dask cluster; results per design, the Pareto front and "
                     "figures in --out.  Resumable: the same command on the same --out "
                     "computes only the designs still missing.",
-        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=EPILOG, formatter_class=HelpFormatter)
     p.add_argument("sweep", nargs="?", metavar="SWEEP.toml", help="the sweep file")
     p.add_argument("--out", metavar="DIR", help="results folder (created; reused to resume)")
     p.add_argument("--scheduler", metavar="ADDRESS",

@@ -5,6 +5,7 @@ import argparse
 
 from ..errors import Pp3rssError
 from .common import CONVENTIONS, _about, _add_robot, _info, _robot
+from .common import HelpFormatter
 
 
 def _size(text):
@@ -42,7 +43,7 @@ def cmd_animate(args):
 
 def register(sub):
     """Add the viewer commands to the subparsers ``sub``."""
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
     p = sub.add_parser(
         "animate", help="see a motion: 3D page (.html) or video (.mp4, .gif)",
         description="Show the robot moving along a motion file.  FILE.html: one self-contained "
