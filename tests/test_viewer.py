@@ -328,3 +328,48 @@ def test_rig_limits_colour_the_scene_and_mark_violations():
     assert [(d["limit"], d["item"], d["samples"]) for d in v] == [("force_rms", "q_z", [])]
     # a robot without limits gets no margins
     assert scene_data(Robot.paper(), y)["margins"] == {}
+
+
+def _label_boxes(fig):
+    """(name, window extent) of every text a reader reads on a video frame: the caption, the 3D
+    view's title and axis labels and its whole tight box (its tick labels' own extents are not
+    reliable in mplot3d), each panel's title, legend, axis labels and drawn tick labels."""
+    r = fig.canvas.get_renderer()
+    ax3, panels = fig.axes[0], fig.axes[1:]
+    out = [("caption", fig._suptitle), ("3d title", ax3.title)]
+    out += [(f"3d {a.axis_name}label", a.label) for a in (ax3.xaxis, ax3.yaxis, ax3.zaxis)]
+    for i, ax in enumerate(panels):
+        out += [(f"panel {i} title", ax.title), (f"panel {i} legend", ax.get_legend())]
+        for a in (ax.xaxis, ax.yaxis):
+            out.append((f"panel {i} {a.axis_name}label", a.label))
+            lo, hi = sorted(a.get_view_interval())
+            for loc, t in zip(a.get_majorticklocs(), a.get_majorticklabels()):
+                if t.get_visible() and lo - 1e-9 * (hi - lo) <= loc <= hi + 1e-9 * (hi - lo):
+                    out.append((f"panel {i} {a.axis_name}tick {t.get_text()}", t))
+    boxes = [(n, a.get_window_extent(r)) for n, a in out if a is not None and a.get_visible()
+             and (not hasattr(a, "get_text") or a.get_text())]
+    return boxes + [("3d view", ax3.get_tightbbox(r))]
+
+
+@pytest.mark.parametrize("size", [(640, 360), (1280, 720)])
+def test_video_frame_labels_do_not_overlap(size):
+    """Issue 21, item 11: at 640x360 the GIF's panel titles sat on the tick labels above
+    them, the 3D view's z label on the rotary panel's tick labels and a time label on the
+    torque legend.  On a frame of the video layout no two label boxes overlap (the 3D view's
+    own labels among themselves excepted) and every one is inside the frame."""
+    from pp3rss.viewer.video import _caption, _figure
+    robot = Robot.paper()
+    sc = scene_data(robot, test_motion("yaw", robot.home, rate=100))
+    fig, sa, pa, title = _figure(sc, size, plots=True)
+    sa.update(150)
+    pa.update(150)
+    title.set_text(_caption(sc, 150))
+    fig.canvas.draw()
+    b = _label_boxes(fig)
+    assert len(b) > 25
+    bad = [(n1, n2) for i, (n1, b1) in enumerate(b) for n2, b2 in b[i + 1:]
+           if b1.overlaps(b2) and not (n1.startswith("3d") and n2.startswith("3d"))]
+    assert bad == []
+    w, h = size
+    assert [n for n, x in b if x.x0 < -0.5 or x.y0 < -0.5 or x.x1 > w + 0.5 or x.y1 > h + 0.5] \
+        == []

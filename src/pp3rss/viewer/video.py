@@ -194,8 +194,9 @@ class PlotsArtist:
                 ax.plot(t[marks], np.full(len(marks), 0.0), transform=ax.get_xaxis_transform(),
                         ls="none", marker="|", ms=8, color=VIOLATION_RGB)
             self.cursors.append(ax.axvline(0.0, color="k", lw=0.8 * lw))
+        for ax in axes[:-1]:
+            ax.tick_params(labelbottom=False)
         axes[-1].set_xlabel("time t [s]", fontsize=8)
-        axes[-2].set_xlabel("time t [s]", fontsize=8)
         self.t = t
 
     def update(self, k):
@@ -214,8 +215,13 @@ def _figure(scene, size, plots):
     FigureCanvasAgg(fig)
     lw = max(0.5, min(w, h) / 720)
     if plots:
-        gs = fig.add_gridspec(4, 2, width_ratios=(1.45, 1), left=0.0, right=0.98, top=0.93,
-                              bottom=0.07, hspace=0.55, wspace=0.08)
+        # matplotlib's constrained layout, computed once on the first frame (the caption's
+        # longest form) and then frozen: no title, label or tick label overlaps another at
+        # any size (at 640x360 the fixed margins put the panels' titles on the tick labels
+        # above them); the time axis is labelled on the bottom panel only
+        fig.set_layout_engine("constrained", h_pad=2 / dpi, w_pad=2 / dpi, hspace=0.0,
+                              wspace=0.06)
+        gs = fig.add_gridspec(4, 2, width_ratios=(1.45, 1))
         ax3 = fig.add_subplot(gs[:, 0], projection="3d")
         axp = [fig.add_subplot(gs[j, 1]) for j in range(4)]
         for a in axp[1:]:
@@ -226,6 +232,14 @@ def _figure(scene, size, plots):
         plots_artist = None
     scene_artist = SceneArtist(ax3, scene, lw=lw)
     title = fig.suptitle("", fontsize=10, x=0.01, ha="left")
+    if plots:
+        import warnings
+        scene_artist.update(0)
+        title.set_text(_caption(scene, scene["t"].size - 1))
+        with warnings.catch_warnings():     # a frame too small for any layout keeps the grid's
+            warnings.filterwarnings("ignore", "constrained_layout not applied", UserWarning)
+            fig.canvas.draw()
+        fig.set_layout_engine("none")
     return fig, scene_artist, plots_artist, title
 
 
