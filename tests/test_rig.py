@@ -293,6 +293,38 @@ def test_example_rig_envelope():
     assert "unlimited" in env.table()
 
 
+def test_an_empty_acceleration_interval_is_none_and_exits_3(tmp_path, capsys):
+    """Issue 21, item 10: a piston force limit below the static load at home (gravity alone
+    needs more than 50 N of q_z): every DOF's acceleration interval at rest is empty.  The table
+    says "none" and the reason naming the limit (not "unlimited"), the JSON has null bounds and
+    the reason under "empty", and the command exits 3 as ``check`` does for an infeasible
+    motion; the other DOFs' excursions and velocities are still given."""
+    rig = tmp_path / "rig.toml"
+    text = example_robot().params.to_toml()
+    assert text.count("force = 3000.0") == 1
+    rig.write_text(text.replace("force = 3000.0", "force = 50.0"))
+    out = tmp_path / "e.json"
+    assert main(["envelope", "--robot", str(rig), "--json", str(out)]) == 3
+    table = capsys.readouterr().out
+    acc_rows = [ln for ln in table.splitlines() if "acceleration [" in ln]
+    assert len(acc_rows) == 6 and not any("unlimited" in ln for ln in acc_rows)
+    assert all(ln.count("none") == 2 and "force q_z" in ln for ln in acc_rows)
+    assert "none: acceleration of x, y, z, roll, pitch, yaw: the robot cannot hold its home " \
+           "pose at rest within the force limit of q_z (gravity alone needs" in table
+    assert "> 50 N)" in table
+    d = json.loads(out.read_text())
+    for dof in DOF_NAMES:
+        a = d["acceleration"][dof]
+        assert a["min"] is None and a["max"] is None
+        assert a["binding_min"] == a["binding_max"] == {"limit": "force", "item": "q_z"}
+        assert "force limit of q_z" in a["empty"]
+        assert d["velocity"][dof]["max"] is not None
+    # a rig that holds its home pose: no empty interval, "empty" is null, exit 0
+    rig.write_text(text)
+    assert main(["envelope", "--robot", str(rig), "--json", str(out)]) == 0
+    assert all(a["empty"] is None for a in json.loads(out.read_text())["acceleration"].values())
+
+
 # --- workspace ------------------------------------------------------------------------------------
 
 def test_workspace_volume_converges_and_matches_monte_carlo():
@@ -432,3 +464,59 @@ def test_report_rig_section(tmp_path):
     empty = Document()
     section_rig(empty, ReportContext(Robot.paper(), tmp_path, results, (), {}, 100.0, {}))
     assert "gives no limits" in to_markdown(empty)
+
+
+def test_check_warns_about_a_motion_that_starts_moving(tmp_path, capsys):
+    """Issue 21, item 11: ``check`` of a motion whose first sample moves (a plain sine: heave
+    0.05 m at 1 Hz starts at 0.314 m/s) warns, naming the DOF, its rate and t0, and still
+    checks it; a motion that starts at rest (the faded sine, Table 1) does not warn.
+    :func:`rest_warnings` gives the same for the end."""
+    import warnings
+
+    from pp3rss.motions import Sine, custom_motion
+    from pp3rss.rig.feasibility import NotAtRestWarning, rest_warnings
+    robot = example_robot()
+    plain = custom_motion(robot.home, sines=[Sine("heave", 0.05, 1.0, 0.0, 0.0)],
+                          duration=1.1, rate=200.0)
+    with pytest.warns(NotAtRestWarning, match=r"starts away from rest: at t = 0 s its rate "
+                                              r"is z 0.314159 m/s \(a rig starts at rest"):
+        res = check(robot, plain)
+    assert res.samples == plain.t.size
+    (end,) = rest_warnings(plain, "end")
+    assert "ends away from rest: at t = 1.1 s its rate is z 0.25416 m/s" in str(end)
+    assert rest_warnings(plain, "end", tol=1.0) == []
+    faded = custom_motion(robot.home, sines=[Sine("heave", 0.05, 1.0)], duration=2.0, rate=200.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotAtRestWarning)
+        check(robot, faded)
+        check(robot, test_motion("yaw", robot.home, rate=100.0))
+    # the command line, on a file read in chunks
+    rig, f = tmp_path / "rig.toml", tmp_path / "plain.csv"
+    rig.write_text(robot.params.to_toml())
+    write_motion(f, plain)
+    main(["check", str(f), "--robot", str(rig)])
+    err = capsys.readouterr().err
+    assert err.count("starts away from rest") == 1 and "z 0.314159 m/s" in err
+
+
+def test_workspace_progress_counts_whole_steps(monkeypatch):
+    """Issue 21, item 11: the workspace bar showed 59.29166666666667/73 (the tilt scan added
+    fractions of a height): its updates are whole steps that add up to its total."""
+    import importlib
+    wsmod = importlib.import_module("pp3rss.rig.workspace")
+    calls = {}
+
+    class Bar:
+        def __init__(self, total, desc, unit, enabled=True):
+            calls["total"], calls["updates"] = total, []
+
+        def update(self, n=1):
+            calls["updates"].append(n)
+
+        def close(self):
+            pass
+    monkeypatch.setattr(wsmod, "progress_bar", Bar)
+    workspace(example_robot(), resolution=(6, 8, 8), heights=5, directions=7)
+    ups = calls["updates"]
+    assert all(isinstance(n, (int, np.integer)) and n >= 0 for n in ups), ups
+    assert sum(ups) == calls["total"] == 6 + 5

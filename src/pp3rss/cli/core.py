@@ -1,12 +1,11 @@
 """The core commands: motion, dynamics, ik, fk, simulate, validate, report, peaks."""
 from __future__ import annotations
 
-import argparse
-
 from ..errors import Pp3rssError
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
                      _writable_data, one_stdout, parse_vector, print_six, table_stream,
                      write_json, write_partial)
+from .common import HelpFormatter
 
 
 def _command(args):
@@ -40,14 +39,15 @@ def _custom_parts(args):
                               num(spec[2], f"--{opt} v_max") * k,
                               num(spec[3], f"--{opt} a_max") * k, pattern))
     for spec in args.sine or []:
-        if len(spec) not in (3, 4):
-            raise Pp3rssError(f"--sine takes DOF AMPLITUDE FREQUENCY [PHASE], got {len(spec)} "
-                              "values")
+        if len(spec) not in (3, 4, 5):
+            raise Pp3rssError(f"--sine takes DOF AMPLITUDE FREQUENCY [PHASE [FADE]], got "
+                              f"{len(spec)} values")
         d = dof_index(spec[0])
         phase = num(spec[3], "--sine phase") * (np.pi / 180 if args.deg else 1.0) \
-            if len(spec) == 4 else 0.0
+            if len(spec) >= 4 else 0.0
+        fade = num(spec[4], "--sine fade-in time") if len(spec) == 5 else None
         sines.append(Sine(d, num(spec[1], "--sine amplitude") * scale(d),
-                          num(spec[2], "--sine frequency"), phase))
+                          num(spec[2], "--sine frequency"), phase, fade))
     return moves, sines
 
 
@@ -286,7 +286,7 @@ STREAMED = ("  With --out - (standard output) rows are sent as they are computed
 
 def register(sub):
     """Add the core commands to the subparsers ``sub``."""
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
 
     p = sub.add_parser("motion", help="write a Table 1 test motion or a custom one (motion file)",
                        description="Write one of the paper's Table 1 test motions about the "
@@ -302,14 +302,17 @@ def register(sub):
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("name", nargs="?", help="surge, sway, heave, roll, pitch or yaw (Table 1)")
     p.add_argument("--move", nargs=4, action="append", metavar=("DOF", "A", "V_MAX", "A_MAX"),
-                   help="DOF (x y z roll pitch yaw) through home -> +A -> home -> -A -> home "
+                   help="DOF (x y z roll pitch yaw; surge sway heave are x y z) through "
+                        "home -> +A -> home -> -A -> home "
                         "(the Table 1 pattern) at v_max, a_max [m, m/s, m/s^2 or rad, rad/s, "
                         "rad/s^2; deg with --deg]")
     p.add_argument("--step", nargs=4, action="append", metavar=("DOF", "A", "V_MAX", "A_MAX"),
                    help="DOF from home to home + A, then held")
     p.add_argument("--sine", nargs="+", action="append", metavar="V",
-                   help="DOF AMPLITUDE FREQUENCY [PHASE]: A sin(2 pi f t + phase) added to "
-                        "the DOF [m or rad (deg with --deg), Hz, rad (deg)]")
+                   help="DOF AMPLITUDE FREQUENCY [PHASE [FADE]]: A g(t) sin(2 pi f t + "
+                        "phase) added to the DOF [m or rad (deg with --deg), Hz, rad (deg), "
+                        "s]; the amplitude fades in from rest over FADE seconds (default one "
+                        "period 1/f; 0: the plain sine, which starts moving)")
     p.add_argument("--duration", type=float, metavar="T",
                    help="length [s] of a custom motion (default: its longest move; required "
                         "for sines only)")
@@ -322,7 +325,7 @@ def register(sub):
                    help="velocity profile: the paper's trapezoid (default) or jerk-limited")
     p.add_argument("--jerk", type=float, default=None, metavar="J",
                    help="jerk limit for --profile scurve [m/s^3 or rad/s^3]")
-    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.add_argument("--out", required=True, metavar="motion.csv", help="the motion file to write")
     p.set_defaults(func=cmd_motion)
 
     p = sub.add_parser("dynamics", help="inverse dynamics of a motion file -> actuator file",
@@ -338,7 +341,8 @@ def register(sub):
                        epilog=CONVENTIONS, formatter_class=fmt)
     p.add_argument("motion", metavar="motion.csv")
     _add_robot(p, singular=True)
-    p.add_argument("--out", required=True, metavar="actuators.csv")
+    p.add_argument("--out", required=True, metavar="actuators.csv",
+                   help="the actuator file to write")
     p.set_defaults(func=cmd_dynamics)
 
     p = sub.add_parser("ik", help="inverse kinematics of a pose or a motion file",
@@ -358,7 +362,9 @@ def register(sub):
     p.add_argument("--branches", nargs=3, type=int, choices=[-1, 1], metavar="S",
                    help="working mode s_1 s_2 s_3 (default: the robot's)")
     _add_robot(p, singular=True)
-    p.add_argument("--out", metavar="joints.csv")
+    p.add_argument("--out", metavar="joints.csv",
+                   help="the joint file to write (needed with a motion file; - for standard "
+                        "output)")
     p.set_defaults(func=cmd_ik)
 
     p = sub.add_parser("fk", help="forward kinematics of joint values or a joint file",
@@ -387,7 +393,9 @@ def register(sub):
                    help="do not check the joint file's sidecar (FILE.meta.json: the robot "
                         "and working mode that made it; another robot is an error)")
     _add_robot(p, singular=True)
-    p.add_argument("--out", metavar="motion.csv")
+    p.add_argument("--out", metavar="motion.csv",
+                   help="the motion file to write (needed with a joint file; - for standard "
+                        "output)")
     p.set_defaults(func=cmd_fk)
 
     p = sub.add_parser("simulate", help="forward dynamics: platform motion under actuator forces",
@@ -435,7 +443,7 @@ def register(sub):
     p.add_argument("--deg", action="store_true", help="--guess angles in degrees")
     p.add_argument("--ignore-meta", action="store_true",
                    help="do not check the actuator file's sidecar (FILE.meta.json)")
-    p.add_argument("--out", required=True, metavar="motion.csv")
+    p.add_argument("--out", required=True, metavar="motion.csv", help="the motion file to write")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("validate", help="compare our forces with Exudyn and/or Pinocchio",
@@ -477,7 +485,8 @@ def register(sub):
     p.add_argument("--out", default="report", metavar="DIR", help="output folder (report/)")
     p.add_argument("--engine", default="all",
                    help="exudyn, pinocchio, all (default) or none")
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate [Hz] of the Table 1 motions")
     p.add_argument("--step", type=float, default=None, metavar="H",
                    help="Exudyn integrator step [s] (default: chosen per motion, see validate)")
     p.add_argument("--motion", action="append", metavar="FILE",
@@ -488,7 +497,8 @@ def register(sub):
     p = sub.add_parser("peaks", help="table of peak actuator forces for the Table 1 motions",
                        epilog=CONVENTIONS, formatter_class=fmt)
     _add_robot(p, singular=True)
-    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ")
+    p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
+                   help="sample rate [Hz] of the Table 1 motions")
     p.set_defaults(func=cmd_peaks)
 
 

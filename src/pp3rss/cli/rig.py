@@ -1,10 +1,9 @@
 """The rig commands: check (feasibility of a motion), envelope (datasheet table), workspace."""
 from __future__ import annotations
 
-import argparse
-
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable, one_stdout,
                      table_stream, write_json)
+from .common import HelpFormatter
 
 #: exit status of ``pp3rss check`` when a limit is violated (errors exit 1, feasible 0)
 INFEASIBLE = 3
@@ -39,6 +38,7 @@ def cmd_envelope(args):
         with atomic_write(args.out, "wb") as fh:
             plot_envelope(robot, fh)
         _info(f"wrote the combined-envelope figure to {args.out}")
+    return INFEASIBLE if env.empty else 0
 
 
 def cmd_workspace(args):
@@ -61,7 +61,7 @@ def cmd_workspace(args):
 
 def register(sub):
     """Add check, envelope and workspace to the subparsers ``sub``."""
-    fmt = argparse.RawDescriptionHelpFormatter
+    fmt = HelpFormatter
     p = sub.add_parser("check", help="can this rig do this motion? every violated limit",
                        description="Check a motion file against the limits of the robot file "
                                    "(strokes, speeds, accelerations, forces/torques, RMS, "
@@ -86,7 +86,12 @@ def register(sub):
                                    "(moving that DOF alone, every pose on the way admissible), "
                                    "the largest velocity (speed limits) and acceleration at "
                                    "rest (force, torque and acceleration limits, gravity "
-                                   "included), each with the limit that binds it.",
+                                   "included), each with the limit that binds it.  An "
+                                   "acceleration interval that is empty (gravity alone "
+                                   "exceeds a force or torque limit at home) is printed "
+                                   "\"none\" with the reason (JSON: null bounds and "
+                                   "\"empty\": the reason); exit status 3 then, 0 otherwise, "
+                                   "1 for bad input.",
                        epilog=CONVENTIONS, formatter_class=fmt)
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json", help="write the envelope as JSON")
