@@ -192,15 +192,14 @@ _DEEP = {"nan": lambda r: r.replace(r.split(",")[2], "nan", 1),
          "huge values": lambda r: r.replace(r.split(",")[1], "1.7e308", 1)}
 
 
-@pytest.mark.parametrize("range_bytes", [1, 37, 4096])
+@pytest.mark.parametrize("block_bytes", [100, 1000, 4096])
 @pytest.mark.parametrize("defect", [None] + list(_DEEP))
-def test_fast_reader_in_byte_ranges_reads_and_refuses_as_the_exact_parser(
-        tmp_path, monkeypatch, range_bytes, defect):
-    """The fast path parses byte ranges cut after line ends (RANGE_BYTES, a line longer than
-    a range read on): across range edges, with a defect deep in the file (after pieces were
-    already yielded, so that the exact parser takes over mid-file), it gives the exact
-    parser's doubles bitwise, or its located message."""
-    monkeypatch.setattr(pio, "RANGE_BYTES", range_bytes)
+def test_fast_reader_in_blocks_reads_and_refuses_as_the_exact_parser(
+        tmp_path, monkeypatch, block_bytes, defect):
+    """pyarrow's streaming reader parses blocks of BLOCK_BYTES: across block edges, with a
+    defect deep in the file (after pieces were already yielded, so that the exact parser takes
+    over mid-file), it gives the exact parser's doubles bitwise, or its located message."""
+    monkeypatch.setattr(pio, "BLOCK_BYTES", block_bytes)
     rng = np.random.default_rng(3)
     n = 400
     a = np.column_stack([np.arange(1.0, n + 1), rng.standard_normal((n, 2)) * 10.0 ** rng.integers(
@@ -212,20 +211,20 @@ def test_fast_reader_in_byte_ranges_reads_and_refuses_as_the_exact_parser(
         rows[301] = _DEEP[defect](rows[301])
     f = tmp_path / "deep.csv"
     f.write_text("t,a,b\n" + "\n".join(rows) + "\n")
-    skips = []                          # the rows the fast path had read when it fell back
-    exact_chunks = pio.DataTable._exact_chunks
+    skips = []                          # the rows pyarrow had read when the exact parser began
+    exact_blocks = pio.DataTable._exact_blocks
 
-    def spy(self, skip, last_t, rows):
+    def spy(self, offset, lineno, skip, last_t):
         if pio.FAST:
             skips.append(skip)
-        return exact_chunks(self, skip, last_t, rows)
+        return exact_blocks(self, offset, lineno, skip, last_t)
 
-    monkeypatch.setattr(pio.DataTable, "_exact_chunks", spy)
+    monkeypatch.setattr(pio.DataTable, "_exact_blocks", spy)
     fast, exact = _read_both(f, [["t", "a", "b"]])
     if defect in (None, "blank line", "huge values"):
-        assert skips == []              # read by pyarrow alone, range edges included
-    elif range_bytes < 4096:
-        assert skips and 0 < skips[0] <= 300     # pyarrow read up to the defect's range
+        assert skips == []              # read by pyarrow alone, block edges included
+    else:
+        assert skips and 0 < skips[0] <= 300     # pyarrow read up to the defect's block
     if isinstance(exact, str):
         assert fast == exact
         assert "line 302" in exact or "line 303" in exact
@@ -241,7 +240,7 @@ def test_fast_reader_closed_early_stops_its_thread(tmp_path, monkeypatch):
     """A consumer that stops after the first piece (an error downstream) leaves no reading
     thread behind and the file closed."""
     import threading
-    monkeypatch.setattr(pio, "RANGE_BYTES", 4096)
+    monkeypatch.setattr(pio, "BLOCK_BYTES", 4096)
     t = np.arange(20000) * 1e-3
     pose, pd, pdd = smooth_motion(PAPER.params, t)
     f = tmp_path / "m.csv"

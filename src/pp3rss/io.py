@@ -80,9 +80,10 @@ CHUNK_ROWS = 8192
 #: read CSV through pyarrow first (False: the exact parser only; for tests and comparisons)
 FAST = True
 
-#: bytes of CSV data per range that the fast reader hands pyarrow at once (parsed on its
-#: threads in 1 MiB blocks; two ranges are in memory at a time)
-RANGE_BYTES = 8 << 20
+#: bytes of CSV text that pyarrow's streaming reader parses at a time (one record batch; a
+#: line longer than this is read by the exact parser), and that the exact parser reads before
+#: it hands the rest of a file back to pyarrow
+BLOCK_BYTES = 1 << 20
 
 
 class DerivedRatesWarning(Pp3rssWarning):
@@ -262,7 +263,7 @@ class DataTable:
         self.optional = [list(g) for g in optional]
         self.allowed = set(self.required) | {c for g in optional for c in g}
         self.parquet = str(path) != "-" and str(path).lower().endswith(".parquet")
-        self._fh = None
+        self._fh = self._spool = None
         self._open()
         try:
             self._header()
@@ -274,15 +275,20 @@ class DataTable:
 
     def _open(self):
         if str(self.path) == "-":
-            self._fh = tempfile.TemporaryFile()
+            # a named file, so that pyarrow's reader opens a handle of its own
+            fd, self._spool = tempfile.mkstemp(prefix="pp3rss-stdin-", suffix=".csv")
+            self._data_path = self._spool
+            self._fh = os.fdopen(fd, "w+b")
             src = sys.stdin.buffer
             while True:
                 block = src.read(1 << 20)
                 if not block:
                     break
                 self._fh.write(block)
+            self._fh.flush()
             self._fh.seek(0)
             return
+        self._data_path = str(self.path)
         try:
             self._fh = open(self.path, "rb")
         except IsADirectoryError:
@@ -294,6 +300,10 @@ class DataTable:
         if self._fh is not None:
             self._fh.close()
             self._fh = None
+        if self._spool is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self._spool)
+            self._spool = None
 
     def __enter__(self):
         return self
@@ -400,7 +410,8 @@ class DataTable:
     # -- rows --
 
     def chunks(self, rows=CHUNK_ROWS):
-        """Yield dicts column -> (n,) float64 arrays of consecutive rows, n <= ``rows``.
+        """Yield dicts column -> (n,) float64 arrays of consecutive rows: ``rows`` rows each,
+        the last piece the rest.
 
         Every value is finite and ``t`` strictly increases across the whole file; any other
         content raises :class:`DataFileError` naming the file, line (or row), time and column.
@@ -408,157 +419,124 @@ class DataTable:
         if self.parquet:
             yield from self._parquet_chunks(rows)
             return
-        done, last_t = 0, None
-        if FAST:
-            try:
-                # pieces of ``rows`` rows: views into the ranges pyarrow parsed, but for the
-                # piece that spans two ranges (a copy)
-                held, nheld = None, 0
-                for cols in self._fast_chunks(last_t):
-                    n, j = cols[self.names[0]].size, 0
-                    if held is not None:
-                        j = min(rows - nheld, n)
-                        held = {c: np.concatenate([held[c], v[:j]]) for c, v in cols.items()}
-                        nheld += j
-                        if nheld < rows:
-                            continue
-                        pieces = [held]
-                        held, nheld = None, 0
-                    else:
-                        pieces = []
-                    while n - j >= rows:
-                        pieces.append({c: v[j:j + rows] for c, v in cols.items()})
-                        j += rows
-                    if j < n:
-                        held, nheld = {c: v[j:] for c, v in cols.items()}, n - j
-                    for piece in pieces:
-                        yield piece
-                        done += piece[self.names[0]].size
-                        if "t" in piece:
-                            last_t = float(piece["t"][-1])
-                if held is not None:
-                    yield held
-                    done += nheld
-                if done == 0:
-                    raise _Fallback        # the exact parser names the problem
-                return
-            except _Fallback:
-                pass
-        yield from self._exact_chunks(done, last_t, rows)
+        parts, held = [], 0          # the rows of the next piece, from one or more blocks
+        for cols in self._blocks():
+            n, j = cols[self.names[0]].size, 0
+            while j < n:
+                take = min(rows - held, n - j)
+                parts.append(cols if take == n else {c: v[j:j + take] for c, v in cols.items()})
+                held += take
+                j += take
+                if held == rows:
+                    yield _joined(parts)
+                    parts, held = [], 0
+        if parts:
+            yield _joined(parts)
 
-    def _fast_chunks(self, last_t):
-        """pyarrow's CSV parser on consecutive byte ranges of the data (each about
-        :data:`RANGE_BYTES`, cut after a line end), parsed on pyarrow's threads, the next range
-        while the caller works on this one: memory stays bounded (two ranges), every core
-        parses.  Yields dicts column -> (n,) float64; raises :class:`_Fallback` for anything
-        the exact parser must diagnose."""
+    def _blocks(self):
+        """The data rows in consecutive checked blocks (dicts column -> (n,) float64).
+
+        pyarrow's streaming reader reads from a line start; when it cannot read a block, or a
+        block fails a check (a value not finite, ``t`` not increasing), the exact parser reads
+        from that block's first row: it raises the located error, or reads about
+        :data:`BLOCK_BYTES` (a comment line, quoted cells) and hands the rest back to pyarrow.
+        """
+        offset, lineno, last_t, total = self.data_offset, self.header_line, None, 0
+        while offset is not None:
+            skip = 0                 # rows that pyarrow read from ``offset``
+            if FAST:
+                with contextlib.closing(self._fast_blocks(offset, last_t)) as blocks:
+                    try:
+                        for cols in blocks:
+                            n = cols[self.names[0]].size
+                            skip += n
+                            total += n
+                            if "t" in cols:
+                                last_t = float(cols["t"][-1])
+                            yield cols
+                        break        # pyarrow read to the end
+                    except _Fallback:
+                        pass
+            exact = self._exact_blocks(offset, lineno, skip, last_t)
+            with contextlib.closing(exact):
+                while True:
+                    try:
+                        cols = next(exact)
+                    except StopIteration as stop:
+                        offset, lineno, last_t = stop.value
+                        break
+                    total += cols[self.names[0]].size
+                    yield cols
+        if total == 0:
+            raise DataFileError(f"{self.label}: no data rows after the header")
+
+    def _fast_blocks(self, offset, last_t):
+        """pyarrow's streaming CSV reader (:func:`pyarrow.csv.open_csv`, on its own handle of
+        the file, from byte ``offset``, a line start): yields its record batches as dicts
+        column -> (n,) float64 (zero-copy views), each checked (no missing value, every value
+        finite, ``t`` strictly increasing from ``last_t``); raises :class:`_Fallback` at the
+        first block it cannot read or that fails a check."""
         try:
             import pyarrow as pa
             import pyarrow.csv as pcsv
         except ImportError:          # pragma: no cover - pyarrow is a core dependency
             raise _Fallback from None
-        if self.trailing:            # (pyarrow.compute takes 50 ms to import: only if needed)
-            import pyarrow.compute as pc
-        from concurrent.futures import ThreadPoolExecutor
         names = list(self.names) + (["\x00trailing"] if self.trailing else [])
-        types = {n: pa.float64() for n in self.names}
-        if self.trailing:
-            types["\x00trailing"] = pa.string()
-        options = dict(
-            read_options=pcsv.ReadOptions(column_names=names, block_size=1 << 20,
-                                          use_threads=True),
-            parse_options=pcsv.ParseOptions(delimiter=self.delimiter, quote_char=False),
-            convert_options=pcsv.ConvertOptions(column_types=types, null_values=[],
-                                                strings_can_be_null=False,
-                                                quoted_strings_can_be_null=False))
-        fh = self._fh
-        fh.seek(self.data_offset)
-        # the bytes after the last line end of the previous range, and one buffer that every
-        # range is read into (fresh 8 MiB objects cost two copies and their page faults per
-        # range, ~80 ms of CPU for a 110 MB file)
-        state = {"carry": b"", "buf": bytearray(RANGE_BYTES + (64 << 10))}
-
-        def next_range():
-            """A memoryview of the next range of whole lines (the last line of the data
-            without its line end), or None at the end."""
-            carry = state["carry"]
+        types = dict.fromkeys(self.names, pa.float64())
+        if self.trailing:            # the empty cell after a trailing delimiter: a null column
+            types["\x00trailing"] = pa.null()
+        source = reader = None
+        try:
+            source = pa.OSFile(self._data_path)
+            source.seek(offset)
+            reader = pcsv.open_csv(
+                source,
+                read_options=pcsv.ReadOptions(column_names=names, block_size=BLOCK_BYTES,
+                                              use_threads=True),
+                parse_options=pcsv.ParseOptions(delimiter=self.delimiter, quote_char=False),
+                convert_options=pcsv.ConvertOptions(
+                    column_types=types, null_values=[""] if self.trailing else [],
+                    strings_can_be_null=False, quoted_strings_can_be_null=False))
             while True:
-                k = len(carry)
-                if len(state["buf"]) < k + RANGE_BYTES:       # a line longer than a range
-                    state["buf"] = bytearray(2 * (k + RANGE_BYTES))
-                buf = state["buf"]
-                view = memoryview(buf)
-                view[:k] = carry
-                n = fh.readinto(view[k:k + RANGE_BYTES])
-                end = k + n
-                if not n:                     # the end: the rest (no line end after it)
-                    state["carry"] = b""
-                    return view[:k] if k else None
-                cut = buf.rfind(b"\n", 0, end) + 1
-                if cut:
-                    state["carry"] = bytes(view[cut:end])
-                    return view[:cut]
-                carry = bytes(view[:end])     # no line end yet: read on
-
-        def parse_next():
-            """The next range's columns (None at the end); runs on the reading thread only,
-            so that the ranges are read in order (and the buffer is free again: pyarrow's
-            columns do not refer to it)."""
-            block = next_range()
-            if block is None:
-                return None
-            try:
-                table = pcsv.read_csv(pa.py_buffer(block), **options)
-            except (pa.ArrowException, ValueError, OSError):
-                raise _Fallback from None
-            if self.trailing:
-                col = table.column(len(self.names))
-                if table.num_rows and pc.max(pc.utf8_length(col)).as_py() != 0:
+                try:
+                    batch = reader.read_next_batch()
+                except StopIteration:
+                    return
+                if batch.num_rows == 0:
+                    continue
+                arrays = [batch.column(k) for k in range(len(self.names))]
+                if any(a.null_count for a in arrays):       # an empty cell
                     raise _Fallback
-            cols = {n: table.column(k).to_numpy() for k, n in enumerate(self.names)}
-            # every value finite: a finite sum has none of inf, -inf, NaN (one pass without a
-            # temporary; a sum that overflows is checked value by value)
-            with np.errstate(over="ignore", invalid="ignore"):
-                finite = all(np.isfinite(np.add.reduce(v)) or np.all(np.isfinite(v))
-                             for v in cols.values())
-            if not finite:
-                raise _Fallback
-            t = cols.get("t")
-            if t is not None and t.size > 1 and not np.all(t[1:] > t[:-1]):
-                raise _Fallback
-            return cols
+                cols = {n: a.to_numpy() for n, a in zip(self.names, arrays)}
+                if not all(np.isfinite(v).all() for v in cols.values()):
+                    raise _Fallback
+                t = cols.get("t")
+                if t is not None:
+                    if not (np.all(t[1:] > t[:-1]) and (last_t is None or t[0] > last_t)):
+                        raise _Fallback
+                    last_t = float(t[-1])
+                yield cols
+        except (pa.ArrowException, ValueError, OSError):
+            raise _Fallback from None
+        finally:
+            if reader is not None:
+                reader.close()
+            if source is not None:
+                source.close()
 
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="pp3rss-csv") as pool:
-            ahead = pool.submit(parse_next)
-            try:
-                while True:
-                    cols = ahead.result()
-                    if cols is None:
-                        return
-                    ahead = pool.submit(parse_next)
-                    if "t" in cols and cols["t"].size:      # (increasing within the range:
-                        t = cols["t"]                        # checked by parse_next)
-                        if last_t is not None and not t[0] > last_t:
-                            raise _Fallback
-                        last_t = float(t[-1])
-                    if cols[self.names[0]].size:
-                        yield cols
-            finally:
-                ahead.cancel()
-                # (the pool's exit waits for a range being parsed: the file stays open for it)
-
-    def _exact_chunks(self, skip, last_t, rows):
-        """The exact parser: rows after the first ``skip`` data rows (already read), with the
-        located diagnosis of the first malformed one."""
+    def _exact_blocks(self, offset, lineno, skip, last_t):
+        """The exact parser from byte ``offset`` (a line start after line ``lineno``), past
+        ``skip`` data rows already read: yields dicts column -> (n,) float64 of the rows it
+        reads, or raises the located diagnosis of the first malformed one.  With :data:`FAST`
+        it stops at the first line end after :data:`BLOCK_BYTES` bytes of parsed rows, and
+        returns (offset, line number, last time) there; at the end of the file, (None, ...)."""
         ncol = len(self.names)
         t_idx = self.names.index("t") if "t" in self.names else None
-        fh = self._fh
-        fh.seek(self.data_offset)
-        lineno = self.header_line
-        seen = 0
-        buf = []
-        for raw in fh:
+        self._fh.seek(offset)
+        buf, parsed = [], 0
+        for raw in _lines(self._fh):
             lineno += 1
+            offset += len(raw)
             try:
                 line = raw.decode("utf-8")
             except UnicodeDecodeError:
@@ -566,9 +544,10 @@ class DataTable:
             s = line.strip()
             if not s or s.startswith("#"):
                 continue
-            seen += 1
-            if seen <= skip:
+            if skip:
+                skip -= 1
                 continue
+            parsed += len(raw)
             line = line.rstrip("\r\n")
             try:
                 cells = _split(line, self.delimiter)
@@ -601,13 +580,16 @@ class DataTable:
                                         f"strictly increase (t = {t!r} s after t = {last_t!r} s)")
                 last_t = t
             buf.append(values)
-            if len(buf) == rows:
+            if len(buf) == CHUNK_ROWS:
                 yield self._columns(buf)
                 buf = []
+            if FAST and parsed >= BLOCK_BYTES:
+                break
+        else:
+            offset = None
         if buf:
             yield self._columns(buf)
-        if seen == 0:
-            raise DataFileError(f"{self.label}: no data rows after the header")
+        return offset, lineno, last_t
 
     def _columns(self, buf):
         a = np.array(buf, dtype=float).reshape(len(buf), len(self.names))
@@ -662,6 +644,24 @@ class DataTable:
         """All rows: dict column -> (N,) array."""
         parts = list(self.chunks())
         return {n: np.concatenate([p[n] for p in parts]) for n in self.names}
+
+
+def _lines(fh):
+    """The lines of a binary file with their line ends, which are ``\\n``, ``\\r\\n`` or a
+    lone ``\\r``, as pyarrow's reader ends them (so that both parsers count the same rows)."""
+    for raw in fh:
+        end = 2 if raw.endswith(b"\r\n") else 1 if raw.endswith((b"\n", b"\r")) else 0
+        if b"\r" in raw[:len(raw) - end]:
+            yield from raw.splitlines(keepends=True)
+        else:
+            yield raw
+
+
+def _joined(parts):
+    """One dict of columns of consecutive parts (the part itself if there is one)."""
+    if len(parts) == 1:
+        return parts[0]
+    return {c: np.concatenate([p[c] for p in parts]) for c in parts[0]}
 
 
 def _safe_split(line, d):
