@@ -9,7 +9,8 @@ written by pp3rss's writer (shortest round-trip doubles).  Each tree (``--old`` 
 put first on PYTHONPATH; default: /work/main/src and this checkout's src) runs, in a new
 process each time, alternately old then new, ``--repeat`` times:
 
-- read: ``DataTable(LOG).chunks()`` iterated (the reader alone, chunks of CHUNK_ROWS rows);
+- read: ``DataTable(LOG).chunks()`` iterated (the reader alone, chunks of CHUNK_ROWS rows;
+  also timed inside the process, start-up excluded);
 - check: ``pp3rss check LOG --robot src/pp3rss/data/example_rig.toml``;
 - dynamics: ``pp3rss dynamics LOG --out OUT.csv``.
 
@@ -32,13 +33,13 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent.parent
 
-READ = ("import sys\n"
+READ = ("import sys, time\n"
         "from pp3rss.io import DataTable, MOTION_COLUMNS\n"
-        "n = 0\n"
+        "n, w, c = 0, time.perf_counter(), time.process_time()\n"
         "with DataTable(sys.argv[1], [MOTION_COLUMNS]) as table:\n"
         "    for cols in table.chunks():\n"
         "        n += cols['t'].size\n"
-        "print(n)\n")
+        "print(n, time.perf_counter() - w, time.process_time() - c)\n")
 
 
 def write_log(path, samples, rate):
@@ -95,7 +96,7 @@ def main(argv=None):
     print(f"log: {log}: {args.samples:,} samples at {args.rate:g} Hz, 19 columns, "
           f"{os.path.getsize(log) / 1e6:.0f} MB; old = {args.old}, new = {args.new}; "
           f"best of {args.repeat} [median], alternately")
-    print(f"  {'':10}{'old':30}{'new':30}{'old/new':9}")
+    print(f"  {'':10}{'old':40}{'new':40}{'old/new':9}")
     for name, cmd in cmds.items():
         res = {"old": [], "new": []}
         for side in srcs:                      # warm-up: page cache, numba cache, bytecode
@@ -106,7 +107,9 @@ def main(argv=None):
         status = {side: {r[3] for r in res[side]} for side in srcs}
         same = status["old"] == status["new"]
         if name == "read":
-            same = same and res["old"][0][4] == res["new"][0][4]
+            same = same and res["old"][0][4].split()[0] == res["new"][0][4].split()[0]
+            inproc = {side: (min(float(r[4].split()[1]) for r in res[side]),
+                             min(float(r[4].split()[2]) for r in res[side])) for side in srcs}
         if name == "dynamics":
             same = same and Path(outs["old"]).read_bytes() == Path(outs["new"]).read_bytes()
         cells = []
@@ -117,8 +120,13 @@ def main(argv=None):
             cells.append(f"{min(w):.2f} s [{np.median(w):.2f}], cpu {cpu:.2f} s, "
                          f"{rss / 1e6:.0f} MB")
         ratio = min(r[0] for r in res["old"]) / min(r[0] for r in res["new"])
-        print(f"  {name:10}{cells[0]:30}{cells[1]:30}{ratio:.2f}x"
+        print(f"  {name:10}{cells[0]:40}{cells[1]:40}{ratio:.2f}x"
               f"{'' if same else '   OUTPUTS DIFFER'}  (exit {sorted(status['new'])})")
+        if name == "read":
+            cells = [f"in process {inproc[side][0]:.2f} s, cpu {inproc[side][1]:.2f} s"
+                     for side in srcs]
+            print(f"  {'':10}{cells[0]:40}{cells[1]:40}"
+                  f"{inproc['old'][0] / inproc['new'][0]:.2f}x")
     if not args.keep:
         import shutil
         shutil.rmtree(d, ignore_errors=True)

@@ -25,16 +25,20 @@ The CSV language (one language, whichever parser reads it):
 - a decimal comma (``0,5``) is refused: with ``,`` as the delimiter it is a second cell, and
   with ``;`` it cannot be told from a thousands separator (``1,234``); the message says so;
 - text after a value (``0.5 # note``) is refused: a comment has a line of its own;
-- the time column ``t`` strictly increases.
+- the time column ``t`` strictly increases;
+- a line ends with ``\\n``, ``\\r\\n`` or (after the header row) a lone ``\\r``; the last
+  line may have no line end.
 
-Two parsers read this language: pyarrow's multi-threaded CSV reader (the fast path, no quoting)
-and an exact line-by-line parser, which also produces the located diagnosis (file, line, time,
-column) of every malformed input.  A file is read by the fast path; the first chunk it cannot
-read, or that fails a check (non-finite value, time not increasing), is read again from that
-row by the exact parser, which either reads it (quoted cells, comment lines in the middle) or
-raises the located error.  Both give the correctly rounded double of each cell, so which parser
-read a row never changes a value.  Files are read in chunks (:data:`CHUNK_ROWS` rows), so that
-chunked commands use bounded memory; standard input is spooled to a temporary file first.
+Two parsers read this language: pyarrow's streaming CSV reader (:func:`pyarrow.csv.open_csv`,
+blocks of :data:`BLOCK_BYTES`, no quoting, the fast path) and an exact line-by-line parser,
+which also produces the located diagnosis (file, line, time, column) of every malformed input.
+A file is read by the fast path; from the first block it cannot read, or that fails a check
+(an empty cell, a value not finite, time not increasing), the exact parser reads: it raises
+the located error, or reads about one block (quoted cells, comment lines in the middle) and
+hands the rest back to the fast path.  Both give the correctly rounded double of each cell,
+so which parser read a row never changes a value.  Files are read in pieces of
+:data:`CHUNK_ROWS` rows, so that chunked commands use bounded memory; standard input is
+spooled to a temporary file first.
 
 Writers never leave a half-written file (:func:`atomic_write`) and write every double in its
 shortest representation that reads back to the same double (exact round trip).
