@@ -268,8 +268,8 @@ class DataTable:
         self.allowed = set(self.required) | {c for g in optional for c in g}
         self.parquet = str(path) != "-" and str(path).lower().endswith(".parquet")
         self._fh = self._spool = None
-        self._open()
         try:
+            self._open()
             self._header()
         except BaseException:
             self.close()
