@@ -292,7 +292,7 @@ class DataTable:
             self._fh.flush()
             self._fh.seek(0)
             return
-        self._data_path = str(self.path)
+        self._data_path = os.path.abspath(self.path)
         try:
             self._fh = open(self.path, "rb")
         except IsADirectoryError:
