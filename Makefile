@@ -21,7 +21,7 @@ kernels: $(STAMP)
 	-$(PY) -m pp3rss.fast
 
 demo: kernels
-	$(PY) -m pp3rss report --out report
+	$(PY) -m pp3rss report --robot src/pp3rss/data/example_rig_drives.toml --out report
 
 test: kernels
 	$(PY) -m pytest -q

@@ -81,3 +81,23 @@ def test_verdicts_follow_the_numbers():
     assert level == "bad" and "2.0e-03" in text and "tau2" in text and "yaw" in text
     assert _power_verdict(results([0] * 6, 1e-10))[1] == "ok"
     assert _power_verdict(results([0] * 6, 1e-4))[1] == "bad"
+
+
+def test_numbers_are_rounded_for_a_person():
+    """number(): significant digits without float noise, round-off below the resolution of its
+    column's peak shown as 0, nothing hidden without a peak."""
+    from pp3rss.document import RESOLUTION, degrees, number
+    assert number(119.99999999999999) == "120"
+    assert number(2.331e-15, peak=1000.0) == "0" and number(-2.331e-15, peak=1000.0) == "0"
+    assert number(2.331e-15) == "2.331e-15"                   # no peak: an error measure
+    assert number(2e-6, peak=1000.0) == "2e-06"               # above 1e-9 of the peak: kept
+    assert RESOLUTION == 1e-9 and number(0.9e-6, peak=1000.0) == "0"
+    assert number(0.000123456) == "0.0001235" and number(12345.6) == "12346"
+    assert number(9.99995) == "10" and number(1234567.0) == "1.235e+06"
+    assert number(-0.0) == "0" and number(0.3) == "0.3" and number(2443.1505) == "2443"
+    assert number(float("nan")) == "-" and number(None) == "-" and number(float("inf")) == "inf"
+    assert number(0.12345678, 6) == "0.123457" and number(1e-5, 3) == "1e-05"
+    v, u = degrees(0.6, "rad")
+    assert u == "deg" and number(v) == "34.38"
+    assert degrees(2.0, "rad/s^2")[1] == "deg/s^2" and degrees(3.0, "m/s") == (3.0, "m/s")
+    assert degrees(None, "rad/s") == (None, "deg/s")

@@ -108,6 +108,12 @@ def test_report_with_pinocchio(tmp_path, capsys):
                   "limit", "The forces deliver the power"):
         assert f"> **Verdict:** {start}" in md, start
     assert "over the six Table 1 motions." in md
+    # without limits and drives: no empty rig or drives sections at the top, one short
+    # section at the end of the analysis says what is not reported
+    assert "## The rig" not in md and "## Drives" not in md
+    assert md.index("## Power balance") < md.index("## Not in this report") \
+        < md.index("## Robot parameters")
+    assert "no `[limits.*]` tables" in md and "no `[drives.*]` tables" in md
     assert "peak \\|Q\\| [N, N m]" in md                    # escaped inside the table
     page = (out / "index.html").read_text()
     assert page.count("<table>") == 4 and '<img src="forces_yaw.png"' in page
@@ -158,3 +164,69 @@ def test_report_replaces_an_old_report_whole(tmp_path, capsys):
     assert main(["report", "--engine", "none", "--rate", "50", "--out", str(out)]) == 0
     assert not (out / "stale.png").exists() and (out / "report.md").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+
+
+def _sections(md):
+    """The level-2 headings of a markdown report, in order."""
+    return [ln[3:] for ln in md.splitlines() if ln.startswith("## ")]
+
+
+def test_demo_report_leads_with_the_rig_verdicts(tmp_path, capsys):
+    """`make demo`'s robot (the example rig with drives): the verdicts (each motion feasible or
+    not, its binding limits), the envelope, sizing, drives and the 3D view come before the
+    engines' tables; angles are in degrees where a person reads them, rounded, and the files
+    keep full precision in SI."""
+    from importlib import resources
+    rf = str(resources.files("pp3rss").joinpath("data/example_rig_drives.toml"))
+    out = tmp_path / "rep"
+    assert main(["report", "--robot", rf, "--engine", "pinocchio", "--rate", "50",
+                 "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    heads = _sections(md)
+    order = [next(i for i, h in enumerate(heads) if h.startswith(start)) for start in
+             ("Verdicts", "The rig", "Sizing", "Drives", "The robot in 3D", "Validation",
+              "Power balance")]
+    assert order == sorted(order), heads
+    assert "Not in this report" not in heads
+    verdicts = md[md.index("## Verdicts"):md.index("## The rig")]
+    # each motion with its verdict and the limits that bind it; yaw: the piston's RMS force
+    assert "This rig cannot do 1 of the 6 motions: yaw (force_rms q_z)" in verdicts
+    row = next(ln for ln in verdicts.splitlines() if ln.startswith("| yaw |"))
+    assert "INFEASIBLE" in row and re.search(r"force_rms q_z 12\d %", row), row
+    for name in ("surge", "sway", "heave", "roll", "pitch"):
+        assert f"| {name} | feasible |" in verdicts
+    # the engines in one line at the top, their tables after the rig's
+    assert re.search(r"largest difference / peak over all motions and actuators: "
+                     r"pinocchio \d\.\de-1[0-9]", verdicts)
+    assert "The motors stay within their torque-speed curves" in verdicts
+    assert md.index("| surge | MSE |") > md.index("## The robot in 3D")
+    # degrees where a person reads angles: the envelope (cone_M = 0.6 rad = 34.38 deg) and the
+    # rotary actuators' speeds; the files stay SI
+    rig = md[md.index("## The rig"):md.index("## Sizing")]
+    env = next(ln for ln in rig.splitlines() if ln.startswith("| roll |"))
+    assert "-34.38 .. 34.38 deg" in env and "deg/s " in env and "deg/s^2" in env
+    assert "peak \\|q-dot\\| [m/s, deg/s]" in md
+    s = json.loads((out / "summary.json").read_text())
+    assert s["rig"]["envelope"]["excursion"]["roll"]["max"] == pytest.approx(0.6, abs=1e-6)
+    # rounded for a person: no float noise, round-off shown as 0; full precision in files
+    assert "119.99999999999999" not in md and "platform_joint_angles_deg = [0.0, 120.0, " \
+        "240.0]" in md
+    assert "119.99999999999999" in (out / "robot.toml").read_text()
+    sizing_rows = md[md.index("## Sizing"):md.index("## The robot in 3D")]
+    assert not re.search(r"\de-1\d", sizing_rows), "round-off printed in the sizing tables"
+    heave = next(ln for ln in sizing_rows.splitlines() if ln.startswith("| heave | peak"))
+    assert re.split(r"(?<!\\)\|", heave)[3].strip() == "0"            # F_x of heave
+    assert 0 < s["motions"]["heave"]["sizing"]["peak"][0] < 1e-12      # the file keeps it
+    page = (out / "index.html").read_text()
+    assert page.index('id="verdicts"') < page.index('src="robot_home.html"') \
+        < page.index('id="validation')
+
+
+def test_example_rig_drives_is_the_rig_with_the_drives():
+    """The demo's robot file is example_rig.toml with the drives of example_drives.toml."""
+    from importlib import resources
+    data = resources.files("pp3rss").joinpath("data")
+    both, rig, drives = (Robot.from_toml(str(data.joinpath(f))).params for f in
+                         ("example_rig_drives.toml", "example_rig.toml",
+                          "example_drives.toml"))
+    assert both.to_toml() == rig.replace(drives=drives.drives).to_toml()

@@ -15,12 +15,61 @@ Text conventions:
 - :class:`Figure` paths are relative to the report folder (POSIX separators).
 - :class:`Raw` holds a passage per format (``markdown``, ``html``); a renderer writes its own
   one verbatim and skips the block when that one is empty.
+
+Numbers a person reads go through :func:`number` (significant digits, round-off shown as 0);
+the files a report writes beside its document keep full precision.
 """
 from __future__ import annotations
 
 import html as _html
+import math
 import re
 from dataclasses import dataclass, field
+
+#: :func:`number` shows as 0 what is below this fraction of its column's peak: double-precision
+#: round-off of the model sits near 1e-15..1e-12 of the values it comes from, anything a
+#: design depends on is far above 1e-9 of the largest value beside it.
+RESOLUTION = 1e-9
+
+
+def number(x, digits=4, peak=None, resolution=RESOLUTION):
+    """``x`` as text for a person: ``digits`` significant digits, trailing zeros dropped, fixed
+    notation from 1e-4 to 1e6 and scientific outside (119.99999999999999 -> '120', 0.000123456
+    -> '0.0001235', 2.331e-15 -> '2.331e-15'); '0' where ``peak`` is given and |x| <
+    ``resolution`` * |peak| (round-off beside the largest value of its column: 2.331e-15 with
+    peak 1000 -> '0'); None and NaN -> '-'; infinities -> 'inf', '-inf'."""
+    if x is None:
+        return "-"
+    x = float(x)
+    if math.isnan(x):
+        return "-"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x == 0 or (peak is not None and abs(x) < resolution * abs(float(peak))):
+        return "0"
+    e = math.floor(math.log10(abs(float(f"{x:.{digits - 1}e}"))))   # after rounding: 9.9999 -> 1
+    if -4 <= e < 6:
+        s = f"{x:.{max(digits - 1 - e, 0)}f}"
+        if "." in s:
+            s = s.rstrip("0").rstrip(".")
+    else:
+        mant, exp = f"{x:.{digits - 1}e}".split("e")
+        if "." in mant:
+            mant = mant.rstrip("0").rstrip(".")
+        s = f"{mant}e{exp}"
+    return "0" if s in ("-0", "0") else s
+
+
+#: rad -> deg, for what a person reads (files stay in radians)
+DEG = 180.0 / math.pi
+
+
+def degrees(value, unit):
+    """(value, unit) with an angle unit (``rad``, ``rad/s``, ``rad/s^2``) in degrees (``deg``,
+    ``deg/s``, ``deg/s^2``); other units, and a value None, unchanged."""
+    if unit.startswith("rad"):
+        return (None if value is None else value * DEG), "deg" + unit[3:]
+    return value, unit
 
 
 @dataclass

@@ -5,15 +5,16 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import actuator_motion, power_balance, sizing
 from .drives import motor_sizing
-from .document import Document, to_html, to_markdown
+from .document import DEG, Document, number, to_html, to_markdown
 from .io import current_umask, write_actuators, write_motion
 from .motions import TABLE1, test_motion
 from .errors import Pp3rssError
@@ -114,11 +115,12 @@ def _write_views(robot, out, results, log):
 
 
 def _vec(v):
-    return "[" + ", ".join(f"{float(x):.4g}" for x in np.ravel(v)) + "]"
+    return "[" + ", ".join(number(x) for x in np.ravel(v)) + "]"
 
 
 def _fmt(x):
-    return f"{x:.3e}"
+    """An error measure of the validation tables: 3 significant digits, never cut to 0."""
+    return number(x, 3)
 
 
 def _prepare_folder(out):
@@ -248,8 +250,9 @@ class ReportContext:
     """Everything a section may use: the robot, the folder being written (``out``, a temporary
     folder that replaces the final one when the report is complete), the per-motion
     ``results`` (name -> :class:`MotionResult`), the engines, software versions, sample rate
-    [Hz] and the summary dict (written as summary.json after the sections ran; a section may
-    add its numbers to it)."""
+    [Hz], the summary dict (written as summary.json after the sections ran; a section may
+    add its numbers to it) and a cache of what several sections use (e.g. the feasibility of
+    each motion)."""
 
     robot: object
     out: Path
@@ -258,6 +261,7 @@ class ReportContext:
     versions: dict
     rate: float
     summary: dict
+    cache: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -279,22 +283,91 @@ def section_intro(doc, ctx):
                   f"the home pose, trapezoidal velocity profiles sampled at {ctx.rate:g} Hz"
                   + (f", and the motion files {', '.join(f'`{m.source}` ({m.name})' for m in own)}"
                      if own else "") + ". "
-                  "Forces are what each actuator applies (Q . q-dot = d(T + V)/dt); "
-                  "SI units, angles in rad unless marked.")
+                  "Forces are what each actuator applies (Q . q-dot = d(T + V)/dt).  SI units; "
+                  "angles of the platform and the rotary actuators, and their rates, in "
+                  "degrees (the files in `data/` and `summary.json`: radians, full precision); "
+                  "motor speeds in rad/s, as the torque-speed curves of the robot file.  "
+                  f"Numbers are rounded to what a person reads: {ROUNDING}.")
     if p.payload is not None:
         pl, body = p.payload, p.platform_body
-        doc.paragraph(f"Payload: {pl.mass:.6g} kg, centre of mass {_vec(pl.com)} m in {{M}}, "
-                      f"inertia about it diag-part {_vec(np.diag(pl.inertia))} kg m^2; every "
-                      f"model (ours, Pinocchio, Exudyn) moves the platform combined with it "
-                      f"(parallel-axis theorem): {body.mass:.6g} kg, centre of mass "
+        doc.paragraph(f"Payload: {number(pl.mass, 6)} kg, centre of mass {_vec(pl.com)} m in "
+                      f"{{M}}, inertia about it diag-part {_vec(np.diag(pl.inertia))} kg m^2; "
+                      f"every model (ours, Pinocchio, Exudyn) moves the platform combined with "
+                      f"it (parallel-axis theorem): {number(body.mass, 6)} kg, centre of mass "
                       f"{_vec(body.com)} m, inertia diag-part {_vec(np.diag(body.inertia))} "
                       "kg m^2 (full matrices in the parameters section and robot.toml).")
+
+
+#: how the report rounds (:func:`pp3rss.document.number`), said once in its first paragraph
+ROUNDING = ("4 significant digits (errors 3); a value below 1e-9 of the largest of its kind "
+            "in its table (the same quantity over the motions, the three forces and the three "
+            "torques apart) is round-off and shown as 0, e.g. 2e-15 N beside 2400 N")
+
+
+def kind_peaks(values):
+    """For a table of numbers ``values`` (rows, 6 columns in actuator order), the ``peak`` of
+    each column for :func:`pp3rss.document.number`: the largest |value| over the rows and the
+    columns of the same kind (prismatic 0..2, rotary 3..5), shape (6,)."""
+    a = np.abs(np.asarray(values, dtype=float).reshape(-1, 6))
+    a = np.where(np.isfinite(a), a, 0.0)
+    return np.repeat([a[:, :3].max(initial=0.0), a[:, 3:].max(initial=0.0)], 3)
+
+
+def section_summary(doc, ctx):
+    """The verdicts first: each motion feasible or not with the limits that bind it, the
+    motors, the sizing, the margins, and the engines' agreement in one line."""
+    from .rig.report import feasibility_verdict
+    doc.heading("Verdicts")
+    feasibility_verdict(doc, ctx)
+    verdict = _motor_verdict(ctx) if ctx.robot.params.drives is not None else None
+    if verdict:
+        doc.verdict(*verdict)
+    doc.verdict(_sizing_verdict(ctx.results))
+    doc.verdict(*_margins_verdict(motion_margins(ctx), ctx.robot.singularity_tol))
+    doc.verdict(*_agreement_verdict(ctx))
+
+
+def _agreement_verdict(ctx):
+    """(text, level): the worst relative difference of each engine from our forces and the
+    power balance, in one line (the tables are in the validation section)."""
+    levels = ["ok"]
+    parts = []
+    for e in ctx.engines:
+        worst, motion, act = _where(ctx.results, e)
+        levels.append(_engine_verdict(e, ctx.results)[1])
+        parts.append(f"{e} {worst:.1e} ({act}, {motion})")
+    pb = _power_verdict(ctx.results)
+    levels.append(pb[1])
+    worst_pb = max((r.power_balance["relative"] for r in ctx.results.values()), default=0.0)
+    level = "bad" if "bad" in levels else "warn" if "warn" in levels else "ok"
+    head = ("Our forces against the independent engines, largest difference / peak over all "
+            "motions and actuators: " + ", ".join(parts) + "; " if parts else
+            "No engine was run; ")
+    return (head + f"power balance residual {worst_pb:.1e} of the peak power ("
+            + ("the model is confirmed" if level == "ok" else "look at the validation section")
+            + "; details in the validation and power balance sections).", level)
+
+
+def motion_margins(ctx):
+    """motion name -> :func:`pp3rss.pipeline.sizing_of`'s margins (computed once per report)."""
+    if "margins" not in ctx.cache:
+        from .pipeline import sizing_of
+        ctx.cache["margins"] = {name: sizing_of(ctx.robot, r.motion)["margins"]
+                                for name, r in ctx.results.items()}
+    return ctx.cache["margins"]
+
+
+def section_views(doc, ctx):
+    """The robot's picture, its 3D view at home and the animation pages of the motions."""
+    pages = [name for name in ctx.results if (ctx.out / f"animate_{name}.html").exists()]
+    if not (ctx.out / "robot.png").exists() and not (ctx.out / "robot_home.html").exists():
+        return
+    doc.heading("The robot in 3D")
     if (ctx.out / "robot.png").exists():
         doc.figure("robot.png", "the robot at its home pose: XY table (X rails, X carriage, "
                                 "Y rails, Y carriage = base), the three coaxial rotary links "
                                 "(orange), the middle links (blue), the piston, the platform "
                                 "and its frame (x red, y green, z blue)")
-    pages = [name for name in ctx.results if (ctx.out / f"animate_{name}.html").exists()]
     if (ctx.out / "robot_home.html").exists():
         doc.raw(html='<iframe class="viewer" src="robot_home.html" loading="lazy" '
                      'title="the robot at home, 3D"></iframe>')
@@ -307,8 +380,8 @@ def section_intro(doc, ctx):
 
 def section_validation(doc, ctx):
     results, engines = ctx.results, ctx.engines
-    doc.heading("Validation against independent engines (the paper's Table 3, for every "
-                "motion)")
+    doc.heading("Validation: our forces against independent engines (the paper's Table 3, for "
+                "every motion)")
     if not engines:
         doc.paragraph("No engine was run.")
     for e in engines:
@@ -360,9 +433,9 @@ def section_exudyn_steps(doc, ctx):
         c = next(c for c in r.comps if c.engine == "exudyn")
         if "candidate_steps" not in c.info:
             continue
-        rows.append([name, ", ".join(f"{h:.3g}" for h in c.info["candidate_steps"]),
+        rows.append([name, ", ".join(number(h, 3) for h in c.info["candidate_steps"]),
                      ", ".join(_fmt(x) for x in c.info["candidate_changes"]),
-                     f"{c.info['step']:.3g}", f"{np.nanmax(c.rel):.2e}"])
+                     number(c.info["step"], 3), _fmt(np.nanmax(c.rel))])
     doc.table(["motion", "steps tried [s]", "changes c_i", "step kept [s]",
                "max difference from ours / peak"], rows)
 
@@ -390,15 +463,20 @@ def section_forces(doc, ctx):
 
 def section_sizing(doc, ctx):
     doc.heading("Sizing: peak and RMS force/torque, peak speed and peak power per actuator")
-    doc.verdict(_sizing_verdict(ctx.results))
-    units = {"peak": "N, N m", "rms": "N, N m", "peak_speed": "m/s, rad/s", "peak_power": "W"}
+    doc.paragraph("Per motion and actuator (what the drives must cover overall: the verdicts at "
+                  "the top).")
+    units = {"peak": "N, N m", "rms": "N, N m", "peak_speed": "m/s, deg/s", "peak_power": "W"}
+    labels = {"peak": "peak |Q|", "rms": "RMS Q", "peak_speed": "peak |q-dot|",
+              "peak_power": "peak |Q q-dot|"}
+    scale = {"peak_speed": np.array([1.0, 1.0, 1.0, DEG, DEG, DEG])}    # rotary rates in deg/s
+    table = {name: {k: np.asarray(v) * scale.get(k, 1.0) for k, v in sizing(r.act).items()}
+             for name, r in ctx.results.items()}
+    peaks = {k: kind_peaks([t[k] for t in table.values()]) for k in labels}
     rows = []
-    for name, r in ctx.results.items():
-        sz = sizing(r.act)
-        for key, lab in (("peak", "peak |Q|"), ("rms", "RMS Q"), ("peak_speed", "peak |q-dot|"),
-                         ("peak_power", "peak |Q q-dot|")):
+    for name, sz in table.items():
+        for key, lab in labels.items():
             rows.append([name if key == "peak" else "", f"{lab} [{units[key]}]",
-                         *(f"{x:.4g}" for x in sz[key])])
+                         *(number(x, peak=pk) for x, pk in zip(sz[key], peaks[key]))])
     doc.table(["motion", "quantity", *ACTUATORS], rows)
 
 
@@ -409,10 +487,9 @@ def section_drives(doc, ctx):
     from .params import ACTUATORS as JOINTS
     p = ctx.robot.params
     idx = driven(p)
-    doc.heading("Drives: motor torque, speed, power and energy")
-    if not idx:
-        doc.paragraph("The robot file has no [drives.*] tables: no motor figures.")
+    if not idx:                 # said in section_not_reported, at the end
         return
+    doc.heading("Drives: motor torque, speed, power and energy")
     doc.paragraph("Per driven actuator j: motor speed w_m = ratio q-dot_j; motor torque tau_m = "
                   "J_r ratio q-ddot_j + viscous w_m + coulomb sign(w_m) + Q_j / (ratio eff), "
                   "eff = efficiency when the motor drives (Q_j q-dot_j >= 0), 1 / efficiency "
@@ -425,9 +502,9 @@ def section_drives(doc, ctx):
     for j in idx:
         r = p.drives.actuator(j)
         curve = lambda c: "-" if c is None else (                   # noqa: E731
-            f"{float(np.max(c[:, 1])):.4g} N m, to {float(c[-1, 0]):.4g} rad/s")
-        rows.append([JOINTS[j], f"{r.ratio:.6g}", f"{r.rotor_inertia:.4g}", f"{J[j]:.4g}",
-                     f"{r.viscous:.3g}", f"{r.coulomb:.3g}", f"{r.efficiency:.3g}",
+            f"{number(np.max(c[:, 1]))} N m, to {number(c[-1, 0])} rad/s")
+        rows.append([JOINTS[j], number(r.ratio, 6), number(r.rotor_inertia), number(J[j]),
+                     number(r.viscous), number(r.coulomb), number(r.efficiency),
                      curve(r.peak_torque_curve), curve(r.continuous_torque_curve)])
     doc.table(["actuator", "ratio [rad/unit]", "J_r [kg m^2]", "ratio^2 J_r [kg, kg m^2]",
                "viscous [N m s/rad]", "coulomb [N m]", "efficiency", "peak curve",
@@ -438,18 +515,17 @@ def section_drives(doc, ctx):
               "mean_power": "mean P, regen", "mean_power_no_regen": "mean P, no regen",
               "energy": "energy, regen", "energy_no_regen": "energy, no regen"}
     names = [JOINTS[j] for j in idx]
+    motor = {name: ctx.summary["motions"][name]["motor"] for name in ctx.results}
+    peak = {key: max((abs(ms["actuators"][a][key]) for ms in motor.values() for a in names),
+                     default=0.0) for key in labels}         # over the motions and motors
     rows = []
-    for name in ctx.results:
-        ms = ctx.summary["motions"][name]["motor"]
+    for name, ms in motor.items():
         for i, (key, lab) in enumerate(labels.items()):
             tot = ms["total"].get(key)
             rows.append([name if i == 0 else "", f"{lab} [{SIZING_KEYS[key]}]",
-                         *(f"{ms['actuators'][a][key]:.4g}" for a in names),
-                         "" if tot is None else f"{tot:.4g}"])
+                         *(number(ms["actuators"][a][key], peak=peak[key]) for a in names),
+                         "" if tot is None else number(tot, peak=peak[key])])
     doc.table(["motion", "quantity", *names, "total"], rows)
-    verdict = _motor_verdict(ctx)
-    if verdict:
-        doc.verdict(*verdict)
 
 
 def _motor_verdict(ctx):
@@ -481,7 +557,7 @@ def _motor_verdict(ctx):
                     worst[kind] = (use, JOINTS[j], name)
     if not worst:
         return None
-    text = "; ".join(f"{kind} curve used up to {100 * u:.3g} % ({act}, {name})"
+    text = "; ".join(f"{kind} curve used up to {number(100 * u, 3)} % ({act}, {name})"
                      for kind, (u, act, name) in worst.items())
     ok = all(u <= 1.0 for u, _, _ in worst.values())
     return (("The motors stay within their torque-speed curves on every motion: " if ok else
@@ -489,17 +565,15 @@ def _motor_verdict(ctx):
 
 
 def section_margins(doc, ctx):
-    from .pipeline import sizing_of
     doc.heading("Margins along each motion: reach and singularities")
-    margins = {name: sizing_of(ctx.robot, r.motion)["margins"] for name, r in ctx.results.items()}
-    doc.verdict(*_margins_verdict(margins, ctx.robot.singularity_tol))
+    margins = motion_margins(ctx)
     doc.paragraph("Smallest over the motion (time in brackets): reach margin per leg [m], how "
                   "far the middle link length l is from the end of the range of |B_i - A_i| "
                   "(< 0: unreachable); |n_i . (e3 x u_i)| per leg (type I); |det W| / b^3 "
                   "(type II); largest cond(W^-1 diag(k_i)).")
     rows = []
     for name, g in margins.items():
-        cell = lambda v, w="min": f"{v[w]:.4g} ({v['t']:.4g} s)"   # noqa: E731
+        cell = lambda v, w="min": f"{number(v[w])} ({number(v['t'])} s)"   # noqa: E731
         rows.append([name, *(cell(v) for v in g["reach"].values()),
                      *(cell(v) for v in g["type1"].values()), cell(g["type2"]),
                      cell(g["cond"], "max")])
@@ -514,13 +588,28 @@ def section_power_balance(doc, ctx):
                   "1e-6 s, Taylor-extended from each sample); the number is max |Q . q-dot - "
                   "dE/dt| / max |Q . q-dot|.")
     doc.table(["motion", "max |Q . q-dot| [W]", "relative residual"],
-              [[name, f"{r.power_balance['peak_power']:.4g}",
-                f"{r.power_balance['relative']:.2e}"] for name, r in ctx.results.items()])
+              [[name, number(r.power_balance['peak_power']),
+                number(r.power_balance['relative'], 3)] for name, r in ctx.results.items()])
 
 
 def section_parameters(doc, ctx):
     doc.heading("Robot parameters")
-    doc.code(ctx.robot.params.to_toml(), "toml")
+    doc.paragraph("The robot file as the report read it, numbers rounded to 10 significant "
+                  "digits (`robot.toml` beside this report has them in full).")
+    doc.code(readable_toml(ctx.robot.params.to_toml()), "toml")
+
+
+_FLOAT = re.compile(r"(?<![\w.])-?\d+\.\d+(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def readable_toml(text, digits=10):
+    """TOML text with its floats rounded to ``digits`` significant digits for a person to read
+    (``platform_joint_angles_deg = [0.0, 119.99999999999999, ...]`` -> ``120.0``); still TOML,
+    floats stay floats."""
+    def short(m):
+        s = f"{float(m.group(0)):.{digits}g}"
+        return s if any(c in s for c in ".en") else s + ".0"
+    return _FLOAT.sub(short, text)
 
 
 def section_software(doc, ctx):
@@ -626,7 +715,7 @@ def _sizing_verdict(results):
     for key, unit in (("force", "N"), ("torque", "N m"), ("power", "W")):
         if key in best:
             v, name, act = best[key]
-            parts.append(f"peak {key} {v:.4g} {unit} ({act}, {name})")
+            parts.append(f"peak {key} {number(v)} {unit} ({act}, {name})")
     n = len(results)
     return ("The drives must cover " + "; ".join(parts)
             + f" over the {'six Table 1' if set(results) == set(TABLE1) else n} motion"
@@ -638,8 +727,8 @@ def _forces_verdict(ctx):
     ours (their differences are in the validation tables)."""
     peak_F = max((float(np.abs(r.act.Q[:, :3]).max()), n) for n, r in ctx.results.items())
     peak_t = max((float(np.abs(r.act.Q[:, 3:]).max()), n) for n, r in ctx.results.items())
-    text = (f"The largest force is {peak_F[0]:.4g} N ({peak_F[1]}), the largest torque "
-            f"{peak_t[0]:.4g} N m ({peak_t[1]})")
+    text = (f"The largest force is {number(peak_F[0])} N ({peak_F[1]}), the largest torque "
+            f"{number(peak_t[0])} N m ({peak_t[1]})")
     if not ctx.engines:
         return text + "; no engine was run, so the curves are ours alone.", "info"
     worst = max(_where(ctx.results, e)[0] for e in ctx.engines)
@@ -654,8 +743,9 @@ def _margins_verdict(margins, tol):
     sing = min([(v["min"], n, f"type I {leg}") for n, g in margins.items()
                 for leg, v in g["type1"].items()]
                + [(g["type2"]["min"], n, "type II") for n, g in margins.items()])
-    text = (f"Closest to the reach limit: {reach[0]:.3g} m ({reach[2]}, {reach[1]}); closest "
-            f"to a singularity: {sing[0]:.3g} ({sing[2]}, {sing[1]}; tolerance {tol:g})")
+    text = (f"Closest to the reach limit: {number(reach[0], 3)} m ({reach[2]}, {reach[1]}); "
+            f"closest to a singularity: {number(sing[0], 3)} ({sing[2]}, {sing[1]}; tolerance "
+            f"{number(tol)})")
     if reach[0] < 0 or sing[0] < tol:
         return text + ": a motion leaves the workspace or meets a singularity.", "bad"
     if sing[0] < 10 * tol:
@@ -675,17 +765,38 @@ def _power_verdict(results):
 
 
 def section_rig(doc, ctx):
-    """The rig (robot-model.md, "Limits"): envelope table, workspace figure and the feasibility
-    of each Table 1 motion (:mod:`pp3rss.rig`), or a sentence that the file has no limits."""
+    """The rig (robot-model.md, "Limits"): envelope table, workspace figures and the violated
+    limits of each motion (:mod:`pp3rss.rig`); nothing for a robot file without limits
+    (:func:`section_not_reported` says so)."""
     from .rig.report import rig_section
     rig_section(doc, ctx)
 
 
+def section_not_reported(doc, ctx):
+    """What the robot file does not allow to report (no limits, no drives), briefly, at the
+    end rather than as empty sections at the top."""
+    from .drives import driven
+    p = ctx.robot.params
+    missing = []
+    if not p.has_limits:
+        missing.append("The robot file gives no limits (no `[limits.*]` tables): no envelope, "
+                       "workspace or feasibility check.")
+    if not driven(p):
+        missing.append("It has no drives (no `[drives.*]` tables): no motor torque, speed, "
+                       "power or energy.")
+    if missing:
+        doc.heading("Not in this report")
+        doc.paragraph("  ".join(missing) + "  `src/pp3rss/data/example_rig_drives.toml` is "
+                      "the paper's robot with both (`make demo` reports it).")
+
+
 #: The report's sections in order: each appends blocks to the document (a new section is one
-#: function ``section(doc, ctx)`` added here).
-SECTIONS = [section_intro, section_validation, section_exudyn_steps, section_paper_table3,
-            section_forces, section_sizing, section_drives, section_margins, section_rig,
-            section_power_balance, section_parameters, section_software]
+#: function ``section(doc, ctx)`` added here).  What a rig designer decides on first (verdicts,
+#: envelope, feasibility, sizing, motors, the 3D view), the engines' validation after it.
+SECTIONS = [section_intro, section_summary, section_rig, section_sizing, section_drives,
+            section_views, section_forces, section_margins, section_validation,
+            section_exudyn_steps, section_paper_table3, section_power_balance,
+            section_not_reported, section_parameters, section_software]
 
 
 def build_document(ctx, sections=None):
