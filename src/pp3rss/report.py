@@ -40,7 +40,20 @@ def _versions(engines):
     return v
 
 
-def _plot_forces(path, act, comps, title):
+def peak_limits(params):
+    """The peak force/torque limit of each actuator (6,) [N, N m] (NaN where none)."""
+    out = np.full(6, np.nan)
+    if params.has_limits:
+        for j in range(6):
+            rec = params.limits.actuator(j)
+            lim = None if rec is None else rec["force" if j < 3 else "torque"]
+            out[j] = np.nan if lim is None else lim
+    return out
+
+
+def _plot_forces(path, act, comps, title, limits=None):
+    """The six forces and torques of a motion, ours and each engine's; ``limits`` (6,) the peak
+    limits drawn as lines (NaN: none)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -60,12 +73,17 @@ def _plot_forces(path, act, comps, title):
         ax.set_ylabel(LABELS[j])
         ax.grid(True, alpha=0.3)
         span = np.ptp(act.Q[:, j])
-        if span < 1e-9 * max(1.0, np.abs(act.Q[:, j]).max()):
+        if limits is not None and np.isfinite(limits[j]):
+            for sign in (1, -1):
+                ax.axhline(sign * limits[j], color="tab:red", ls=":", lw=1.2,
+                           label="peak limit" if sign > 0 else None)
+        elif span < 1e-9 * max(1.0, np.abs(act.Q[:, j]).max()):
             mid = act.Q[0, j]
             ax.set_ylim(mid - 1, mid + 1)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles, labels = max((ax.get_legend_handles_labels() for ax in axes.ravel()),
+                          key=lambda hl: len(hl[1]))
     fig.suptitle(title, y=0.995)
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
                bbox_to_anchor=(0.5, 0.965), frameon=False)
@@ -119,8 +137,9 @@ def _vec(v):
 
 
 def _fmt(x):
-    """An error measure of the validation tables: 3 significant digits, never cut to 0."""
-    return number(x, 3)
+    """An error measure of the validation tables: 3 significant digits in scientific notation
+    (one column compares orders of magnitude), never cut to 0; '-' where undefined."""
+    return "-" if x is None or not np.isfinite(x) else "0" if x == 0 else f"{x:.2e}"
 
 
 def _prepare_folder(out):
@@ -217,7 +236,7 @@ def _build(robot, out, final, engines, motions, rate, step, log):
         _plot_forces(out / f"forces_{name}.png", act, comps,
                      f"{name}: actuator forces and torques, ours vs "
                      f"{' and '.join(engines) if engines else 'no engine'} (differences in "
-                     "the tables)")
+                     "the tables)", limits=peak_limits(robot.params))
         summary["motions"][name] = {
             "samples": int(m.t.size), "duration": float(m.t[-1]),
             "sizing": {k2: v.tolist() for k2, v in sizing(act).items()},
@@ -449,6 +468,9 @@ def section_paper_table3(doc, ctx):
 def section_forces(doc, ctx):
     doc.heading("Actuator forces and torques")
     doc.verdict(*_forces_verdict(ctx))
+    if np.isfinite(peak_limits(ctx.robot.params)).any():
+        doc.paragraph("Dotted red lines: the rig's peak force and torque limits (the RMS limits "
+                      "are in the verdicts' table).")
     for name in ctx.results:
         doc.heading(name, 3)
         doc.figure(f"forces_{name}.png", name)
