@@ -230,3 +230,29 @@ def test_example_rig_drives_is_the_rig_with_the_drives():
                          ("example_rig_drives.toml", "example_rig.toml",
                           "example_drives.toml"))
     assert both.to_toml() == rig.replace(drives=drives.drives).to_toml()
+
+
+def test_envelope_rows_in_degrees_and_empty_intervals():
+    """The report's envelope table: angles in degrees, 'unlimited' where nothing limits, and
+    'none' with the limit where the robot cannot hold its home pose at rest (no value, a
+    binding), never 'unlimited' there."""
+    from pp3rss.rig.envelope import Envelope
+    from pp3rss.rig.report import envelope_rows
+    lin = {"min": -0.3, "max": 0.3, "binding_min": {"limit": "stroke", "item": "q_x"},
+           "binding_max": {"limit": "stroke", "item": "q_x"}}
+    free = {"min": None, "max": None, "binding_min": None, "binding_max": None}
+    empty = {"min": None, "max": None, "binding_min": {"limit": "force", "item": "q_z"},
+             "binding_max": {"limit": "force", "item": "q_z"}}
+    dofs = ("x", "y", "z", "roll", "pitch", "yaw")
+    ex = {d: lin for d in dofs}
+    ex["roll"] = {**lin, "min": -0.6, "max": 0.6}
+    ex["yaw"] = free
+    vel = {d: {"max": 1.0, "binding": {"limit": "speed", "item": "theta1"}} for d in dofs}
+    acc = {d: lin for d in dofs}
+    acc["pitch"] = empty
+    rows = {r[0]: r for r in envelope_rows(Envelope(ex, vel, acc))}
+    assert rows["roll"][1] == "-34.38 .. 34.38 deg" and rows["roll"][3] == "57.3 deg/s"
+    assert rows["x"][1] == "-0.3 .. 0.3 m" and rows["x"][3] == "1 m/s"
+    assert rows["yaw"][1] == "unlimited" and rows["yaw"][2] == "-"
+    assert rows["pitch"][5] == "none" and rows["pitch"][6] == "force q_z"
+    assert rows["pitch"][5] != "unlimited"

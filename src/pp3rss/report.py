@@ -1,5 +1,11 @@
-"""The analysis report (``pp3rss report``): the six Table 1 motions of a robot through our
-Gibbs-Appell model and the independent engines, with figures, tables and the CSVs behind them."""
+"""The analysis report (``pp3rss report``), written for a rig designer: the six Table 1 motions
+(and any motion files) of a robot through our Gibbs-Appell model, the rig's limits and drives
+and the independent engines.  The verdicts come first (each motion feasible or not and the
+limits that bind it, motors, sizing, margins, the engines' agreement in one line), then the
+envelope, workspace, sizing and motor tables, the 3D view and the force figures, and the
+engines' tables after them (:data:`SECTIONS`).  What a person reads is rounded
+(:func:`pp3rss.document.number`) and shows angles in degrees; the CSVs and summary.json beside
+it keep full precision in SI."""
 from __future__ import annotations
 
 import json
