@@ -401,34 +401,38 @@ def test_cli_exit_statuses(tmp_path, capsys):
 
 
 def test_report_rig_section(tmp_path):
-    """The report's rig section: envelope table, workspace figures and the feasibility of
-    each Table 1 motion; a sentence for a robot file without limits."""
-    from pp3rss.document import Document, Figure, Table, to_markdown
+    """The report's rig parts: the verdict on each Table 1 motion (among the report's verdicts),
+    the envelope table, the violated limits and the workspace figures; nothing for a robot
+    file without limits (the report says so at its end)."""
+    from pp3rss.document import Document, Figure, Table, Verdict
     from pp3rss.motions import TABLE1
     from pp3rss.report import SECTIONS, MotionResult, ReportContext, section_rig
+    from pp3rss.rig.report import feasibility_verdict
     assert section_rig in SECTIONS
     robot = example_robot()
     results = {n: MotionResult(test_motion(n, robot.home, rate=100.0), None, [], None)
                for n in TABLE1}
     ctx = ReportContext(robot, tmp_path, results, (), {}, 100.0, {})
     doc = Document()
-    section_rig(doc, ctx)
-    tables = [b for b in doc if isinstance(b, Table)]
-    assert tables[0].rows[0][:4] == ["x", "excursion [m]", "-0.3", "0.3"]
-    feas = {r[0]: r[1] for r in tables[1].rows if r[0]}
-    assert feas == {"surge": "feasible", "sway": "feasible", "heave": "feasible",
-                    "roll": "feasible", "pitch": "feasible", "yaw": "INFEASIBLE"}
-    for f in (b for b in doc if isinstance(b, Figure)):
-        assert (tmp_path / f.path).stat().st_size > 10000
-    assert ctx.summary["rig"]["feasibility"]["yaw"]["feasible"] is False
-    from pp3rss.document import Verdict
+    feasibility_verdict(doc, ctx)
     verdicts = [b for b in doc if isinstance(b, Verdict)]
     assert [(v.text, v.level) for v in verdicts] == [
         ("This rig cannot do 1 of the 6 motions: yaw (force_rms q_z).", "bad")]
+    feas = {r[0]: r[1] for r in next(b for b in doc if isinstance(b, Table)).rows}
+    assert feas == {"surge": "feasible", "sway": "feasible", "heave": "feasible",
+                    "roll": "feasible", "pitch": "feasible", "yaw": "INFEASIBLE"}
+    doc = Document()
+    section_rig(doc, ctx)
+    tables = [b for b in doc if isinstance(b, Table)]
+    assert tables[0].rows[0][:3] == ["x", "-0.3 .. 0.3 m", "stroke q_x"]
+    assert [r[:2] for r in tables[1].rows] == [["yaw", "force_rms q_z"]]
+    for f in (b for b in doc if isinstance(b, Figure)):
+        assert (tmp_path / f.path).stat().st_size > 10000
+    assert ctx.summary["rig"]["feasibility"]["yaw"]["feasible"] is False
     feasible = {n: results[n] for n in ("surge", "roll")}
     doc2 = Document()
-    section_rig(doc2, ReportContext(robot, tmp_path, feasible, (), {}, 100.0, {}))
+    feasibility_verdict(doc2, ReportContext(robot, tmp_path, feasible, (), {}, 100.0, {}))
     assert [b.level for b in doc2 if isinstance(b, Verdict)] == ["ok"]
     empty = Document()
     section_rig(empty, ReportContext(Robot.paper(), tmp_path, results, (), {}, 100.0, {}))
-    assert "gives no limits" in to_markdown(empty)
+    assert len(empty) == 0

@@ -622,22 +622,28 @@ def section_power_balance(doc, ctx):
 
 def section_parameters(doc, ctx):
     doc.heading("Robot parameters")
-    doc.paragraph("The robot file as the report read it, numbers rounded to 10 significant "
-                  "digits (`robot.toml` beside this report has them in full).")
+    doc.paragraph("The robot file as the report read it (`robot.toml` beside this report), "
+                  "without the float noise of converted numbers (a 120 degree angle converted "
+                  "back from radians is shown as 120.0, not with fourteen nines).")
     doc.code(readable_toml(ctx.robot.params.to_toml()), "toml")
 
 
 _FLOAT = re.compile(r"(?<![\w.])-?\d+\.\d+(?:[eE][-+]?\d+)?(?![\w.])")
 
 
-def readable_toml(text, digits=10):
-    """TOML text with its floats rounded to ``digits`` significant digits for a person to read
-    (``platform_joint_angles_deg = [0.0, 119.99999999999999, ...]`` -> ``120.0``); still TOML,
-    floats stay floats."""
-    def short(m):
+def readable_toml(text, digits=12, short=8):
+    """TOML text without float noise, for a person to read: a float whose rounding to
+    ``digits`` significant digits has at most ``short`` of them is written so
+    (``platform_joint_angles_deg = [0.0, 119.99999999999999, ...]`` -> ``120.0``); every other
+    number keeps all its digits (-0.5841071428571428 stays).  Still TOML, floats stay
+    floats."""
+    def clean(m):
         s = f"{float(m.group(0)):.{digits}g}"
+        mantissa = s.split("e")[0].lstrip("-").replace(".", "").strip("0")
+        if len(mantissa) > short:
+            return m.group(0)
         return s if any(c in s for c in ".en") else s + ".0"
-    return _FLOAT.sub(short, text)
+    return _FLOAT.sub(clean, text)
 
 
 def section_software(doc, ctx):
