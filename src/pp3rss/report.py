@@ -617,7 +617,7 @@ def section_power_balance(doc, ctx):
                   "dE/dt| / max |Q . q-dot|.")
     doc.table(["motion", "max |Q . q-dot| [W]", "relative residual"],
               [[name, number(r.power_balance['peak_power']),
-                number(r.power_balance['relative'], 3)] for name, r in ctx.results.items()])
+                _fmt(r.power_balance['relative'])] for name, r in ctx.results.items()])
 
 
 def section_parameters(doc, ctx):
