@@ -1,19 +1,26 @@
-"""The analysis report (``pp3rss report``): the six Table 1 motions of a robot through our
-Gibbs-Appell model and the independent engines, with figures, tables and the CSVs behind them."""
+"""The analysis report (``pp3rss report``), written for a rig designer: the six Table 1 motions
+(and any motion files) of a robot through our Gibbs-Appell model, the rig's limits and drives
+and the independent engines.  The verdicts come first (each motion feasible or not and the
+limits that bind it, motors, sizing, margins, the engines' agreement in one line), then the
+envelope, workspace, sizing and motor tables, the 3D view and the force figures, and the
+engines' tables after them (:data:`SECTIONS`).  What a person reads is rounded
+(:func:`pp3rss.document.number`) and shows angles in degrees; the CSVs and summary.json beside
+it keep full precision in SI."""
 from __future__ import annotations
 
 import json
 import os
 import platform
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import actuator_motion, power_balance, sizing
 from .drives import motor_sizing
-from .document import Document, to_html, to_markdown
+from .document import DEG, Document, number, to_html, to_markdown
 from .io import current_umask, write_actuators, write_motion
 from .motions import TABLE1, test_motion
 from .errors import Pp3rssError
@@ -39,7 +46,20 @@ def _versions(engines):
     return v
 
 
-def _plot_forces(path, act, comps, title):
+def peak_limits(params):
+    """The peak force/torque limit of each actuator (6,) [N, N m] (NaN where none)."""
+    out = np.full(6, np.nan)
+    if params.has_limits:
+        for j in range(6):
+            rec = params.limits.actuator(j)
+            lim = None if rec is None else rec["force" if j < 3 else "torque"]
+            out[j] = np.nan if lim is None else lim
+    return out
+
+
+def _plot_forces(path, act, comps, title, limits=None):
+    """The six forces and torques of a motion, ours and each engine's; ``limits`` (6,) the peak
+    limits drawn as lines (NaN: none)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -59,12 +79,17 @@ def _plot_forces(path, act, comps, title):
         ax.set_ylabel(LABELS[j])
         ax.grid(True, alpha=0.3)
         span = np.ptp(act.Q[:, j])
-        if span < 1e-9 * max(1.0, np.abs(act.Q[:, j]).max()):
+        if limits is not None and np.isfinite(limits[j]):
+            for sign in (1, -1):
+                ax.axhline(sign * limits[j], color="tab:red", ls=":", lw=1.2,
+                           label="peak limit" if sign > 0 else None)
+        elif span < 1e-9 * max(1.0, np.abs(act.Q[:, j]).max()):
             mid = act.Q[0, j]
             ax.set_ylim(mid - 1, mid + 1)
     for ax in axes[-1]:
         ax.set_xlabel("time t [s]")
-    handles, labels = axes[0, 0].get_legend_handles_labels()
+    handles, labels = max((ax.get_legend_handles_labels() for ax in axes.ravel()),
+                          key=lambda hl: len(hl[1]))
     fig.suptitle(title, y=0.995)
     fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=9,
                bbox_to_anchor=(0.5, 0.965), frameon=False)
@@ -114,11 +139,13 @@ def _write_views(robot, out, results, log):
 
 
 def _vec(v):
-    return "[" + ", ".join(f"{float(x):.4g}" for x in np.ravel(v)) + "]"
+    return "[" + ", ".join(number(x) for x in np.ravel(v)) + "]"
 
 
 def _fmt(x):
-    return f"{x:.3e}"
+    """An error measure of the validation tables: 3 significant digits in scientific notation
+    (one column compares orders of magnitude), never cut to 0; '-' where undefined."""
+    return "-" if x is None or not np.isfinite(x) else "0" if x == 0 else f"{x:.2e}"
 
 
 def _prepare_folder(out):
@@ -215,7 +242,7 @@ def _build(robot, out, final, engines, motions, rate, step, log):
         _plot_forces(out / f"forces_{name}.png", act, comps,
                      f"{name}: actuator forces and torques, ours vs "
                      f"{' and '.join(engines) if engines else 'no engine'} (differences in "
-                     "the tables)")
+                     "the tables)", limits=peak_limits(robot.params))
         summary["motions"][name] = {
             "samples": int(m.t.size), "duration": float(m.t[-1]),
             "sizing": {k2: v.tolist() for k2, v in sizing(act).items()},
@@ -248,8 +275,9 @@ class ReportContext:
     """Everything a section may use: the robot, the folder being written (``out``, a temporary
     folder that replaces the final one when the report is complete), the per-motion
     ``results`` (name -> :class:`MotionResult`), the engines, software versions, sample rate
-    [Hz] and the summary dict (written as summary.json after the sections ran; a section may
-    add its numbers to it)."""
+    [Hz], the summary dict (written as summary.json after the sections ran; a section may
+    add its numbers to it) and a cache of what several sections use (e.g. the feasibility of
+    each motion)."""
 
     robot: object
     out: Path
@@ -258,6 +286,7 @@ class ReportContext:
     versions: dict
     rate: float
     summary: dict
+    cache: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -279,22 +308,91 @@ def section_intro(doc, ctx):
                   f"the home pose, trapezoidal velocity profiles sampled at {ctx.rate:g} Hz"
                   + (f", and the motion files {', '.join(f'`{m.source}` ({m.name})' for m in own)}"
                      if own else "") + ". "
-                  "Forces are what each actuator applies (Q . q-dot = d(T + V)/dt); "
-                  "SI units, angles in rad unless marked.")
+                  "Forces are what each actuator applies (Q . q-dot = d(T + V)/dt).  SI units; "
+                  "angles of the platform and the rotary actuators, and their rates, in "
+                  "degrees (the files in `data/` and `summary.json`: radians, full precision); "
+                  "motor speeds in rad/s, as the torque-speed curves of the robot file.  "
+                  f"Numbers are rounded to what a person reads: {ROUNDING}.")
     if p.payload is not None:
         pl, body = p.payload, p.platform_body
-        doc.paragraph(f"Payload: {pl.mass:.6g} kg, centre of mass {_vec(pl.com)} m in {{M}}, "
-                      f"inertia about it diag-part {_vec(np.diag(pl.inertia))} kg m^2; every "
-                      f"model (ours, Pinocchio, Exudyn) moves the platform combined with it "
-                      f"(parallel-axis theorem): {body.mass:.6g} kg, centre of mass "
+        doc.paragraph(f"Payload: {number(pl.mass, 6)} kg, centre of mass {_vec(pl.com)} m in "
+                      f"{{M}}, inertia about it diag-part {_vec(np.diag(pl.inertia))} kg m^2; "
+                      f"every model (ours, Pinocchio, Exudyn) moves the platform combined with "
+                      f"it (parallel-axis theorem): {number(body.mass, 6)} kg, centre of mass "
                       f"{_vec(body.com)} m, inertia diag-part {_vec(np.diag(body.inertia))} "
                       "kg m^2 (full matrices in the parameters section and robot.toml).")
+
+
+#: how the report rounds (:func:`pp3rss.document.number`), said once in its first paragraph
+ROUNDING = ("4 significant digits (errors 3); a value below 1e-9 of the largest of its kind "
+            "in its table (the same quantity over the motions, the three forces and the three "
+            "torques apart) is round-off and shown as 0, e.g. 2e-15 N beside 2400 N")
+
+
+def kind_peaks(values):
+    """For a table of numbers ``values`` (rows, 6 columns in actuator order), the ``peak`` of
+    each column for :func:`pp3rss.document.number`: the largest |value| over the rows and the
+    columns of the same kind (prismatic 0..2, rotary 3..5), shape (6,)."""
+    a = np.abs(np.asarray(values, dtype=float).reshape(-1, 6))
+    a = np.where(np.isfinite(a), a, 0.0)
+    return np.repeat([a[:, :3].max(initial=0.0), a[:, 3:].max(initial=0.0)], 3)
+
+
+def section_summary(doc, ctx):
+    """The verdicts first: each motion feasible or not with the limits that bind it, the
+    motors, the sizing, the margins, and the engines' agreement in one line."""
+    from .rig.report import feasibility_verdict
+    doc.heading("Verdicts")
+    feasibility_verdict(doc, ctx)
+    verdict = _motor_verdict(ctx) if ctx.robot.params.drives is not None else None
+    if verdict:
+        doc.verdict(*verdict)
+    doc.verdict(_sizing_verdict(ctx.results))
+    doc.verdict(*_margins_verdict(motion_margins(ctx), ctx.robot.singularity_tol))
+    doc.verdict(*_agreement_verdict(ctx))
+
+
+def _agreement_verdict(ctx):
+    """(text, level): the worst relative difference of each engine from our forces and the
+    power balance, in one line (the tables are in the validation section)."""
+    levels = ["ok"]
+    parts = []
+    for e in ctx.engines:
+        worst, motion, act = _where(ctx.results, e)
+        levels.append(_engine_verdict(e, ctx.results)[1])
+        parts.append(f"{e} {worst:.1e} ({act}, {motion})")
+    pb = _power_verdict(ctx.results)
+    levels.append(pb[1])
+    worst_pb = max((r.power_balance["relative"] for r in ctx.results.values()), default=0.0)
+    level = "bad" if "bad" in levels else "warn" if "warn" in levels else "ok"
+    head = ("Our forces against the independent engines, largest difference / peak over all "
+            "motions and actuators: " + ", ".join(parts) + "; " if parts else
+            "No engine was run; ")
+    return (head + f"power balance residual {worst_pb:.1e} of the peak power ("
+            + ("the model is confirmed" if level == "ok" else "look at the validation section")
+            + "; details in the validation and power balance sections).", level)
+
+
+def motion_margins(ctx):
+    """motion name -> :func:`pp3rss.pipeline.sizing_of`'s margins (computed once per report)."""
+    if "margins" not in ctx.cache:
+        from .pipeline import sizing_of
+        ctx.cache["margins"] = {name: sizing_of(ctx.robot, r.motion)["margins"]
+                                for name, r in ctx.results.items()}
+    return ctx.cache["margins"]
+
+
+def section_views(doc, ctx):
+    """The robot's picture, its 3D view at home and the animation pages of the motions."""
+    pages = [name for name in ctx.results if (ctx.out / f"animate_{name}.html").exists()]
+    if not (ctx.out / "robot.png").exists() and not (ctx.out / "robot_home.html").exists():
+        return
+    doc.heading("The robot in 3D")
     if (ctx.out / "robot.png").exists():
         doc.figure("robot.png", "the robot at its home pose: XY table (X rails, X carriage, "
                                 "Y rails, Y carriage = base), the three coaxial rotary links "
                                 "(orange), the middle links (blue), the piston, the platform "
                                 "and its frame (x red, y green, z blue)")
-    pages = [name for name in ctx.results if (ctx.out / f"animate_{name}.html").exists()]
     if (ctx.out / "robot_home.html").exists():
         doc.raw(html='<iframe class="viewer" src="robot_home.html" loading="lazy" '
                      'title="the robot at home, 3D"></iframe>')
@@ -307,8 +405,8 @@ def section_intro(doc, ctx):
 
 def section_validation(doc, ctx):
     results, engines = ctx.results, ctx.engines
-    doc.heading("Validation against independent engines (the paper's Table 3, for every "
-                "motion)")
+    doc.heading("Validation: our forces against independent engines (the paper's Table 3, for "
+                "every motion)")
     if not engines:
         doc.paragraph("No engine was run.")
     for e in engines:
@@ -360,9 +458,9 @@ def section_exudyn_steps(doc, ctx):
         c = next(c for c in r.comps if c.engine == "exudyn")
         if "candidate_steps" not in c.info:
             continue
-        rows.append([name, ", ".join(f"{h:.3g}" for h in c.info["candidate_steps"]),
+        rows.append([name, ", ".join(number(h, 3) for h in c.info["candidate_steps"]),
                      ", ".join(_fmt(x) for x in c.info["candidate_changes"]),
-                     f"{c.info['step']:.3g}", f"{np.nanmax(c.rel):.2e}"])
+                     number(c.info["step"], 3), _fmt(np.nanmax(c.rel))])
     doc.table(["motion", "steps tried [s]", "changes c_i", "step kept [s]",
                "max difference from ours / peak"], rows)
 
@@ -376,6 +474,9 @@ def section_paper_table3(doc, ctx):
 def section_forces(doc, ctx):
     doc.heading("Actuator forces and torques")
     doc.verdict(*_forces_verdict(ctx))
+    if np.isfinite(peak_limits(ctx.robot.params)).any():
+        doc.paragraph("Dotted red lines: the rig's peak force and torque limits (the RMS limits "
+                      "are in the verdicts' table).")
     for name in ctx.results:
         doc.heading(name, 3)
         doc.figure(f"forces_{name}.png", name)
@@ -390,15 +491,20 @@ def section_forces(doc, ctx):
 
 def section_sizing(doc, ctx):
     doc.heading("Sizing: peak and RMS force/torque, peak speed and peak power per actuator")
-    doc.verdict(_sizing_verdict(ctx.results))
-    units = {"peak": "N, N m", "rms": "N, N m", "peak_speed": "m/s, rad/s", "peak_power": "W"}
+    doc.paragraph("Per motion and actuator (what the drives must cover overall: the verdicts at "
+                  "the top).")
+    units = {"peak": "N, N m", "rms": "N, N m", "peak_speed": "m/s, deg/s", "peak_power": "W"}
+    labels = {"peak": "peak |Q|", "rms": "RMS Q", "peak_speed": "peak |q-dot|",
+              "peak_power": "peak |Q q-dot|"}
+    scale = {"peak_speed": np.array([1.0, 1.0, 1.0, DEG, DEG, DEG])}    # rotary rates in deg/s
+    table = {name: {k: np.asarray(v) * scale.get(k, 1.0) for k, v in sizing(r.act).items()}
+             for name, r in ctx.results.items()}
+    peaks = {k: kind_peaks([t[k] for t in table.values()]) for k in labels}
     rows = []
-    for name, r in ctx.results.items():
-        sz = sizing(r.act)
-        for key, lab in (("peak", "peak |Q|"), ("rms", "RMS Q"), ("peak_speed", "peak |q-dot|"),
-                         ("peak_power", "peak |Q q-dot|")):
+    for name, sz in table.items():
+        for key, lab in labels.items():
             rows.append([name if key == "peak" else "", f"{lab} [{units[key]}]",
-                         *(f"{x:.4g}" for x in sz[key])])
+                         *(number(x, peak=pk) for x, pk in zip(sz[key], peaks[key]))])
     doc.table(["motion", "quantity", *ACTUATORS], rows)
 
 
@@ -409,10 +515,9 @@ def section_drives(doc, ctx):
     from .params import ACTUATORS as JOINTS
     p = ctx.robot.params
     idx = driven(p)
-    doc.heading("Drives: motor torque, speed, power and energy")
-    if not idx:
-        doc.paragraph("The robot file has no [drives.*] tables: no motor figures.")
+    if not idx:                 # said in section_not_reported, at the end
         return
+    doc.heading("Drives: motor torque, speed, power and energy")
     doc.paragraph("Per driven actuator j: motor speed w_m = ratio q-dot_j; motor torque tau_m = "
                   "J_r ratio q-ddot_j + viscous w_m + coulomb sign(w_m) + Q_j / (ratio eff), "
                   "eff = efficiency when the motor drives (Q_j q-dot_j >= 0), 1 / efficiency "
@@ -425,9 +530,9 @@ def section_drives(doc, ctx):
     for j in idx:
         r = p.drives.actuator(j)
         curve = lambda c: "-" if c is None else (                   # noqa: E731
-            f"{float(np.max(c[:, 1])):.4g} N m, to {float(c[-1, 0]):.4g} rad/s")
-        rows.append([JOINTS[j], f"{r.ratio:.6g}", f"{r.rotor_inertia:.4g}", f"{J[j]:.4g}",
-                     f"{r.viscous:.3g}", f"{r.coulomb:.3g}", f"{r.efficiency:.3g}",
+            f"{number(np.max(c[:, 1]))} N m, to {number(c[-1, 0])} rad/s")
+        rows.append([JOINTS[j], number(r.ratio, 6), number(r.rotor_inertia), number(J[j]),
+                     number(r.viscous), number(r.coulomb), number(r.efficiency),
                      curve(r.peak_torque_curve), curve(r.continuous_torque_curve)])
     doc.table(["actuator", "ratio [rad/unit]", "J_r [kg m^2]", "ratio^2 J_r [kg, kg m^2]",
                "viscous [N m s/rad]", "coulomb [N m]", "efficiency", "peak curve",
@@ -438,18 +543,17 @@ def section_drives(doc, ctx):
               "mean_power": "mean P, regen", "mean_power_no_regen": "mean P, no regen",
               "energy": "energy, regen", "energy_no_regen": "energy, no regen"}
     names = [JOINTS[j] for j in idx]
+    motor = {name: ctx.summary["motions"][name]["motor"] for name in ctx.results}
+    peak = {key: max((abs(ms["actuators"][a][key]) for ms in motor.values() for a in names),
+                     default=0.0) for key in labels}         # over the motions and motors
     rows = []
-    for name in ctx.results:
-        ms = ctx.summary["motions"][name]["motor"]
+    for name, ms in motor.items():
         for i, (key, lab) in enumerate(labels.items()):
             tot = ms["total"].get(key)
             rows.append([name if i == 0 else "", f"{lab} [{SIZING_KEYS[key]}]",
-                         *(f"{ms['actuators'][a][key]:.4g}" for a in names),
-                         "" if tot is None else f"{tot:.4g}"])
+                         *(number(ms["actuators"][a][key], peak=peak[key]) for a in names),
+                         "" if tot is None else number(tot, peak=peak[key])])
     doc.table(["motion", "quantity", *names, "total"], rows)
-    verdict = _motor_verdict(ctx)
-    if verdict:
-        doc.verdict(*verdict)
 
 
 def _motor_verdict(ctx):
@@ -481,7 +585,7 @@ def _motor_verdict(ctx):
                     worst[kind] = (use, JOINTS[j], name)
     if not worst:
         return None
-    text = "; ".join(f"{kind} curve used up to {100 * u:.3g} % ({act}, {name})"
+    text = "; ".join(f"{kind} curve used up to {number(100 * u, 3)} % ({act}, {name})"
                      for kind, (u, act, name) in worst.items())
     ok = all(u <= 1.0 for u, _, _ in worst.values())
     return (("The motors stay within their torque-speed curves on every motion: " if ok else
@@ -489,17 +593,15 @@ def _motor_verdict(ctx):
 
 
 def section_margins(doc, ctx):
-    from .pipeline import sizing_of
     doc.heading("Margins along each motion: reach and singularities")
-    margins = {name: sizing_of(ctx.robot, r.motion)["margins"] for name, r in ctx.results.items()}
-    doc.verdict(*_margins_verdict(margins, ctx.robot.singularity_tol))
+    margins = motion_margins(ctx)
     doc.paragraph("Smallest over the motion (time in brackets): reach margin per leg [m], how "
                   "far the middle link length l is from the end of the range of |B_i - A_i| "
                   "(< 0: unreachable); |n_i . (e3 x u_i)| per leg (type I); |det W| / b^3 "
                   "(type II); largest cond(W^-1 diag(k_i)).")
     rows = []
     for name, g in margins.items():
-        cell = lambda v, w="min": f"{v[w]:.4g} ({v['t']:.4g} s)"   # noqa: E731
+        cell = lambda v, w="min": f"{number(v[w])} ({number(v['t'])} s)"   # noqa: E731
         rows.append([name, *(cell(v) for v in g["reach"].values()),
                      *(cell(v) for v in g["type1"].values()), cell(g["type2"]),
                      cell(g["cond"], "max")])
@@ -514,13 +616,34 @@ def section_power_balance(doc, ctx):
                   "1e-6 s, Taylor-extended from each sample); the number is max |Q . q-dot - "
                   "dE/dt| / max |Q . q-dot|.")
     doc.table(["motion", "max |Q . q-dot| [W]", "relative residual"],
-              [[name, f"{r.power_balance['peak_power']:.4g}",
-                f"{r.power_balance['relative']:.2e}"] for name, r in ctx.results.items()])
+              [[name, number(r.power_balance['peak_power']),
+                _fmt(r.power_balance['relative'])] for name, r in ctx.results.items()])
 
 
 def section_parameters(doc, ctx):
     doc.heading("Robot parameters")
-    doc.code(ctx.robot.params.to_toml(), "toml")
+    doc.paragraph("The robot file as the report read it (`robot.toml` beside this report), "
+                  "without the float noise of converted numbers (a 120 degree angle converted "
+                  "back from radians is shown as 120.0, not with fourteen nines).")
+    doc.code(readable_toml(ctx.robot.params.to_toml()), "toml")
+
+
+_FLOAT = re.compile(r"(?<![\w.])-?\d+\.\d+(?:[eE][-+]?\d+)?(?![\w.])")
+
+
+def readable_toml(text, digits=12, short=8):
+    """TOML text without float noise, for a person to read: a float whose rounding to
+    ``digits`` significant digits has at most ``short`` of them is written so
+    (``platform_joint_angles_deg = [0.0, 119.99999999999999, ...]`` -> ``120.0``); every other
+    number keeps all its digits (-0.5841071428571428 stays).  Still TOML, floats stay
+    floats."""
+    def clean(m):
+        s = f"{float(m.group(0)):.{digits}g}"
+        mantissa = s.split("e")[0].lstrip("-").replace(".", "").strip("0")
+        if len(mantissa) > short:
+            return m.group(0)
+        return s if any(c in s for c in ".en") else s + ".0"
+    return _FLOAT.sub(clean, text)
 
 
 def section_software(doc, ctx):
@@ -626,7 +749,7 @@ def _sizing_verdict(results):
     for key, unit in (("force", "N"), ("torque", "N m"), ("power", "W")):
         if key in best:
             v, name, act = best[key]
-            parts.append(f"peak {key} {v:.4g} {unit} ({act}, {name})")
+            parts.append(f"peak {key} {number(v)} {unit} ({act}, {name})")
     n = len(results)
     return ("The drives must cover " + "; ".join(parts)
             + f" over the {'six Table 1' if set(results) == set(TABLE1) else n} motion"
@@ -638,8 +761,8 @@ def _forces_verdict(ctx):
     ours (their differences are in the validation tables)."""
     peak_F = max((float(np.abs(r.act.Q[:, :3]).max()), n) for n, r in ctx.results.items())
     peak_t = max((float(np.abs(r.act.Q[:, 3:]).max()), n) for n, r in ctx.results.items())
-    text = (f"The largest force is {peak_F[0]:.4g} N ({peak_F[1]}), the largest torque "
-            f"{peak_t[0]:.4g} N m ({peak_t[1]})")
+    text = (f"The largest force is {number(peak_F[0])} N ({peak_F[1]}), the largest torque "
+            f"{number(peak_t[0])} N m ({peak_t[1]})")
     if not ctx.engines:
         return text + "; no engine was run, so the curves are ours alone.", "info"
     worst = max(_where(ctx.results, e)[0] for e in ctx.engines)
@@ -654,8 +777,9 @@ def _margins_verdict(margins, tol):
     sing = min([(v["min"], n, f"type I {leg}") for n, g in margins.items()
                 for leg, v in g["type1"].items()]
                + [(g["type2"]["min"], n, "type II") for n, g in margins.items()])
-    text = (f"Closest to the reach limit: {reach[0]:.3g} m ({reach[2]}, {reach[1]}); closest "
-            f"to a singularity: {sing[0]:.3g} ({sing[2]}, {sing[1]}; tolerance {tol:g})")
+    text = (f"Closest to the reach limit: {number(reach[0], 3)} m ({reach[2]}, {reach[1]}); "
+            f"closest to a singularity: {number(sing[0], 3)} ({sing[2]}, {sing[1]}; tolerance "
+            f"{number(tol)})")
     if reach[0] < 0 or sing[0] < tol:
         return text + ": a motion leaves the workspace or meets a singularity.", "bad"
     if sing[0] < 10 * tol:
@@ -675,17 +799,38 @@ def _power_verdict(results):
 
 
 def section_rig(doc, ctx):
-    """The rig (robot-model.md, "Limits"): envelope table, workspace figure and the feasibility
-    of each Table 1 motion (:mod:`pp3rss.rig`), or a sentence that the file has no limits."""
+    """The rig (robot-model.md, "Limits"): envelope table, workspace figures and the violated
+    limits of each motion (:mod:`pp3rss.rig`); nothing for a robot file without limits
+    (:func:`section_not_reported` says so)."""
     from .rig.report import rig_section
     rig_section(doc, ctx)
 
 
+def section_not_reported(doc, ctx):
+    """What the robot file does not allow to report (no limits, no drives), briefly, at the
+    end rather than as empty sections at the top."""
+    from .drives import driven
+    p = ctx.robot.params
+    missing = []
+    if not p.has_limits:
+        missing.append("The robot file gives no limits (no `[limits.*]` tables): no envelope, "
+                       "workspace or feasibility check.")
+    if not driven(p):
+        missing.append("It has no drives (no `[drives.*]` tables): no motor torque, speed, "
+                       "power or energy.")
+    if missing:
+        doc.heading("Not in this report")
+        doc.paragraph("  ".join(missing) + "  `src/pp3rss/data/example_rig_drives.toml` is "
+                      "the paper's robot with both (`make demo` reports it).")
+
+
 #: The report's sections in order: each appends blocks to the document (a new section is one
-#: function ``section(doc, ctx)`` added here).
-SECTIONS = [section_intro, section_validation, section_exudyn_steps, section_paper_table3,
-            section_forces, section_sizing, section_drives, section_margins, section_rig,
-            section_power_balance, section_parameters, section_software]
+#: function ``section(doc, ctx)`` added here).  What a rig designer decides on first (verdicts,
+#: envelope, feasibility, sizing, motors, the 3D view), the engines' validation after it.
+SECTIONS = [section_intro, section_summary, section_rig, section_sizing, section_drives,
+            section_views, section_forces, section_margins, section_validation,
+            section_exudyn_steps, section_paper_table3, section_power_balance,
+            section_not_reported, section_parameters, section_software]
 
 
 def build_document(ctx, sections=None):
