@@ -13,7 +13,7 @@ from pp3rss.cli import main
 from pp3rss.drives import available_torque, motor_sizing, peak_margin, reflected_inertia
 from pp3rss.io import read_actuators, write_motion
 from pp3rss.motions import Motion
-from pp3rss.params import Record, _default_value, keys_of, verify
+from pp3rss.params import Record, default_value, keys_of, verify
 from pp3rss.pipeline import dynamics_file, sizing_of
 from pp3rss.rig import check
 from pp3rss.simulate import simulate
@@ -23,7 +23,7 @@ NAMES = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")
 
 
 def _drive(table, **values):
-    vals = {k.name: _default_value(k) for k in keys_of(f"drives.{table}")}
+    vals = {k.name: default_value(k) for k in keys_of(f"drives.{table}")}
     vals.update({k: (np.array(v, dtype=float) if isinstance(v, list) else float(v))
                  for k, v in values.items()})
     return Record(f"drives.{table}", vals)

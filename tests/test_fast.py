@@ -33,7 +33,7 @@ import pytest
 
 import pp3rss
 from pp3rss import Robot, SingularityError, UnreachableError, dynamics, kinematics
-from pp3rss import robot as robot_module
+from pp3rss import backend as backend_module
 from pp3rss import simulate as simulate_module
 from pp3rss.analysis import actuator_motion
 from pp3rss.errors import ConvergenceError, InputError, MissingExtraError
@@ -89,8 +89,17 @@ def test_fast_motion_and_default_backend(name):
     p = ROBOTS[name]
     r = Robot(p)
     X = states(p, (500, 6), seed=3, speed=6.0)
-    assert r.backend == "auto" and robot_module._fast_module() is fast
+    assert r.backend == "auto" and backend_module._fast_module() is fast
     assert_round_off(r.inverse_dynamics(*X), r.inverse_dynamics(*X, backend="numpy"))
+
+
+def test_layout_attributes_are_schema_keys():
+    """Every constant the layout reads as a RobotParams attribute is one of params.SCHEMA's
+    (a typo in fast.layout.ENTRIES fails here, not in a kernel)."""
+    from pp3rss.fast.layout import ENTRIES
+    from pp3rss.params import SCHEMA
+    attrs = {e.name for e in ENTRIES if e.attr}
+    assert attrs and attrs <= {k.attr for k in SCHEMA if k.attr is not None}
 
 
 def test_zero_gravity_and_isotropic():
@@ -431,8 +440,8 @@ def test_fallback_without_numba(monkeypatch):
     for name in [m for m in sys.modules if m == "pp3rss.fast" or m.startswith("pp3rss.fast.")]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.delattr(pp3rss, "fast")                       # restored after the test
-    monkeypatch.setattr(robot_module, "_fast", None)          # forget the imported backend
-    assert robot_module._fast_module() is None
+    monkeypatch.setattr(backend_module, "_fast", None)          # forget the imported backend
+    assert backend_module._fast_module() is None
     nofast = sys.modules["pp3rss.fast"]
     assert nofast is not fast and not nofast.available()
     r = Robot(p)
@@ -824,7 +833,7 @@ def test_simulate_compiled_equals_numpy(seed, monkeypatch):
     sim = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0], integrator="scipy")
     loop = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])   # compiled loop
     assert sim.stats["backend"] == loop.stats["backend"] == "numba"
-    monkeypatch.setattr(robot_module, "_fast_module", lambda: None)
+    monkeypatch.setattr(backend_module, "_fast_module", lambda: None)
     ref = simulate_module.simulate(robot, t, act.Q, act.q[0], act.qdot[0])
     assert ref.stats["backend"] == "numpy"
     assert sim.stats["steps"] == ref.stats["steps"] == loop.stats["steps"]

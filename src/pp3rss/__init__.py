@@ -8,8 +8,7 @@ from .errors import (ConvergenceError, DataFileError, InputError, MissingExtraEr
                      Pp3rssError, RobotFileError, SingularityError, UnreachableError)
 from .params import RobotParams
 from .robot import Robot
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = ["Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError", "InputError",
            "UnreachableError", "SingularityError", "ConvergenceError", "MissingExtraError"]

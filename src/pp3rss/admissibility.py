@@ -46,8 +46,8 @@ numba is present (``backend="auto"``), and this module's numpy code, :func:`eval
 otherwise or with ``backend="numpy"``; the two agree bitwise where their arithmetic is the same
 and to a few eps elsewhere (libm's atan2 and acos against numpy's; the kernel's module doc).
 
-This module is on the core floor: it imports only params, kinematics, rotation and errors (and,
-on a call, the compiled backend through :func:`pp3rss.robot.backend_module`).
+This module is on the core floor: it imports only kinematics, names, errors and
+:mod:`pp3rss.backend` (which imports the compiled kernels on the first call that needs them).
 """
 from __future__ import annotations
 
@@ -55,39 +55,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backend import backend_module
 from .errors import InputError, RobotFileError
-from .kinematics import SINGULARITY_TOL, _det3, _ik_coefficients, platform_vectors
+from .kinematics import SINGULARITY_TOL, det3, ik_coefficients_from, platform_vectors
+from .names import (LEG_ITEMS, PAIR_ITEMS, PISTON_ITEMS, STROKE_ITEMS,  # noqa: F401 (API)
+                    constraint_names)
 
 PAIRS = ((0, 1), (0, 2), (1, 2))
-LEG_ITEMS = ("leg 1", "leg 2", "leg 3")
-PAIR_ITEMS = ("legs 1-2", "legs 1-3", "legs 2-3")
-PISTON_ITEMS = ("leg 1-piston", "leg 2-piston", "leg 3-piston")
-STROKE_ITEMS = ("q_x", "q_y", "q_z")
 
 #: The robot-file key of each limit name (for error messages); reach and singularity have none.
 LIMIT_KEYS = {"stroke": "limits.{item}.stroke", "cone_A": "limits.joints.cone_A",
               "cone_B": "limits.joints.cone_B", "cone_M": "limits.joints.cone_M"}
-
-
-def constraint_names(p):
-    """The (limit, item) columns of :func:`evaluate` for robot parameters ``p``, in order."""
-    lim = p.limits
-    names = [("reach", it) for it in LEG_ITEMS]
-    names += [("singularity", it) for it in LEG_ITEMS] + [("singularity", "platform")]
-    names += [("stroke", it) for it in STROKE_ITEMS if lim[it].stroke is not None]
-    j = lim.joints
-    if j.cone_A is not None:
-        names += [("cone_A", it) for it in LEG_ITEMS]
-    if j.cone_B is not None:
-        names += [("cone_B", it) for it in LEG_ITEMS]
-    if j.cone_M is not None:
-        names.append(("cone_M", "platform"))
-    c = lim.clearance
-    if c.middle_link_radius is not None:
-        names += [("clearance", it) for it in PAIR_ITEMS]
-    if c.piston_radius is not None:
-        names += [("clearance", it) for it in PISTON_ITEMS]
-    return tuple(names)
 
 
 # --- geometry ------------------------------------------------------------------------------------
@@ -104,7 +82,7 @@ def _cross(a, b):
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def _angle(a, b):
+def angle_between(a, b):
     """Angle [rad] between vectors a and b (..., 3), atan2(|a x b|, a . b), in [0, pi]."""
     c = _cross(a, b)
     return np.arctan2(np.sqrt(_dot(c, c)), _dot(a, b))
@@ -124,7 +102,6 @@ def segment_distance(p1, q1, p2, q2, backend="auto"):
     broadcast); returns (...).  ``backend``: "auto" (the compiled kernel
     :func:`pp3rss.fast.geometry.segment_distances` where numba is present, bitwise equal to the
     reference), "numba" or "numpy" (:func:`segment_distance_reference`)."""
-    from .robot import backend_module
     fast = backend_module(backend)
     p1, q1, p2, q2 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (p1, q1, p2, q2)))
     if fast is None or p1.shape[-1:] != (3,):
@@ -247,7 +224,6 @@ def evaluate(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto") -> Admissibil
     :mod:`pp3rss.fast.admissibility`).
     Returns an :class:`Admissibility` (never raises for finite poses; InputError otherwise).
     """
-    from .robot import backend_module
     fast = backend_module(backend)
     if fast is None:
         return evaluate_reference(p, pose, q=q, tol=tol, segments=backend)
@@ -310,7 +286,7 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
     lim = p.limits
     R, P = platform_vectors(p, pose)
     z = pose[..., 2]
-    E1, E2, E3 = _ik_coefficients(p, P, z)
+    E1, E2, E3 = ik_coefficients_from(p, P, z)
     rho = np.hypot(E1, E2)
     reach = rho - np.abs(E3)                      # kinematics.reach_margin, eq. 8
     reachable = reach >= 0.0
@@ -335,7 +311,7 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
     # singularity measures (kinematics.singularity_measures: k_i / a, det(W) / b^3, cos pitch)
     type1 = _dot(n, t)
     W = _cross(P, n)
-    type2 = _det3(W) / p.b ** 3
+    type2 = det3(W) / p.b ** 3
     euler = np.cos(pose[..., 4])
 
     names, margins, values, limits, scales = [], [], [], [], []
@@ -372,7 +348,7 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
         s = np.asarray(jt.socket_axis_A, dtype=float)
         s = s / np.linalg.norm(s)
         axis = s[0] * u + s[1] * t + s[2] * np.array([0.0, 0.0, 1.0])
-        ang = _angle(n, axis)
+        ang = angle_between(n, axis)
         add("cone_A", LEG_ITEMS, jt.cone_A - ang, ang, np.full(3, jt.cone_A), jt.cone_A)
     if jt.cone_B is not None:
         s = np.asarray(jt.socket_axis_B, dtype=float)
@@ -381,7 +357,7 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
         wp = np.cross(np.array([0.0, 0.0, 1.0]), vp)          # e3 x v'_i
         local = s[0] * vp + s[1] * wp + s[2] * np.array([0.0, 0.0, 1.0])
         axis = np.einsum("...ij,kj->...ki", R, local)
-        ang = _angle(-n, axis)
+        ang = angle_between(-n, axis)
         add("cone_B", LEG_ITEMS, jt.cone_B - ang, ang, np.full(3, jt.cone_B), jt.cone_B)
     if jt.cone_M is not None:
         tilt = np.arctan2(np.hypot(R[..., 0, 2], R[..., 1, 2]), R[..., 2, 2])

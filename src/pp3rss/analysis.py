@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .backend import backend_module
 from .trajectory import Motion
 
 
@@ -36,7 +37,6 @@ def _compiled_motion(robot, motion, theta_ref, backend, measures=False):
     """(q, qdot, qddot, Q) (and with ``measures`` the measures dict) by the compiled kernel
     (:func:`pp3rss.fast.joint_motion`), or None where it is not available or flags a sample
     (the reference then names the error)."""
-    from .robot import backend_module
     fast = backend_module(robot.backend if backend is None else backend)
     if fast is None:
         return None

@@ -26,7 +26,7 @@ Gibbs-Appell partials.  All functions share the signature ``(p, s, g)``: robot p
 """
 import numpy as np
 
-from .kinematics import _dot, _solve3_transposed
+from .kinematics import dot, solve3_transposed
 
 
 def _zeros(s):
@@ -68,7 +68,7 @@ def rotary_links(p, s, g):
     f = p.m_a * (a_G - g[..., None, :])                     # (..., 3 legs, 3)
     Fv = np.zeros(s.Omega.shape)
     Fv[..., 0:2] = f[..., 0:2].sum(axis=-2)
-    Fth = p.c_a * _dot(s.t, f) + (p.I_a - p.m_a * p.c_a ** 2) * thdd
+    Fth = p.c_a * dot(s.t, f) + (p.I_a - p.m_a * p.c_a ** 2) * thdd
     return Fv, _zeros(s), Fth
 
 
@@ -101,7 +101,7 @@ def middle_links(p, s, g):
     FO = np.cross(s.P, F_B).sum(axis=-2)
     # A_i moves with the base and the rotary link: v_A = [x-dot, y-dot, 0] + a theta-dot t_i
     Fv[..., 0:2] += F_A[..., 0:2].sum(axis=-2)
-    Fth = p.a * _dot(s.t, F_A)
+    Fth = p.a * dot(s.t, F_A)
     return Fv, FO, Fth
 
 
@@ -140,7 +140,7 @@ def joint_partials(s, Fv, FO, Fth):
     Omega-dot depends on qddot through W Omega-dot = K theta-ddot - n_z z-ddot + ... (eq. 13),
     so G^T F_Omega = [0, 0, -n_z . mu, k_i mu_i] with mu = W^-T F_Omega.
     """
-    mu = _solve3_transposed(s.W, FO)
+    mu = solve3_transposed(s.W, FO)
     Q = np.concatenate([Fv, Fth + s.k * mu], axis=-1)
-    Q[..., 2] -= _dot(s.n[..., 2], mu)
+    Q[..., 2] -= dot(s.n[..., 2], mu)
     return Q

@@ -34,12 +34,11 @@ import warnings
 import numpy as np
 
 from .errors import PlausibilityWarning
+from .names import DOF_NAMES
 
 #: thresholds of :class:`MotionChecker` (SI), see the module doc
 LIMITS = {"tilt": np.pi / 2, "position": 10.0, "angular_rate": 20.0, "linear_rate": 10.0,
           "angular_accel": 1000.0, "linear_accel": 100.0, "time_step": 0.5}
-
-_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 def _median(x):
@@ -113,7 +112,7 @@ class MotionChecker:
             if hit is None:
                 continue
             j, k = hit
-            name = _NAMES[j] + {0: "", 1: "_dot", 2: "_ddot"}[0 if arr is m.pose else
+            name = DOF_NAMES[j] + {0: "", 1: "_dot", 2: "_ddot"}[0 if arr is m.pose else
                                                               1 if arr is m.pose_dot else 2]
             v = float(arr[k, j])
             extra = f" ({np.degrees(v):.4g} deg)" if unit == "rad" else ""

@@ -39,8 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .io import MOTOR_SPEED_COLUMNS, MOTOR_TORQUE_COLUMNS   # the actuator file's motor columns
-from .params import ACTUATORS
+from .names import ACTUATORS, MOTOR_SPEED_COLUMNS, MOTOR_TORQUE_COLUMNS
+from .trapezoid import Trapezoid
 
 
 def driven(p):
@@ -159,19 +159,10 @@ def continuous_point(t, w, tau, valid=None):
     t = np.asarray(t, dtype=float)
     w = np.abs(np.asarray(w, dtype=float))
     tau = np.asarray(tau, dtype=float)
-    n = t.size
-    if n < 2:
+    if t.size < 2:
         return w[0], np.abs(tau[0])
-    ok = np.ones(n, bool) if valid is None else np.asarray(valid, bool)
-    both = (ok[1:] & ok[:-1]).astype(float)
-    dt = np.diff(t) * both
-    span = dt.sum()
-    w0 = np.where(ok[:, None], w, 0.0)
-    t0 = np.where(ok[:, None], tau, 0.0) ** 2
-    if span <= 0:
-        return np.full(w.shape[1], np.nan), np.full(w.shape[1], np.nan)
-    mean = (0.5 * (w0[1:] + w0[:-1]) * dt[:, None]).sum(axis=0) / span
-    rms = np.sqrt((0.5 * (t0[1:] + t0[:-1]) * dt[:, None]).sum(axis=0) / span)
+    mean = Trapezoid(w.shape[1]).add(t, w, valid).mean()
+    rms = Trapezoid(tau.shape[1]).add(t, tau ** 2, valid).rms()
     return mean, rms
 
 
@@ -209,15 +200,15 @@ class MotorSizing:
         k = len(self.names)
         self.n = 0
         self.duration = 0.0
-        self._last = None           # (t, w, tau) of the last sample
+        self._last = None           # t of the last sample
         self.peak_t = np.zeros(k)
         self.peak_w = np.zeros(k)
         self.peak_p = np.full(k + 1, -np.inf)
         self.peak_r = np.zeros(k + 1)
-        self.int_t2 = np.zeros(k)
-        self.int_w = np.zeros(k)
-        self.int_p = np.zeros(k + 1)
-        self.int_pp = np.zeros(k + 1)
+        self.int_t2 = Trapezoid(k)          # int tau_m^2 dt
+        self.int_w = Trapezoid(k)           # int |w_m| dt
+        self.int_p = Trapezoid(k + 1)       # int P dt (the last: the motors' sum)
+        self.int_pp = Trapezoid(k + 1)      # int max(P, 0) dt
         self._first = None
 
     def update(self, t, w, tau):
@@ -233,30 +224,24 @@ class MotorSizing:
         self.peak_w = np.maximum(self.peak_w, np.abs(w).max(axis=0))
         self.peak_p = np.maximum(self.peak_p, P.max(axis=0))
         self.peak_r = np.maximum(self.peak_r, (-P).max(axis=0))
-        if self._last is not None:
-            lt, lw, ltau, lP = self._last
-            tt = np.concatenate([[lt], t])
-            ww, TT, PP = (np.concatenate([x[None], y]) for x, y in ((lw, w), (ltau, tau),
-                                                                    (lP, P)))
-        else:
-            tt, ww, TT, PP = t, w, tau, P
+        if self._first is None:
             self._first = (float(t[0]), np.abs(w[0]), np.abs(tau[0]), P[0].copy())
-        if tt.size > 1:
-            trap = lambda v: np.trapezoid(v, tt, axis=0)        # noqa: E731
-            self.int_t2 += trap(TT ** 2)
-            self.int_w += trap(np.abs(ww))
-            self.int_p += trap(PP)
-            self.int_pp += trap(np.maximum(PP, 0.0))
-        self._last = (float(t[-1]), w[-1].copy(), tau[-1].copy(), P[-1].copy())
+        # the interval from the previous piece's last sample too
+        self.int_t2.add(t, tau ** 2)
+        self.int_w.add(t, np.abs(w))
+        self.int_p.add(t, P)
+        self.int_pp.add(t, np.maximum(P, 0.0))
+        self._last = float(t[-1])
         self.n += t.size
 
     def result(self):
         """{"actuators": {name: {key: value}}, "total": {key: value}} (keys and units:
         :data:`SIZING_KEYS`; one-sample motions: the sample's values, energies 0)."""
-        T = self._last[0] - self._first[0] if self.n else 0.0
+        T = self._last - self._first[0] if self.n else 0.0
+        int_p, int_pp = self.int_p.integral, self.int_pp.integral
         if T > 0:
-            rms, mean_w = np.sqrt(self.int_t2 / T), self.int_w / T
-            mean_p, mean_pp = self.int_p / T, self.int_pp / T
+            rms, mean_w = np.sqrt(self.int_t2.integral / T), self.int_w.integral / T
+            mean_p, mean_pp = int_p / T, int_pp / T
         else:
             _, w0, t0, P0 = self._first
             rms, mean_w, mean_p, mean_pp = t0, w0, P0, np.maximum(P0, 0.0)
@@ -269,12 +254,12 @@ class MotorSizing:
                          "peak_regen_power": f(self.peak_r[i]),
                          "mean_power": f(mean_p[i]),
                          "mean_power_no_regen": f(mean_pp[i]),
-                         "energy": f(self.int_p[i]),
-                         "energy_no_regen": f(self.int_pp[i])}
+                         "energy": f(int_p[i]),
+                         "energy_no_regen": f(int_pp[i])}
         total = {"peak_power": f(self.peak_p[-1]),
                  "peak_regen_power": f(self.peak_r[-1]),
                  "mean_power": f(mean_p[-1]), "mean_power_no_regen": f(mean_pp[-1]),
-                 "energy": f(self.int_p[-1]), "energy_no_regen": f(self.int_pp[-1])}
+                 "energy": f(int_p[-1]), "energy_no_regen": f(int_pp[-1])}
         return {"actuators": per, "total": total}
 
 

@@ -10,7 +10,7 @@ ModernRobotics builds MassMatrix from InverseDynamics), h is Q at qddot = 0.
 import numpy as np
 
 from . import bodies
-from .kinematics import State, _dot, inverse_kinematics, state_from_joint, state_from_task
+from .kinematics import State, dot, inverse_kinematics, state_from_joint, state_from_task
 
 _ZERO_G = np.zeros(3)
 
@@ -124,19 +124,19 @@ def kinetic_energy(p, s: State):
     v_base = np.zeros(s.Omega.shape)
     v_base[..., 0:2] = s.qd[..., 0:2]
     vG = v_base[..., None, :] + p.c_a * thd[..., None] * s.t
-    T = T + 0.5 * p.m_a * _dot(vG, vG).sum(-1) + 0.5 * (p.I_a - p.m_a * p.c_a ** 2) * (
+    T = T + 0.5 * p.m_a * dot(vG, vG).sum(-1) + 0.5 * (p.I_a - p.m_a * p.c_a ** 2) * (
         thd ** 2).sum(-1)
     v_A, v_B = body_velocities(p, s)
     lam = p.c_l / p.l
     vG = (1 - lam) * v_A + lam * v_B
     I = bodies.middle_link_inertia(p, s.n)
-    T = T + 0.5 * p.m_l * _dot(vG, vG).sum(-1) + 0.5 * np.einsum(
+    T = T + 0.5 * p.m_l * dot(vG, vG).sum(-1) + 0.5 * np.einsum(
         "...i,...ij,...j->...", s.omega_l, I, s.omega_l).sum(-1)
     body = p.platform_body                 # the platform with its payload
     c = np.einsum("...ij,j->...i", s.R, body.com)
     vG = s.qd[..., 0:3] + np.cross(s.Omega, c)
     Ip = np.einsum("...ij,jk,...lk->...il", s.R, body.inertia, s.R)
-    T = T + 0.5 * body.mass * _dot(vG, vG) + 0.5 * np.einsum("...i,...ij,...j->...", s.Omega, Ip,
+    T = T + 0.5 * body.mass * dot(vG, vG) + 0.5 * np.einsum("...i,...ij,...j->...", s.Omega, Ip,
                                                          s.Omega)
     return T
 
@@ -147,11 +147,11 @@ def potential_energy(p, s: State):
     x, y, z = s.q[..., 0], s.q[..., 1], s.q[..., 2]
     base = np.stack([x, y, np.zeros_like(x)], axis=-1)
     M = np.stack([x, y, z], axis=-1)
-    V = -p.m_x * g[0] * x - p.m_y * (g[0] * x + g[1] * y) - p.m_z * _dot(g, M)
-    V = V - p.m_a * _dot(base[..., None, :] + p.c_a * s.u, g).sum(-1)
+    V = -p.m_x * g[0] * x - p.m_y * (g[0] * x + g[1] * y) - p.m_z * dot(g, M)
+    V = V - p.m_a * dot(base[..., None, :] + p.c_a * s.u, g).sum(-1)
     A = base[..., None, :] + p.a * s.u
-    V = V - p.m_l * _dot(A + p.c_l * s.n, g).sum(-1)
+    V = V - p.m_l * dot(A + p.c_l * s.n, g).sum(-1)
     body = p.platform_body
     c = np.einsum("...ij,j->...i", s.R, body.com)
-    V = V - body.mass * _dot(M + c, g)
+    V = V - body.mass * dot(M + c, g)
     return V

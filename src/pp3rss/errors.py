@@ -3,6 +3,7 @@
 Every error a user can cause derives from :class:`Pp3rssError`; the CLI prints its message on one
 line and exits non-zero.  Messages name what is wrong and where (file, row, time, column, key, leg).
 """
+from .names import ACTUATORS, DOF_NAMES, FORCES
 
 
 class Pp3rssError(Exception):
@@ -89,9 +90,7 @@ def describe_samples(index_tuples, time=None, limit=5):
 
 
 #: names of the six components of the (..., 6) arguments, by the argument's name
-COMPONENTS = {"pose": ("x", "y", "z", "roll", "pitch", "yaw"),
-              "q": ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3"),
-              "Q": ("F_x", "F_y", "F_z", "tau1", "tau2", "tau3")}
+COMPONENTS = {"pose": DOF_NAMES, "q": ACTUATORS, "Q": FORCES}
 
 
 def _component_names(name):

@@ -55,22 +55,24 @@ from pathlib import Path
 
 import numpy as np
 
+from . import names
+from .drives import columns, has_drives, motor_speed, motor_torque
 from .errors import DataFileError, Pp3rssWarning
 from .trajectory import Motion
 
-POSE_COLUMNS = ["x", "y", "z", "roll", "pitch", "yaw"]
+POSE_COLUMNS = list(names.DOF_NAMES)
 POSE_DOT_COLUMNS = [c + "_dot" for c in POSE_COLUMNS]
 POSE_DDOT_COLUMNS = [c + "_ddot" for c in POSE_COLUMNS]
-JOINT_COLUMNS = ["q_x", "q_y", "q_z", "theta1", "theta2", "theta3"]
+JOINT_COLUMNS = list(names.ACTUATORS)
 JOINT_DOT_COLUMNS = [c + "_dot" for c in JOINT_COLUMNS]
 JOINT_DDOT_COLUMNS = [c + "_ddot" for c in JOINT_COLUMNS]
-FORCE_COLUMNS = ["F_x", "F_y", "F_z", "tau1", "tau2", "tau3"]
+FORCE_COLUMNS = list(names.FORCES)
 ACTUATOR_COLUMNS = (["t"] + JOINT_COLUMNS + JOINT_DOT_COLUMNS + JOINT_DDOT_COLUMNS
                     + FORCE_COLUMNS)
 #: motor columns of an actuator file of a robot with drives (robot-model.md, "Payload and
 #: drives"), one pair per driven actuator; actuators without a drive have none
-MOTOR_SPEED_COLUMNS = [f"motor_speed_{c}" for c in JOINT_COLUMNS]
-MOTOR_TORQUE_COLUMNS = [f"motor_torque_{c}" for c in JOINT_COLUMNS]
+MOTOR_SPEED_COLUMNS = list(names.MOTOR_SPEED_COLUMNS)
+MOTOR_TORQUE_COLUMNS = list(names.MOTOR_TORQUE_COLUMNS)
 MOTION_COLUMNS = ["t"] + POSE_COLUMNS + POSE_DOT_COLUMNS + POSE_DDOT_COLUMNS
 
 #: rows per chunk of the readers and of the chunked commands (a chunk of a motion and its
@@ -1159,9 +1161,30 @@ class TableWriter:
             self._pq.close()
         out = self._ctx.__exit__(*exc)
         if exc[0] is None:          # a sidecar of an earlier file of this name is stale now
-            from .provenance import remove_meta
             remove_meta(self.path)
         return out
+
+
+def meta_path(path):
+    """The provenance sidecar of a data file ``path`` (:mod:`pp3rss.provenance`): ``path`` +
+    ``.meta.json``."""
+    return Path(str(path) + ".meta.json")
+
+
+def regular_output(path):
+    """Whether ``path`` is a data output that gets a sidecar: not ``-`` and not an existing
+    device or pipe (/dev/null, a FIFO: no ``/dev/null.meta.json``)."""
+    if str(path) == "-":
+        return False
+    p = Path(path)
+    return not p.exists() or p.is_file()
+
+
+def remove_meta(path):
+    """Remove a stale sidecar of ``path`` (after ``path`` was written without provenance)."""
+    if regular_output(path):
+        with contextlib.suppress(OSError):
+            meta_path(path).unlink()
 
 
 def write_table(path, columns, data):
@@ -1183,7 +1206,6 @@ def actuator_columns(params=None):
     (:func:`pp3rss.drives.columns`)."""
     if params is None:
         return list(ACTUATOR_COLUMNS)
-    from .drives import columns
     return list(ACTUATOR_COLUMNS) + columns(params)
 
 
@@ -1193,7 +1215,6 @@ def actuator_block(t, q, qdot, qddot, Q, params=None):
     forces when ``params`` has drives."""
     parts = [np.asarray(t, dtype=float)[:, None], q, qdot, qddot, Q]
     if params is not None:
-        from .drives import has_drives, motor_speed, motor_torque
         if has_drives(params):
             parts += [motor_speed(params, qdot), motor_torque(params, qdot, qddot, Q)]
     return np.column_stack(parts)

@@ -34,11 +34,13 @@ SINGULARITY_TOL = 1e-3
 
 # --- small vectorised linear algebra ------------------------------------------------------------
 
-def _dot(a, b):
+def dot(a, b):
+    """a . b over the last axis (..., n)."""
     return np.einsum("...i,...i->...", a, b)
 
 
-def _det3(A):
+def det3(A):
+    """det A (...) of 3 x 3 matrices A (..., 3, 3), by the rule of Sarrus."""
     return (A[..., 0, 0] * (A[..., 1, 1] * A[..., 2, 2] - A[..., 1, 2] * A[..., 2, 1])
             - A[..., 0, 1] * (A[..., 1, 0] * A[..., 2, 2] - A[..., 1, 2] * A[..., 2, 0])
             + A[..., 0, 2] * (A[..., 1, 0] * A[..., 2, 1] - A[..., 1, 1] * A[..., 2, 0]))
@@ -48,13 +50,13 @@ def _solve3(A, b):
     """x with A x = b, A (..., 3, 3), b (..., 3), by the adjugate (A is checked non-singular)."""
     r0, r1, r2 = A[..., 0, :], A[..., 1, :], A[..., 2, :]
     c12, c20, c01 = np.cross(r1, r2), np.cross(r2, r0), np.cross(r0, r1)
-    det = _dot(r0, c12)
+    det = dot(r0, c12)
     # A^-1 has columns c12, c20, c01 divided by det
     x = (c12 * b[..., 0, None] + c20 * b[..., 1, None] + c01 * b[..., 2, None]) / det[..., None]
     return x
 
 
-def _solve3_transposed(A, b):
+def solve3_transposed(A, b):
     """x with A^T x = b."""
     return _solve3(np.swapaxes(A, -1, -2), b)
 
@@ -76,10 +78,12 @@ def ik_coefficients(p, pose):
     """
     pose = np.asarray(pose, dtype=float)
     _, P = platform_vectors(p, pose)
-    return _ik_coefficients(p, P, pose[..., 2])
+    return ik_coefficients_from(p, P, pose[..., 2])
 
 
-def _ik_coefficients(p, P, z):
+def ik_coefficients_from(p, P, z):
+    """E1, E2, E3 (..., 3) [m^2] of eqs. 5-7 from the platform vectors p_i = R b v'_i
+    (..., 3, 3) [m] (:func:`platform_vectors`) and the height z (...) [m]."""
     E1 = 2.0 * p.a * P[..., 1]
     E2 = 2.0 * p.a * P[..., 0]
     E3 = (P[..., 0] ** 2 + P[..., 1] ** 2 + (P[..., 2] + z[..., None]) ** 2
@@ -199,7 +203,7 @@ def inverse_kinematics(p, pose, branches=None, theta_ref=None, continuous=False,
     pose = _checked_pose(pose, time, finite=False)
     s = p.branches if branches is None else np.asarray(branches, dtype=float)
     _, P = platform_vectors(p, pose)
-    E1, E2, E3 = _ik_coefficients(p, P, pose[..., 2])
+    E1, E2, E3 = ik_coefficients_from(p, P, pose[..., 2])
     rho = np.hypot(E1, E2)
     with np.errstate(invalid="ignore", divide="ignore"):
         c = E3 / rho
@@ -277,7 +281,7 @@ def jacobian_terms(p, pose, q=None):
     if q is None:
         q = inverse_kinematics(p, pose)
     R, P, u, t, n = leg_frames(p, pose, q[..., 3:6])
-    k = p.a * _dot(n, t)
+    k = p.a * dot(n, t)
     W = np.cross(P, n)
     return k, W, (R, P, u, t, n)
 
@@ -322,7 +326,7 @@ def singularity_measures(p, pose, q=None):
     pose = np.asarray(pose, dtype=float)
     k, W, _ = jacobian_terms(p, pose, q)
     type1 = k / p.a
-    type2 = _det3(W) / p.b ** 3
+    type2 = det3(W) / p.b ** 3
     # cond(W^-1 K) = cond(K^-1 W): a matrix and its inverse share the condition number
     safe_k = np.where(k == 0, 1.0, k)
     sv = np.linalg.svd(W / safe_k[..., :, None], compute_uv=False)
@@ -412,7 +416,7 @@ def _acceleration_bias(p, P, u, n, Omega, thd, dv):
     OxP = np.cross(Omega[..., None, :], P)
     cen = np.cross(Omega[..., None, :], OxP) + p.a * (thd ** 2)[..., None] * u
     # n . (B_i-ddot - A_i-ddot) = -|n-dot|^2 l = -|dv|^2 / l   (second derivative of |d|^2 = l^2)
-    c = _dot(n, cen) + _dot(dv, dv) / p.l
+    c = dot(n, cen) + dot(dv, dv) / p.l
     return cen, c
 
 
@@ -444,7 +448,7 @@ def state_from_task(p, pose, pose_dot, pose_ddot, q=None):
     if q is None:
         q = inverse_kinematics(p, pose)
     R, P, u, t, n = leg_frames(p, pose, q[..., 3:6])
-    k = p.a * _dot(n, t)
+    k = p.a * dot(n, t)
     W = np.cross(P, n)
     Omega, Omega_dot = omega_from_euler_rates(pose[..., 3:6], pose_dot[..., 3:6],
                                               pose_ddot[..., 3:6])
@@ -471,7 +475,7 @@ def state_from_joint(p, pose, qd, qdd, q=None):
     if q is None:
         q = inverse_kinematics(p, pose)
     R, P, u, t, n = leg_frames(p, pose, q[..., 3:6])
-    k = p.a * _dot(n, t)
+    k = p.a * dot(n, t)
     W = np.cross(P, n)
     zd, zdd = qd[..., 2], qdd[..., 2]
     thd, thdd = qd[..., 3:6], qdd[..., 3:6]
@@ -554,7 +558,7 @@ def forward_kinematics(p, q, guess=None, branches=None, tol=1e-12, maxiter=50):
         R = rotation_matrix(eta)
         P = np.einsum("...ij,kj->...ki", R, pl)
         d = base + P
-        f = (_dot(d, d) - p.l ** 2) / (2.0 * p.l)
+        f = (dot(d, d) - p.l ** 2) / (2.0 * p.l)
         if np.all(np.abs(f) < tol):
             break
         W = np.cross(P, d / p.l)
@@ -570,7 +574,7 @@ def forward_kinematics(p, q, guess=None, branches=None, tol=1e-12, maxiter=50):
         R = rotation_matrix(eta)
         P = np.einsum("...ij,kj->...ki", R, pl)
         d = base + P
-        f = (_dot(d, d) - p.l ** 2) / (2.0 * p.l)
+        f = (dot(d, d) - p.l ** 2) / (2.0 * p.l)
     bad = ~np.all(np.abs(f) < tol, axis=-1)
     pose = np.concatenate([q[..., 0:3], eta], axis=-1)
     if not np.any(bad):

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import Pp3rssError
+from .names import DOF_NAMES
 from .trajectory import Motion, check_size
-
-DOF_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .admissibility import check_home_limits
 from .errors import RobotFileError
+from .kinematics import check_home_pose
+from .names import ACTUATORS, STROKE_ITEMS
 
 REQUIRED = object()     # default of a key that must be given
 ABSENT = None           # default of an optional key with no value (a limit not checked)
@@ -178,7 +181,6 @@ KINDS = ("pos", "nonneg", "real", "efficiency", "cone", "vec3", "unit3", "pose6"
 MAX_MAGNITUDE = 1e12
 
 #: Table 1 actuator names and the limits / drives table of each.
-ACTUATORS = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")
 ACTUATOR_TABLE = {"q_x": "q_x", "q_y": "q_y", "q_z": "q_z",
                   "theta1": "theta", "theta2": "theta", "theta3": "theta"}
 
@@ -329,7 +331,9 @@ def _frozen(a):
     return a
 
 
-def _freeze_value(v):
+def freeze_value(v):
+    """A value as RobotParams holds it: None and text as they are, a list or array as a
+    read-only float array, a number as a float."""
     if v is None or isinstance(v, str):
         return v
     if isinstance(v, (list, tuple, np.ndarray)):
@@ -344,14 +348,16 @@ def _empty_sections():
             prefix, name = t.split(".", 1)
             groups.setdefault(prefix, {})[name] = (
                 None if prefix == "drives" else
-                Record(t, {k.name: _default_value(k) for k in keys_of(t)}))
+                Record(t, {k.name: default_value(k) for k in keys_of(t)}))
     return groups
 
 
-def _default_value(k):
+def default_value(k):
+    """The value a :class:`Key` ``k`` takes when the file does not give it (None for a
+    required key or an optional one without default), frozen (:func:`freeze_value`)."""
     if k.default is REQUIRED or k.default is None:
         return None
-    return _freeze_value(k.default)
+    return freeze_value(k.default)
 
 
 @dataclass(frozen=True, eq=False)
@@ -527,13 +533,15 @@ class RobotParams:
         for table, d in self.to_mapping_tables().items():
             lines.append(f"[{table}]")
             for name, v in d.items():
-                lines.append(f"{name} = {_toml_value(v)}")
+                lines.append(f"{name} = {toml_value(v)}")
         return "\n".join(lines) + "\n"
 
 
-def _toml_value(v):
+def toml_value(v):
+    """TOML text of a robot-file value: a number (int as written, float by repr, exact) or a
+    nested list of them."""
     if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, int):
         return str(v)
     return repr(float(v))
@@ -547,7 +555,7 @@ def _is_number(v):
 
 def _convert(value, kind, where):
     """Check the type and shape of one file value and return it in SI (radians for
-    angles3deg); value checks follow in :func:`_check_value`."""
+    angles3deg); value checks follow in :func:`check_value`."""
     def fail(what):
         raise RobotFileError(f"{where}: {what}")
 
@@ -578,7 +586,7 @@ def _convert(value, kind, where):
     raise AssertionError(kind)  # pragma: no cover
 
 
-def _check_value(v, kind, where):
+def check_value(v, kind, where):
     """Value checks of a kind (:data:`KINDS`); raises :class:`RobotFileError` at ``where``."""
     def fail(what):
         raise RobotFileError(f"{where}: {what}")
@@ -679,22 +687,22 @@ def from_mapping(data, source="<mapping>", check_home=True) -> RobotParams:
             elif k.default is REQUIRED:
                 raise RobotFileError(f"{source}: missing key '{k.dotted}'")
             else:
-                v = _default_value(k)
+                v = default_value(k)
             values[k.name] = v
             if k.attr is not None:
                 core[k.attr] = v
         if table.startswith(("payload", "drives.", "limits.")):
             sections[table] = values
     for k in _CORE:                      # optional core tables left out: defaults
-        core.setdefault(k.attr, _default_value(k))
+        core.setdefault(k.attr, default_value(k))
     groups = {"drives": {}, "limits": {}}
     payload = None
     for table, values in sections.items():
         if table == "payload":
-            payload = Record(table, {n: _freeze_value(v) for n, v in values.items()})
+            payload = Record(table, {n: freeze_value(v) for n, v in values.items()})
         else:
             prefix, name = table.split(".", 1)
-            groups[prefix][name] = Record(table, {n: _freeze_value(v) for n, v in values.items()})
+            groups[prefix][name] = Record(table, {n: freeze_value(v) for n, v in values.items()})
     params = RobotParams(**core, payload=payload, drives=groups["drives"],
                          limits=groups["limits"], source=source)
     verify(params, check_home=check_home)
@@ -735,7 +743,7 @@ def verify(p: RobotParams, check_home=True):
             continue
         if k.kind == "angles3deg":
             v = np.asarray(v, dtype=float)          # checked in radians
-        _check_value(v, k.kind, f"{src}: key '{k.dotted}'")
+        check_value(v, k.kind, f"{src}: key '{k.dotted}'")
     # The middle link's centre of mass lies on the link (c_a may be negative: a counterweight)
     if not 0 <= p.c_l <= p.l:
         raise RobotFileError(f"{src}: key 'inertia.middle_link.com_distance' = {p.c_l!r} m must "
@@ -748,17 +756,15 @@ def verify(p: RobotParams, check_home=True):
     check_inertia(np.diag([p.I_lt, p.I_lt, p.I_la]), f"{src}: [inertia.middle_link]",
                   definite=False)
     if check_home:
-        from .kinematics import check_home_pose
         check_home_pose(p)
         _check_home_strokes(p)
-        from .admissibility import check_home_limits     # cones and clearances
-        check_home_limits(p)
+        check_home_limits(p)                            # cones and clearances
     return p
 
 
 def _check_home_strokes(p):
     """The home pose must lie within the robot's own strokes (q_x = x, q_y = y, q_z = z)."""
-    for j, name in enumerate(("q_x", "q_y", "q_z")):
+    for j, name in enumerate(STROKE_ITEMS):
         stroke = p.limits[name].stroke
         if stroke is not None and not stroke[0] <= p.home[j] <= stroke[1]:
             raise RobotFileError(

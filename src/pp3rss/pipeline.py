@@ -10,7 +10,6 @@ computation.  Errors name the sample by its index in the whole motion and its ti
 """
 from __future__ import annotations
 
-import os
 import queue
 import threading
 import time as _time
@@ -19,9 +18,14 @@ import numpy as np
 
 from . import kinematics
 from .analysis import ActuatorMotion
+from .backend import backend_module
 from .errors import Pp3rssError, relocated
 from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
                  JOINT_DOT_COLUMNS, TableWriter, actuator_block, actuator_columns, iter_motion)
+from .pieces import ahead, workers  # noqa: F401 (pipeline.workers: the API)
+from .rig import check
+from .rig.feasibility import evaluate_motion
+from .trapezoid import Trapezoid
 from .trajectory import Motion
 
 
@@ -83,53 +87,6 @@ def iter_actuators(robot, pieces, measures=False, workers=None):
         yield m, act
 
 
-def workers():
-    """Threads for computing pieces at once: the CPUs this process may use (at most 4)."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:              # pragma: no cover - not on Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, 4))
-
-
-def ahead(items, fn, n=None):
-    """(item, result) for the items in order, ``fn(item)`` computed in ``n`` threads (default
-    :func:`workers`), at most n + 1 items ahead of the consumer; ``result()`` returns fn's
-    value or raises its exception; an exception of ``items`` itself is raised after the items
-    before it.  With one thread fn runs in the caller's, lazily."""
-    n = workers() if n is None else n
-    if n <= 1:
-        for item in items:
-            yield item, (lambda item=item: fn(item))
-        return
-    from collections import deque
-    from concurrent.futures import ThreadPoolExecutor
-    it, error = iter(items), None
-    with ThreadPoolExecutor(max_workers=n, thread_name_prefix="pp3rss-piece") as pool:
-        pending = deque()
-        try:
-            while True:
-                try:
-                    item = next(it)
-                except StopIteration:
-                    break
-                except Exception as exc:    # the items before it are given first
-                    error = exc
-                    break
-                pending.append((item, pool.submit(fn, item)))
-                if len(pending) > n:
-                    item, fut = pending.popleft()
-                    yield item, fut.result
-            while pending:
-                item, fut = pending.popleft()
-                yield item, fut.result
-        finally:
-            for _, fut in pending:
-                fut.cancel()
-    if error is not None:
-        raise error
-
-
 #: pieces that :func:`_prefetch` reads ahead at most: enough for the reader to go on while
 #: numba loads the kernels at start-up (about 0.4 s; 32 pieces of 8,192 motion samples are
 #: 40 MB), a bound that does not grow with the file
@@ -179,7 +136,6 @@ def _warm_up(robot, work=None):
     read: ``work()`` (default :func:`pp3rss.fast.joint_motion` of two samples at home; errors
     are left to the real call, which reports them)."""
     def joint_motion():
-        from .robot import backend_module
         fast = backend_module(robot.backend)
         if fast is not None:
             h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
@@ -396,8 +352,8 @@ class SizingAccumulator:
         self.peak = np.zeros(6)
         self.peak_speed = np.zeros(6)
         self.peak_power = np.zeros(6)
-        self.sq = np.zeros(6)
-        self.first = self.last = None          # (t, Q) of the first, (t, Q^2) of the last sample
+        self.sq = Trapezoid(6)                  # int Q^2 dt
+        self.first = self.last = None          # (t, Q) of the first sample, t of the last
         self.mins = {}                          # key -> (value, t)
 
     def _min(self, key, values, t, largest=False):
@@ -413,16 +369,10 @@ class SizingAccumulator:
         self.peak = np.maximum(self.peak, np.abs(Q).max(axis=0))
         self.peak_speed = np.maximum(self.peak_speed, np.abs(act.qdot).max(axis=0))
         self.peak_power = np.maximum(self.peak_power, np.abs(Q * act.qdot).max(axis=0))
-        Q2 = Q * Q
-        # trapezoidal rule of Q^2 over t: the interval from the previous piece's last sample,
-        # then this piece's intervals
-        if self.last is not None:
-            self.sq += 0.5 * (t[0] - self.last[0]) * (self.last[1] + Q2[0])
-        else:
+        self.sq.add(t, Q * Q)        # the interval from the previous piece's last sample too
+        if self.first is None:
             self.first = (float(t[0]), Q[0].copy())
-        if t.size > 1:
-            self.sq += 0.5 * (np.diff(t) @ (Q2[1:] + Q2[:-1]))
-        self.last = (float(t[-1]), Q2[-1].copy())
+        self.last = float(t[-1])
         self.n += t.size
         if self.motors is not None:
             from .drives import motor_speed, motor_torque
@@ -450,8 +400,8 @@ class SizingAccumulator:
         (:meth:`pp3rss.drives.MotorSizing.result`)."""
         if self.n == 0:
             raise Pp3rssError("sizing of an empty motion")
-        T = self.last[0] - self.first[0]
-        rms = np.sqrt(self.sq / T) if self.n > 1 else np.abs(self.first[1])
+        T = self.last - self.first[0]
+        rms = np.sqrt(self.sq.integral / T) if self.n > 1 else np.abs(self.first[1])
         f = lambda v: {k: float(x) for k, x in zip(FORCE_COLUMNS, v)}      # noqa: E731
         a = lambda v: {k: float(x) for k, x in zip(JOINT_COLUMNS, v)}      # noqa: E731
         mn = lambda key, word="min": {word: self.mins[key][0], "t": self.mins[key][1]}  # noqa
@@ -482,12 +432,10 @@ def check_file(robot, motion, rows=CHUNK_ROWS):
     motion file (path, ``-``) or Motion for a robot with limits, in chunks (bounded memory):
     the file is read in a background thread while the kernels of the predicate load and the
     previous chunk is checked."""
-    from .rig import check
-    from .rig.feasibility import _evaluate_motion
 
     def kernels():                      # every kernel check uses, on two samples at home
         h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
-        _evaluate_motion(robot, Motion(np.array([0.0, 1.0]), h, np.zeros((2, 6)),
+        evaluate_motion(robot, Motion(np.array([0.0, 1.0]), h, np.zeros((2, 6)),
                                        np.zeros((2, 6))))
     _warm_up(robot, kernels)
     return check(robot, _prefetch(pieces_of(motion, rows)))

@@ -17,7 +17,6 @@ Readers (``pp3rss fk``, ``pp3rss simulate``) check a sidecar when there is one:
 """
 from __future__ import annotations
 
-import contextlib
 import datetime
 import hashlib
 import json
@@ -26,29 +25,17 @@ import warnings
 from pathlib import Path
 
 from .errors import Pp3rssError, ProvenanceWarning
+from .io import atomic_write, meta_path, regular_output, remove_meta  # noqa: F401 (API)
+from .version import __version__
 
 
 class ProvenanceError(Pp3rssError):
     """A file was produced with another robot than the one it is used with."""
 
 
-def meta_path(path):
-    """The sidecar of ``path``: ``path`` + ``.meta.json``."""
-    return Path(str(path) + ".meta.json")
-
-
 def robot_hash(params):
     """SHA-256 (hex) of the robot's canonical robot-file text."""
     return hashlib.sha256(params.to_toml().encode("utf-8")).hexdigest()
-
-
-def _regular_output(path):
-    """A data output that gets a sidecar: not ``-`` and not an existing device or pipe
-    (/dev/null, a FIFO: no ``/dev/null.meta.json``)."""
-    if str(path) == "-":
-        return False
-    p = Path(path)
-    return not p.exists() or p.is_file()
 
 
 def write_meta(path, params, kind, branches=None, command=None):
@@ -57,10 +44,8 @@ def write_meta(path, params, kind, branches=None, command=None):
     kind : "actuators" or "joints"; branches : working mode (default the robot's);
     command : the command line (default ``sys.argv``).
     """
-    if not _regular_output(path):
+    if not regular_output(path):
         return None
-    from . import __version__
-    from .io import atomic_write
     s = params.branches if branches is None else branches
     meta = {"file": Path(path).name, "kind": kind, "pp3rss": __version__,
             "robot": {"source": params.source, "sha256": robot_hash(params)},
@@ -72,13 +57,6 @@ def write_meta(path, params, kind, branches=None, command=None):
         json.dump(meta, fh, indent=1)
         fh.write("\n")
     return meta
-
-
-def remove_meta(path):
-    """Remove a stale sidecar of ``path`` (after ``path`` was written without provenance)."""
-    if _regular_output(path):
-        with contextlib.suppress(OSError):
-            meta_path(path).unlink()
 
 
 def read_meta(path):

@@ -4,13 +4,12 @@ from __future__ import annotations
 import numpy as np
 
 from . import dynamics, kinematics
+from .admissibility import evaluate as admissibility_of
+from .backend import backend_module
 from .kinematics import SINGULARITY_TOL
 from .errors import (ConvergenceError, InputError, SingularityError, describe_samples,
                      relocated)
 from .params import RobotParams, load_toml, paper_params
-
-
-_fast = None   # pp3rss.fast once imported, False if numba is unavailable
 
 
 def _check_shapes(**arrays):
@@ -93,30 +92,6 @@ def answer(p, what, out, config_pose, config_q=None, time=None, trail=1, **input
 _quiet = np.errstate(over="ignore", invalid="ignore", divide="ignore")
 
 
-def _fast_module():
-    """The compiled backend :mod:`pp3rss.fast`, imported on first use; None without numba."""
-    global _fast
-    if _fast is None:
-        try:
-            from . import fast
-            _fast = fast if fast.available() else False
-        except ImportError:
-            _fast = False
-    return _fast or None
-
-
-def backend_module(backend):
-    """The compiled module for ``backend`` ("auto", "numba" or "numpy"), or None for the numpy
-    reference ("numpy", or "auto" without numba); "numba" without numba is an error."""
-    if backend not in ("auto", "numba", "numpy"):
-        raise ValueError(f"unknown backend {backend!r} (auto, numba or numpy)")
-    fast = None if backend == "numpy" else _fast_module()
-    if fast is None and backend == "numba":
-        from .errors import MissingExtraError
-        raise MissingExtraError("backend 'numba' needs numba: pip install pp3rss[fast]")
-    return fast
-
-
 class Robot:
     """A PP-(3RSS-PS) robot.
 
@@ -171,8 +146,7 @@ class Robot:
         """Margins of every limit, reach and singularity at poses (..., 6), with this robot's
         singularity tolerance: :func:`pp3rss.admissibility.evaluate` (``.admissible`` (...),
         ``.margin`` (..., K), ``.names``, ``.binding``)."""
-        from .admissibility import evaluate
-        return evaluate(self.params, pose, q=q, tol=self.singularity_tol)
+        return admissibility_of(self.params, pose, q=q, tol=self.singularity_tol)
 
     # --- kinematics ---------------------------------------------------------------------------
     #

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics, kinematics
+from .backend import backend_module
 from .errors import ConvergenceError, InputError, Pp3rssError, SingularityError
 from .trajectory import Motion
 
@@ -220,7 +221,6 @@ class _CompiledModel(_Model):
 def _model(robot, pose0, tol, backend, added=None):
     """The compiled model if ``backend`` allows it and numba imports, else the numpy one;
     ``added`` (6,): inertia added to M's diagonal (None: none)."""
-    from .robot import backend_module
     fast = backend_module(getattr(robot, "backend", "auto") if backend is None else backend)
     if fast is None:
         m = _Model(robot, pose0, tol)

@@ -133,9 +133,9 @@ def random_limits(params, seed, given=1.0) -> RobotParams:
     """
     import dataclasses
 
-    from .admissibility import _angle, evaluate, segment_distance
+    from .admissibility import angle_between, evaluate, segment_distance
     from .kinematics import leg_frames
-    from .params import Record, _default_value, _freeze_value, keys_of
+    from .params import Record, default_value, freeze_value, keys_of
     rng = np.random.default_rng(seed)
     p = params
     home = p.home
@@ -178,9 +178,9 @@ def random_limits(params, seed, given=1.0) -> RobotParams:
                            "power": pick(rng.uniform(20.0, 500.0))}
         sA = nA.mean(axis=0) + rng.normal(0.0, 0.15, 3)
         sB = nB.mean(axis=0) + rng.normal(0.0, 0.15, 3)
-        angA = max(float(_angle(nA[i], sA)) for i in range(3))
-        angB = max(float(_angle(nB[i], sB)) for i in range(3))
-        tilt = float(_angle(R[:, 2], e3))
+        angA = max(float(angle_between(nA[i], sA)) for i in range(3))
+        angB = max(float(angle_between(nB[i], sB)) for i in range(3))
+        tilt = float(angle_between(R[:, 2], e3))
         tables["joints"] = {
             "cone_A": pick(min(angA + rng.uniform(0.1, 0.6), np.pi)), "socket_axis_A": list(sA),
             "cone_B": pick(min(angB + rng.uniform(0.1, 0.6), np.pi)), "socket_axis_B": list(sB),
@@ -191,8 +191,8 @@ def random_limits(params, seed, given=1.0) -> RobotParams:
         limits = {}
         for name, values in tables.items():
             table = f"limits.{name}"
-            vals = {k.name: _default_value(k) for k in keys_of(table)}
-            vals.update({k: _freeze_value(v) for k, v in values.items() if v is not None})
+            vals = {k.name: default_value(k) for k in keys_of(table)}
+            vals.update({k: freeze_value(v) for k, v in values.items() if v is not None})
             limits[name] = Record(table, vals)
         q = dataclasses.replace(p, limits=limits, source=f"{p.source} + random limits ({seed})")
         try:

@@ -12,6 +12,7 @@ import numpy as np
 
 from .engines import error_scales
 from .errors import MissingExtraError, Pp3rssError
+from .names import FORCES
 
 ENGINES = ("pinocchio", "exudyn")
 
@@ -108,7 +109,7 @@ def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
     return Comparison(name, Q, *metrics(Q_ours, Q), info=info)
 
 
-ACTUATORS = ("F_x", "F_y", "F_z", "tau1", "tau2", "tau3")
+ACTUATORS = FORCES          # the generalized force of each actuator, by its name
 UNITS = ("N", "N", "N", "N m", "N m", "N m")
 
 

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, Pp3rssError, SingularityError
+from ..names import DOF_NAMES as DOFS
 from ..params import ACTUATORS
 from ..trajectory import Motion
 
@@ -42,7 +43,6 @@ from ..trajectory import Motion
 CONTROLLERS = ("ctc", "pd")
 #: default closed-loop bandwidth [Hz]: K_p = (2 pi f)^2, K_d = 2 (2 pi f) (critically damped)
 DEFAULT_BANDWIDTH = 10.0
-DOFS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 def default_gains():

@@ -60,9 +60,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import Pp3rssError
-from ..params import ACTUATORS
-
-DOF = ("x", "y", "z", "roll", "pitch", "yaw")
+from ..names import ACTUATORS
+from ..names import DOF_NAMES as DOF
 #: grid of the box check: heights, roll and pitch nodes, rim directions
 GRID = (5, 9, 32)
 #: the coarser grid of the rate and effort sensitivities

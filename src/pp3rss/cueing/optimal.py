@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import MissingExtraError, Pp3rssError
 from ..trajectory import Motion
+from ..trapezoid import trapezoid_weights
 from . import washout
 from .perception import felt
 
@@ -154,9 +155,7 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
     pc = cfg["perception"]
     thr = np.concatenate([pc["f_threshold"], pc["omega_threshold"]])
     axis_w = np.concatenate([np.ones(3), np.full(3, np.sqrt(oc["weight_omega"]))]) / thr
-    q = np.zeros(N)
-    q[:-1] += 0.5 * np.diff(t)
-    q[1:] += 0.5 * np.diff(t)
+    q = trapezoid_weights(t)
     q /= q.sum()
     sq = np.sqrt(q)
     W = sq[:, None] * axis_w[None, :]           # (N, 6) residual weights

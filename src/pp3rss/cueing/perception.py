@@ -40,6 +40,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..rotation import omega_from_euler_rates, rotation_matrix
+from ..trapezoid import trapezoid_weights
 from . import lti
 
 AXES = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
@@ -76,14 +77,6 @@ def perceive(t, signals, cfg_perception):
     return out
 
 
-def _weights(t):
-    w = np.zeros(t.size)
-    h = np.diff(t)
-    w[:-1] += 0.5 * h
-    w[1:] += 0.5 * h
-    return w
-
-
 def delay(t, platform, vehicle, max_delay):
     """Lag [s] of ``platform`` behind ``vehicle`` at the cross-correlation peak, or None."""
     h = float(np.median(np.diff(t)))
@@ -112,7 +105,7 @@ def delay(t, platform, vehicle, max_delay):
 def compare(t, platform, vehicle, thresholds, max_delay):
     """Per-axis metrics (list of dicts) of platform against vehicle signals (N, 6) that are
     deviations from rest (so that their sign is the direction of the cue)."""
-    w = _weights(t)
+    w = trapezoid_weights(t)
     W = w.sum()
     out = {}
     for j, name in enumerate(AXES):

@@ -72,6 +72,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import Pp3rssError
+from ..names import DOF_NAMES
 from ..rotation import omega_from_euler_rates, rotation_matrix
 from ..trajectory import Motion
 from . import lti
@@ -87,7 +88,7 @@ def robot_gravity(robot):
 
 
 #: the channels of the classical washout, each named by the platform DOF it drives (step 1)
-CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
+CHANNELS = DOF_NAMES
 
 
 def channel_gains(gain, n):

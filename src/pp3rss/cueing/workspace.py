@@ -28,9 +28,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..names import DOF_NAMES as DOF
 from ..rotation import rotation_matrix
-
-DOF = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 @dataclass(frozen=True)

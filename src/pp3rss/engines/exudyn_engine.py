@@ -123,7 +123,6 @@ NEWTON_ATOL = 1e-14
 #: Inertia radius [m] given to the rotations of the carriages and the piston, which are locked.
 LOCKED_RADIUS = 0.1
 
-ACTUATORS = ("F_x", "F_y", "F_z", "tau_1", "tau_2", "tau_3")
 _MISSING = "Exudyn is not installed: pip install 'pp3rss[validate]'"
 
 

@@ -49,7 +49,7 @@ import numpy as np
 
 from .admissibility_layout import (ALL, COL, ENTRIES, NCOL, OFF, SIZE,  # noqa: F401 (re-exported)
                                    columns, constants)
-from .geometry import _min, distance
+from .geometry import distance, nan_min
 from .jit import jit
 from .legs import rotation
 from .trig import acos, atan2, sincos
@@ -211,7 +211,7 @@ def platform(c, tol, m, buf, geo, out):
                + w1z * (w2x * w3y - w2y * w3x))
         type2 = det / c[OFF.b3]
         out[_O.type2, j] = type2
-        ap = _min(abs(type2), abs(buf[_R.ct, j]))
+        ap = nan_min(abs(type2), abs(buf[_R.ct, j]))
         put(out, COL.sing_p, j, ap - tol, ap, tol)
         # strokes: min(q - min, max - q), the limit the nearer end
         for i, lo, hi in ((0, lo0, hi0), (1, lo1, hi1), (2, lo2, hi2)):

@@ -9,8 +9,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..admissibility import (LEG_ITEMS, PAIR_ITEMS, PISTON_ITEMS, STROKE_ITEMS,
-                             constraint_names)
+from ..names import LEG_ITEMS, PAIR_ITEMS, PISTON_ITEMS, STROKE_ITEMS, constraint_names
 
 
 #: the constants vector of the kernel, in order: (name, size, meaning [unit])
@@ -78,7 +77,7 @@ def constants(p) -> np.ndarray:
     put("bvy", bv[:, 1])
     put("bvz", bv[:, 2])
     put("s", p.branches)
-    for j, it in enumerate(("q_x", "q_y", "q_z")):
+    for j, it in enumerate(STROKE_ITEMS):
         stroke = lim[it].stroke
         if stroke is not None:
             c[OFF.lo + j], c[OFF.hi + j] = float(stroke[0]), float(stroke[1])

@@ -21,7 +21,7 @@ def _dot(ax, ay, az, bx, by, bz):
 
 
 @jit(inline="always")
-def _min(a, b):
+def nan_min(a, b):
     """np.minimum of two floats: NaN if either is NaN."""
     if a != a or b != b:
         return a + b
@@ -58,9 +58,9 @@ def distance(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
     b = _dot(d1x, d1y, d1z, d2x, d2y, d2z)
     c = _dot(d1x, d1y, d1z, rx, ry, rz)
     f = _dot(d2x, d2y, d2z, rx, ry, rz)
-    dist2 = _min(_min(_point_segment2(p1x, p1y, p1z, p2x, p2y, p2z, d2x, d2y, d2z, e),
+    dist2 = nan_min(nan_min(_point_segment2(p1x, p1y, p1z, p2x, p2y, p2z, d2x, d2y, d2z, e),
                       _point_segment2(q1x, q1y, q1z, p2x, p2y, p2z, d2x, d2y, d2z, e)),
-                 _min(_point_segment2(p2x, p2y, p2z, p1x, p1y, p1z, d1x, d1y, d1z, a),
+                 nan_min(_point_segment2(p2x, p2y, p2z, p1x, p1y, p1z, d1x, d1y, d1z, a),
                       _point_segment2(q2x, q2y, q2z, p1x, p1y, p1z, d1x, d1y, d1z, a)))
     denom = a * e - b * b
     if denom > 1e-14 * a * e:              # not parallel: one stationary point
@@ -70,7 +70,7 @@ def distance(p1x, p1y, p1z, q1x, q1y, q1z, p2x, p2y, p2z, q2x, q2y, q2z):
             wx = rx + s * d1x - t * d2x
             wy = ry + s * d1y - t * d2y
             wz = rz + s * d1z - t * d2z
-            dist2 = _min(_dot(wx, wy, wz, wx, wy, wz), dist2)
+            dist2 = nan_min(_dot(wx, wy, wz, wx, wy, wz), dist2)
     return sqrt(dist2)
 
 

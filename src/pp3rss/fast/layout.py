@@ -18,10 +18,6 @@ from typing import Callable
 
 import numpy as np
 
-from ..params import SCHEMA
-
-_ATTRS = frozenset(k.attr for k in SCHEMA if k.attr is not None)
-
 
 @dataclass(frozen=True)
 class Entry:
@@ -32,13 +28,13 @@ class Entry:
     unit: str
     value: Callable
     doc: str
+    attr: bool = False      # the RobotParams attribute ``name`` itself (tests/test_fast.py
+    #                         checks that each is one of params.SCHEMA)
 
 
 def _attr(name, unit, doc):
     """An entry that is the schema attribute ``name`` of RobotParams itself."""
-    if name not in _ATTRS:          # pragma: no cover - a typo in the table below
-        raise AssertionError(f"{name} is not a RobotParams attribute of params.SCHEMA")
-    return Entry(name, 1, unit, lambda p: getattr(p, name), doc)
+    return Entry(name, 1, unit, lambda p: getattr(p, name), doc, attr=True)
 
 
 def _pv(p):

@@ -50,8 +50,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..admissibility import evaluate
+from ..backend import backend_module
 from ..kinematics import state_from_task
-from ..params import ACTUATORS
+from ..names import ACTUATORS
+from ..pieces import ahead
+from ..trapezoid import Trapezoid
 
 #: constraints defined only where every leg closes (a pose with an unreachable leg has no
 #: configuration: there only reach, stroke and cone_M, which need none, are reported)
@@ -154,7 +157,7 @@ class CheckResult:
 
 @dataclass
 class _MotionLimits:
-    """Everything a motion's limits are checked on (see :func:`_evaluate_motion`)."""
+    """Everything a motion's limits are checked on (see :func:`evaluate_motion`)."""
 
     t: np.ndarray
     ev: object                  # Admissibility of the poses
@@ -198,11 +201,14 @@ def _actuator_limits(p):
     return keys, table
 
 
-def _evaluate_motion(robot, motion) -> _MotionLimits:
+def evaluate_motion(robot, motion) -> _MotionLimits:
     """The admissibility of every sample, the actuator motion and forces where defined, the
     per-sample series of every actuator limit the robot gives (speed, accel, force/torque,
     power) and the motors' speeds, torques and peak curves.  The RMS limits need the whole
-    motion: :class:`CheckAccumulator` integrates them over the pieces."""
+    motion: :class:`CheckAccumulator` integrates them over the pieces.  ``motion`` is a
+    :class:`~pp3rss.trajectory.Motion` (a piece); the record returned is what
+    :meth:`CheckAccumulator.update` takes (:func:`check` calls both; a caller may call this on
+    two samples to load the kernels first, as :func:`pp3rss.pipeline.check_file` does)."""
     p = robot.params
     t = np.asarray(motion.t, dtype=float)
     pose = np.asarray(motion.pose, dtype=float)
@@ -229,7 +235,6 @@ def _actuator_motion(robot, pose, pose_dot, pose_ddot, q):
     closes, no singularity within tolerance): the compiled kernel (one pass, as
     :func:`pp3rss.fast.evaluate`) where numba imports and q is the robot's working mode, else
     (or for a flagged sample, e.g. an overflow) the numpy reference, which names the error."""
-    from ..robot import backend_module
     fast = backend_module(robot.backend)
     if fast is not None and pose.ndim == 2:
         r = fast.evaluate(robot.params, pose, pose_dot, pose_ddot, tol=robot.singularity_tol,
@@ -269,7 +274,7 @@ def margins(robot, motion):
     stroke, ...), the actuator limits as 1 - |value| / limit; > 0 inside, 0 at the limit,
     NaN where the quantity is undefined (no configuration).  RMS limits are one number per
     motion and are not in it (see :func:`check`)."""
-    m = _evaluate_motion(robot, motion)
+    m = evaluate_motion(robot, motion)
     out = {}
     norm = m.ev.normalised
     for k, (limit, item) in enumerate(m.ev.names):
@@ -282,35 +287,6 @@ def margins(robot, motion):
     for key, (margin, _, _) in m.curves.items():
         out[key] = margin
     return out
-
-
-class _Integral:
-    """int y dt (k,) by the trapezoidal rule over the intervals whose two ends are valid, fed
-    in consecutive pieces (the interval between two pieces included), with the total length
-    of those intervals (``span``)."""
-
-    def __init__(self, k):
-        self.sum, self.span, self.last = np.zeros(k), 0.0, None
-
-    def update(self, t, y, valid):
-        every = bool(valid.all())
-        y0 = y if every else np.where(valid[:, None], y, 0.0)   # no NaN * 0 of undefined rows
-        if self.last is not None:             # the interval from the previous piece's last
-            tl, yl, vl = self.last
-            if vl and valid[0]:
-                self.sum += 0.5 * (t[0] - tl) * (yl + y0[0])
-                self.span += float(t[0] - tl)
-        if t.size > 1:
-            dt = np.diff(t) if every else np.diff(t) * (valid[1:] & valid[:-1])
-            # sum_j dt_j (y_j + y_j+1) / 2 as two sums of products (einsum: no (n, k)
-            # temporaries and no BLAS threads)
-            self.sum += 0.5 * (np.einsum("j,jk->k", dt, y0[1:]) +
-                               np.einsum("j,jk->k", dt, y0[:-1]))
-            self.span += float(dt.sum())
-        self.last = (float(t[-1]), y0[-1].copy(), bool(valid[-1]))
-
-    def mean(self):
-        return self.sum / self.span if self.span > 0 else np.full(self.sum.shape, np.nan)
 
 
 class _Extreme:
@@ -344,20 +320,20 @@ class CheckAccumulator:
         self.robot, self.p = robot, robot.params
         self.n, self.t0, self.t1, self.defined, self.name = 0, None, None, 0, ""
         self.names, self.adm, self.series, self.curves = None, {}, {}, {}
-        self.rms = _Integral(6)
+        self.rms = Trapezoid(6)
         self.first_sample = None              # (|Q| (6,), ok) of sample 0 (a 1-sample motion)
         from ..drives import driven
         self.driven = driven(self.p)
-        self.motor_w, self.motor_tau = _Integral(len(self.driven)), _Integral(len(self.driven))
+        self.motor_w, self.motor_tau = Trapezoid(len(self.driven)), Trapezoid(len(self.driven))
         self.any_ok = False
         self._need = self._ratio = None
 
     def update(self, motion, evaluated=None):
         """Add the next piece (its samples follow the previous piece's); ``evaluated``: a
-        callable giving its :func:`_evaluate_motion` (computed ahead, see :func:`check`)."""
+        callable giving its :func:`evaluate_motion` (computed ahead, see :func:`check`)."""
         from ..errors import Pp3rssError, relocated
         try:
-            m = evaluated() if evaluated is not None else _evaluate_motion(self.robot, motion)
+            m = evaluated() if evaluated is not None else evaluate_motion(self.robot, motion)
         except Pp3rssError as exc:
             raise relocated(exc, self.n) from None
         t, ev, off = m.t, m.ev, self.n
@@ -382,10 +358,10 @@ class CheckAccumulator:
                 j = int(np.nanargmin(margin))
                 e.candidate(margin[j], float(t[j]), float(value[j]), float(lim[j]))
                 e.use(float(1.0 - margin[j]))
-        self.rms.update(t, m.Q ** 2, m.ok)
+        self.rms.add(t, m.Q ** 2, m.ok)
         if self.driven:
-            self.motor_w.update(t, np.abs(m.w), m.ok)
-            self.motor_tau.update(t, m.tau ** 2, m.ok)
+            self.motor_w.add(t, np.abs(m.w), m.ok)
+            self.motor_tau.add(t, m.tau ** 2, m.ok)
             if self.n == t.size:
                 self.first_motor = (np.abs(m.w[0]), np.abs(m.tau[0]))
 
@@ -467,7 +443,7 @@ class CheckAccumulator:
 
     def _series_numpy(self, m):
         """The numpy reference of :func:`pp3rss.fast.reduce.series_extremes` on the series
-        of :func:`_evaluate_motion`: (first, worst, peak) (6, 4)."""
+        of :func:`evaluate_motion`: (first, worst, peak) (6, 4)."""
         first, worst = np.full((6, 4), -1), np.full((6, 4), -1)
         peak = np.zeros((6, 4))
         for key, (values, lim) in m.series.items():
@@ -483,7 +459,6 @@ class CheckAccumulator:
         return first, worst, peak
 
     def _fast(self):
-        from ..robot import backend_module
         return backend_module(self.robot.backend)
 
     def _rms_limits(self):
@@ -491,7 +466,7 @@ class CheckAccumulator:
         motion fed so far (force_rms / torque_rms, motor_continuous; module doc)."""
         from ..drives import available_torque, peak_margin
         p, out = self.p, {}
-        rms = np.sqrt(self.rms.mean()) if self.n > 1 else self.first_sample[0]
+        rms = self.rms.rms() if self.n > 1 else self.first_sample[0]
         for j, act in enumerate(ACTUATORS):
             rec = p.limits.actuator(j)
             if rec is None:
@@ -501,7 +476,7 @@ class CheckAccumulator:
             if lim is not None and np.isfinite(rms[j]):
                 out[(effort + "_rms", act)] = (float(rms[j]), float(lim), rms[j] > lim)
         if self.n > 1:
-            mean_w, rms_tau = self.motor_w.mean(), np.sqrt(self.motor_tau.mean())
+            mean_w, rms_tau = self.motor_w.mean(), self.motor_tau.rms()
         elif self.driven:
             mean_w, rms_tau = self.first_motor
         for k, j in enumerate(self.driven):
@@ -566,7 +541,7 @@ def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
     limits; see the module doc.  A robot without limits is checked for reach and singularity
     only.  A Motion is checked in pieces of ``rows`` samples (:class:`CheckAccumulator`: the
     result does not depend on them but for round-off in the RMS), ``workers`` pieces at a
-    time (default :func:`pp3rss.pipeline.workers`, the CPUs this process may use), added in
+    time (default :func:`pp3rss.pieces.workers`, the CPUs this process may use), added in
     order."""
     from ..trajectory import Motion
     acc = CheckAccumulator(robot)
@@ -580,7 +555,6 @@ def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
             pieces = iter([motion])
     else:
         pieces = motion
-    from ..pipeline import ahead
-    for m, evaluated in ahead(pieces, lambda m: _evaluate_motion(robot, m), workers):
+    for m, evaluated in ahead(pieces, lambda m: evaluate_motion(robot, m), workers):
         acc.update(m, evaluated)
     return acc.result()

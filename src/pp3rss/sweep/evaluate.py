@@ -46,61 +46,10 @@ import math
 from dataclasses import dataclass
 
 from ..errors import Pp3rssError
-from ..motions import DOF_NAMES
-
-FORCES = ("F_x", "F_y", "F_z", "tau1", "tau2", "tau3")
-JOINTS = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")
-
-
-def metric_columns(sw):
-    """{column: kind} of the metrics of a sweep (module doc), kind "float", "bool" or "str";
-    the order of the results file."""
-    cols = {}
-    if sw.motions:
-        for f in FORCES:
-            cols[f"peak_{f}"] = "float"
-        for f in FORCES:
-            cols[f"rms_{f}"] = "float"
-        for c in ("peak_F", "peak_tau", "rms_F", "rms_tau"):
-            cols[c] = "float"
-        for j in JOINTS:
-            cols[f"peak_speed_{j}"] = "float"
-        for j in JOINTS:
-            cols[f"peak_power_{j}"] = "float"
-        for c in ("min_reach", "min_type1", "min_type2", "min_euler", "max_cond"):
-            cols[c] = "float"
-        if sw.limits:
-            cols["feasible"] = "bool"
-            cols["violated"] = "str"
-    if sw.envelope:
-        for d in DOF_NAMES:
-            cols[f"excursion_min_{d}"] = "float"
-            cols[f"excursion_max_{d}"] = "float"
-        for d in DOF_NAMES:
-            cols[f"velocity_max_{d}"] = "float"
-        for d in DOF_NAMES:
-            cols[f"accel_min_{d}"] = "float"
-            cols[f"accel_max_{d}"] = "float"
-    if sw.workspace:
-        cols["workspace_volume"] = "float"
-    return cols
-
-
-def metric_unit(name):
-    """SI unit of a metric column or a parameter spelling ("" if dimensionless or unknown)."""
-    from .spec import spellings
-    sp = spellings()
-    if name in sp:
-        return sp[name].unit
-    rot = name.endswith(("tau1", "tau2", "tau3", "theta1", "theta2", "theta3", "_tau",
-                         "roll", "pitch", "yaw"))
-    for prefix, (lin, ang) in (("peak_speed_", ("m/s", "rad/s")), ("peak_power_", ("W", "W")),
-                               ("peak_", ("N", "N m")), ("rms_", ("N", "N m")),
-                               ("excursion_", ("m", "rad")), ("velocity_", ("m/s", "rad/s")),
-                               ("accel_", ("m/s^2", "rad/s^2"))):
-        if name.startswith(prefix):
-            return ang if rot else lin
-    return {"min_reach": "m", "workspace_volume": "m rad^2"}.get(name, "")
+from ..names import ACTUATORS as JOINTS
+from ..names import DOF_NAMES, FORCES
+from ..params import toml_value
+from .spec import metric_columns, metric_unit, set_values  # noqa: F401 (sweep.evaluate's API)
 
 
 @dataclass
@@ -147,7 +96,6 @@ def _finite_or_inf(v, binding, sign):
 
 def design_mapping(ctx, values):
     """The robot-file mapping of a design: the base mapping with ``values`` set."""
-    from .spec import set_values
     return set_values(copy.deepcopy(ctx.base_mapping), ctx.params, values)
 
 
@@ -310,7 +258,6 @@ def _workspace(ctx, robot, row):
 def mapping_toml(mapping):
     """TOML text of a robot-file mapping (nested dicts of numbers and lists), in the layout of
     :meth:`~pp3rss.params.RobotParams.to_toml`."""
-    from ..params import _toml_value
     lines = []
 
     def walk(node, prefix):
@@ -318,7 +265,7 @@ def mapping_toml(mapping):
         if leaves and prefix:
             lines.append(f"[{prefix}]")
             for k, v in leaves.items():
-                lines.append(f"{k} = {_toml_value(v)}")
+                lines.append(f"{k} = {toml_value(v)}")
         for k, v in node.items():
             if isinstance(v, dict):
                 walk(v, f"{prefix}.{k}" if prefix else k)

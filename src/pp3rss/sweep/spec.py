@@ -51,7 +51,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import Pp3rssError
-from ..params import ABSENT, REQUIRED, SCHEMA, _check_value
+from ..names import ACTUATORS as JOINTS
+from ..names import DOF_NAMES, FORCES
+from ..params import ABSENT, REQUIRED, SCHEMA, check_value
 
 #: Components of a vector key, by its kind: the suffixes a sweep file may append, and the index
 #: (a tuple of indices for matrices: both entries of a symmetric pair) each one sets.
@@ -330,7 +332,6 @@ class Sweep:
 
     def metrics(self):
         """The metric columns of this sweep's results, in order (:mod:`.evaluate`)."""
-        from .evaluate import metric_columns
         return metric_columns(self)
 
     def fingerprint(self):
@@ -499,7 +500,7 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
         if par.key.kind in SCALAR_KINDS:
             for label, v in (("low", lo), ("high", hi)):
                 try:
-                    _check_value(v, par.key.kind, f"{w} '{name}' {label}")
+                    check_value(v, par.key.kind, f"{w} '{name}' {label}")
                 except Pp3rssError as exc:
                     raise SweepFileError(str(exc)) from None
         params.append(par)
@@ -586,6 +587,58 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
     _check_metrics(sw, "pareto", pareto, where)
     sw.pareto = pareto or default_pareto(sw)
     return sw
+
+
+# --- the results' columns -----------------------------------------------------------------------
+
+def metric_columns(sw):
+    """{column: kind} of the metrics of a sweep (module doc), kind "float", "bool" or "str";
+    the order of the results file."""
+    cols = {}
+    if sw.motions:
+        for f in FORCES:
+            cols[f"peak_{f}"] = "float"
+        for f in FORCES:
+            cols[f"rms_{f}"] = "float"
+        for c in ("peak_F", "peak_tau", "rms_F", "rms_tau"):
+            cols[c] = "float"
+        for j in JOINTS:
+            cols[f"peak_speed_{j}"] = "float"
+        for j in JOINTS:
+            cols[f"peak_power_{j}"] = "float"
+        for c in ("min_reach", "min_type1", "min_type2", "min_euler", "max_cond"):
+            cols[c] = "float"
+        if sw.limits:
+            cols["feasible"] = "bool"
+            cols["violated"] = "str"
+    if sw.envelope:
+        for d in DOF_NAMES:
+            cols[f"excursion_min_{d}"] = "float"
+            cols[f"excursion_max_{d}"] = "float"
+        for d in DOF_NAMES:
+            cols[f"velocity_max_{d}"] = "float"
+        for d in DOF_NAMES:
+            cols[f"accel_min_{d}"] = "float"
+            cols[f"accel_max_{d}"] = "float"
+    if sw.workspace:
+        cols["workspace_volume"] = "float"
+    return cols
+
+
+def metric_unit(name):
+    """SI unit of a metric column or a parameter spelling ("" if dimensionless or unknown)."""
+    sp = spellings()
+    if name in sp:
+        return sp[name].unit
+    rot = name.endswith(("tau1", "tau2", "tau3", "theta1", "theta2", "theta3", "_tau",
+                         "roll", "pitch", "yaw"))
+    for prefix, (lin, ang) in (("peak_speed_", ("m/s", "rad/s")), ("peak_power_", ("W", "W")),
+                               ("peak_", ("N", "N m")), ("rms_", ("N", "N m")),
+                               ("excursion_", ("m", "rad")), ("velocity_", ("m/s", "rad/s")),
+                               ("accel_", ("m/s^2", "rad/s^2"))):
+        if name.startswith(prefix):
+            return ang if rot else lin
+    return {"min_reach": "m", "workspace_volume": "m rad^2"}.get(name, "")
 
 
 def default_pareto(sw):

@@ -12,6 +12,7 @@ import json
 import numpy as np
 
 from ..errors import DataFileError, InputError
+from ..names import ACTUATORS
 from .scene import BODY_ITEMS, BODY_RGB, ITEMS, MARGIN_STOPS, VIOLATION_RGB, scene_layout
 
 #: Version of the page's data encoding (``DATA.format`` in viewer.js).
@@ -21,9 +22,6 @@ FORMAT = 1
 TIME_TOL = 1e-9
 #: Tolerance [m, rad] between the positions of a forces file and the motion's kinematics.
 POSITION_TOL = 1e-6
-
-_JOINTS = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")
-
 
 def scene_data(robot, motion, forces=None, margins=None, violations=None, title=None):
     """The viewer's scene: poses, rotary angles, forces, limit margins and violations.
@@ -124,7 +122,7 @@ def _forces(forces, t, q):
         if bad.size:
             k, j = (int(v) for v in bad[0])
             raise DataFileError(f"{where}: line {k + 2} (t = {t[k]:.9g} s): column "
-                                f"{_JOINTS[j]} = {fq[k, j]:.9g}, but the motion's inverse "
+                                f"{ACTUATORS[j]} = {fq[k, j]:.9g}, but the motion's inverse "
                                 f"kinematics gives {q[k, j]:.9g} (another motion, robot or "
                                 "working mode?)")
     return Q, str(src)

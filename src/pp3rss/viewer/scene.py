@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..kinematics import platform_vectors
+from ..names import ACTUATORS, LEG_ITEMS, PAIR_ITEMS, PISTON_ITEMS
 
 #: The points of :func:`scene_points`, in the order of ``window.pp3rss.points()``.
 POINT_NAMES = ("B", "M", "A1", "A2", "A3", "B1", "B2", "B3")
@@ -39,9 +40,7 @@ BODY_ITEMS = {
 }
 
 #: Every item name a margin array may carry (robot-model.md, "Limits").
-ITEMS = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3", "leg 1", "leg 2", "leg 3",
-         "platform", "legs 1-2", "legs 1-3", "legs 2-3", "leg 1-piston", "leg 2-piston",
-         "leg 3-piston")
+ITEMS = ACTUATORS + LEG_ITEMS + ("platform",) + PAIR_ITEMS + PISTON_ITEMS
 
 #: Margin colour scale, shared by the page and the video: (margin, RGB in [0, 1]) stops,
 #: linear between them; margin = 1 - use / limit (1: unused, 0: at the limit, < 0: violated).
