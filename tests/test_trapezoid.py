@@ -38,6 +38,13 @@ def test_pieces_match_numpy(seed):
     np.testing.assert_allclose(acc.mean(), ref / T, rtol=1e-12)
 
 
+def test_one_piece_is_numpy_bitwise():
+    """One piece is summed as np.trapezoid sums it: the same number, bitwise."""
+    _, t, x = _motion(5)
+    assert np.array_equal(Trapezoid(x.shape[1]).add(t, x).integral,
+                          np.trapezoid(x, t, axis=0))
+
+
 def test_invalid_samples_are_left_out():
     """Intervals with an invalid end do not count (NaN there does no harm): the same as
     np.trapezoid over each run of valid samples, summed."""

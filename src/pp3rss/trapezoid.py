@@ -36,8 +36,8 @@ class Trapezoid:
     intervals with an invalid end are left out (y there is never read, so NaN does no harm).
     ``integral`` (...) [y s] is the sum so far, ``span`` [s] the length of the intervals
     counted, :meth:`mean` integral / span (NaN before any interval), :meth:`rms` of an
-    integrand y**2 sqrt(mean).  Summed as two sums of products per piece (no (n, ...)
-    temporary beyond the masked y, no BLAS threads).
+    integrand y**2 sqrt(mean).  Each piece (with the last sample of the one before) is summed
+    as np.trapezoid sums, so that one piece gives np.trapezoid's number bitwise.
     """
 
     def __init__(self, shape=()):
@@ -51,22 +51,16 @@ class Trapezoid:
         y = np.asarray(y, dtype=float)
         if t.size == 0:
             return self
-        every = valid is None or bool(np.all(valid))
-        if every:
-            valid = np.ones(t.size, bool)
-            y0 = y
-        else:
-            valid = np.asarray(valid, bool)
-            y0 = np.where(valid.reshape((-1,) + (1,) * (y.ndim - 1)), y, 0.0)
+        valid = np.ones(t.size, bool) if valid is None else np.asarray(valid, bool)
+        col = (-1,) + (1,) * (y.ndim - 1)           # (n,) -> (n, 1, ...) against y
+        y0 = y if valid.all() else np.where(valid.reshape(col), y, 0.0)
         if self._last is not None:          # the interval from the previous piece's last
             tl, yl, vl = self._last
-            if vl and valid[0]:
-                self.integral += 0.5 * (t[0] - tl) * (yl + y0[0])
-                self.span += float(t[0] - tl)
+            t, y0, valid = (np.concatenate([[tl], t]), np.concatenate([yl[None], y0]),
+                            np.concatenate([[vl], valid]))
         if t.size > 1:
-            dt = np.diff(t) if every else np.diff(t) * (valid[1:] & valid[:-1])
-            self.integral += 0.5 * (np.einsum("j,j...->...", dt, y0[1:]) +
-                                    np.einsum("j,j...->...", dt, y0[:-1]))
+            dt = np.diff(t) * (valid[1:] & valid[:-1])
+            self.integral += (0.5 * (y0[1:] + y0[:-1]) * dt.reshape(col)).sum(axis=0)
             self.span += float(dt.sum())
         self._last = (float(t[-1]), np.array(y0[-1], copy=True), bool(valid[-1]))
         return self
