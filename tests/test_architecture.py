@@ -16,10 +16,8 @@ import ast
 import sys
 from pathlib import Path
 
-import pytest
-
-grimp = pytest.importorskip("grimp")
-pytest.importorskip("importlinter")
+import grimp        # import-linter's graph; both are in the test extra (missing: this fails)
+from importlinter.cli import lint_imports
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = Path(__import__("pp3rss").__file__).resolve().parent
@@ -92,7 +90,6 @@ def describe(graph, comp):
 
 def test_import_contracts():
     """The import-linter contracts of pyproject.toml hold (floors, acyclic siblings)."""
-    from importlinter.cli import lint_imports
     code = lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True,
                         no_logo=True)
     assert code == 0, "import-linter: a contract of pyproject.toml is broken (output above)"
