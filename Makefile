@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench setup kernels clean
+.PHONY: demo test bench setup clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,19 +14,13 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-# the batch kernels compiled ahead of time (pp3rss.fast.aot: no numba import at a command's
-# start-up); ~50 s when the sources changed, nothing otherwise; without a C compiler the JIT
-# kernels are used and this says why
-kernels: $(STAMP)
-	-$(PY) -m pp3rss.fast
-
-demo: kernels
+demo: $(STAMP)
 	$(PY) -m pp3rss report --out report
 
-test: kernels
+test: $(STAMP)
 	$(PY) -m pytest -q
 
-bench: kernels
+bench: $(STAMP)
 	$(PY) benchmarks/bench.py
 
 clean:

@@ -551,9 +551,6 @@ def end_to_end(quick, cpu, allcpu):
     env = {k: v for k, v in os.environ.items() if k not in
            ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
             "PYTHONDONTWRITEBYTECODE")}
-    from pp3rss.fast import aot
-    print(f"end to end: the batch kernels {'are' if aot.built() else 'are NOT'} compiled ahead "
-          "of time (python -m pp3rss.fast; without them every command imports numba)")
     rows = {}
     with tempfile.TemporaryDirectory() as d:
         src, out, data, peer_out = (os.path.join(d, x) for x in

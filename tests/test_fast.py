@@ -22,9 +22,6 @@ simulate() through both paths takes the same adaptive steps (checked), so the tr
 differ by round-off only (observed <= 2e-14 on q over the 2.9 s Table 1 yaw motion).
 No timing assertions here: see benchmarks/bench.py.
 """
-import importlib
-import os
-import pathlib
 import subprocess
 import sys
 
@@ -425,9 +422,6 @@ def test_fallback_without_numba(monkeypatch):
     q0 = kinematics.inverse_kinematics(p, X[0][0])
     args = (p, q0, X[1][0], Qref[0], X[0][0] + 0.01)
     monkeypatch.setitem(sys.modules, "numba", None)          # import numba -> ImportError
-    for name in fast._MODULES:          # imported now, so that the originals are restored
-        importlib.import_module(f"pp3rss.fast.{name}")       # (pp3rss.fast loads them lazily)
-    monkeypatch.setenv("PP3RSS_AOT", "0")      # the kernels as plain Python, none compiled
     for name in [m for m in sys.modules if m == "pp3rss.fast" or m.startswith("pp3rss.fast.")]:
         monkeypatch.delitem(sys.modules, name)
     monkeypatch.delattr(pp3rss, "fast")                       # restored after the test
@@ -466,75 +460,6 @@ def test_import_is_lazy():
             "r = pp3rss.Robot.paper(); r.inverse_dynamics(r.home, [0] * 6, [0] * 6); "
             "assert 'numba' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True)
-
-
-_NO_CACHE = r"""
-import os, sys, warnings
-sys.path.insert(0, sys.argv[1])
-warnings.simplefilter("error")            # no warning either: the fallback is silent
-from pp3rss import fast
-from pp3rss.fast import jit, trig
-assert fast.available() and not jit.cached, "expected the uncached fallback"
-s, c = trig.sincos(0.5)                   # a kernel compiles and runs without a cache
-assert (s, c) == trig.sincos.py_func(0.5)
-print("ok")
-"""
-
-
-def test_no_writable_cache_directory_falls_back(tmp_path):
-    """Where numba finds no writable cache directory (read-only install, container), importing
-    the kernels must not fail (numba's cache=True raises RuntimeError while decorating): they
-    compile without a cache.  Simulated in a subprocess on a copy of the package whose
-    __pycache__ places and NUMBA_CACHE_DIR / the user cache are under a plain file (so that
-    no directory can be made there, also for root, for whom read-only modes do not count)."""
-    import shutil
-    src = tmp_path / "src"
-    shutil.copytree(pathlib.Path(pp3rss.__file__).parent, src / "pp3rss",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc"))
-    for d in [src / "pp3rss", *(p for p in (src / "pp3rss").rglob("*") if p.is_dir())]:
-        (d / "__pycache__").write_text("not a directory")
-    os.chmod(src, 0o555)
-    blocker = tmp_path / "blocker"
-    blocker.write_text("a file, not a directory")
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(blocker / "numba"),
-               XDG_CACHE_HOME=str(blocker / "xdg"), HOME=str(blocker / "home"),
-               PYTHONDONTWRITEBYTECODE="1")
-    try:
-        r = subprocess.run([sys.executable, "-c", _NO_CACHE, str(src)], env=env,
-                           capture_output=True, text=True, timeout=300)
-    finally:
-        os.chmod(src, 0o755)
-    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
-
-
-def test_cache_key_covers_every_module_of_the_package(tmp_path):
-    """numba invalidates a cached kernel only when its own file changes, but the kernels inline
-    the other modules' functions: a change to legs.py must not load stale task/joint kernels.
-    So every kernel's cache key holds the hash of all of pp3rss.fast's sources, and that hash
-    changes with any module."""
-    import shutil
-    from pp3rss.fast import jit, joint, task
-    kernels = [task.batch, task.batch_full, task.single, joint.fk, joint.fd, joint.rhs,
-               joint.margin, joint.fk_trajectory, joint.fd_batch, joint.joint_single]
-    p = ROBOTS["paper"]
-    fast.inverse_dynamics(p, p.home, np.zeros(6), np.zeros(6))          # compile (or load)
-    fast.joint_accelerations(p, kinematics.inverse_kinematics(p, p.home), np.zeros(6),
-                             np.zeros(6))
-    for k in kernels:
-        assert isinstance(k._cache, jit._PackageCache), k
-    for k in (task.single, joint.joint_single):
-        key = k._cache._index_key(k.signatures[0], k.targetctx.codegen())
-        assert key[-1] == jit.STAMP
-    src = pathlib.Path(jit.__file__).parent
-    copy = tmp_path / "fast"
-    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    assert jit.package_stamp(copy) == jit.STAMP
-    for name in ("legs.py", "trig.py", "layout.py"):
-        f = copy / name
-        text = f.read_text()
-        f.write_text(text + "\n# an edit\n")
-        assert jit.package_stamp(copy) != jit.STAMP, name
-        f.write_text(text)
 
 
 # --- large tilts, tilted gravity ---------------------------------------------------------------

@@ -5,10 +5,9 @@ The speed itself is measured by benchmarks/bench.py (``make bench``, rows "end t
 (the kernel's condition number and reach margins against the numpy SVD and explicit geometry,
 the chunked ik and fk against the whole-array reference, the compiled forward kinematics and
 Euler-angle rates against the numpy path, check's compiled actuator motion against the
-reference), that chunking changes nothing but round-off, that numba's cached kernels load
-without its full context refresh, and the CLI defects: ``--json -`` keeps stdout parseable,
-case-insensitive column suggestions, unknown output extensions refused, a stream that fails
-part-way.
+reference), that chunking changes nothing but round-off, and the CLI defects: ``--json -``
+keeps stdout parseable, case-insensitive column suggestions, unknown output extensions refused,
+a stream that fails part-way.
 """
 import json
 import subprocess
@@ -146,25 +145,6 @@ def test_batch_condition_numbers_are_the_single_states_bitwise(m):
     for kind in (4, 7, 8, 9):
         assert np.isinf(one[kind::12]).all(), kind
     assert np.isnan(one[5::12]).all()
-
-
-def test_cached_kernels_load_without_numbas_full_refresh(tmp_path):
-    """pp3rss.fast.jit loads a cached kernel without numba's target-context refresh (which
-    imports every lowering registry: numba.np.linalg, arraymath, ... ~0.3 s of start-up): in a
-    new process (the second: the first writes the cache) the kernel runs and those modules
-    are not imported.  A cache miss still compiles (the first process)."""
-    code = ("import sys, numpy as np\n"
-            "from pp3rss import Robot\nfrom pp3rss.fast import api\n"
-            "r = Robot.paper()\nX = np.tile(r.home, (2, 1)); Z = np.zeros((2, 6))\n"
-            "out = api.joint_motion(r.params, X, Z, Z)\n"
-            "print(float(out[3][0, 2]), 'numba.np.linalg' in sys.modules)\n")
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           check=True).stdout.split() for _ in range(2)]
-    ref = Robot.paper().inverse_dynamics(Robot.paper().home, np.zeros(6), np.zeros(6),
-                                         backend="numpy")
-    for value, _ in runs:
-        assert float(value) == pytest.approx(ref[2], rel=1e-14)
-    assert runs[1][1] == "False"
 
 
 # --- chunked ik and fk -------------------------------------------------------------------------

@@ -13,47 +13,21 @@ located error (:class:`~pp3rss.errors.UnreachableError`, :class:`~pp3rss.errors.
 """
 from __future__ import annotations
 
-import importlib
+from types import SimpleNamespace
 
 import numpy as np
 
 from ..kinematics import SINGULARITY_TOL, continuous_angles, fk_guess
-from . import admissibility_layout as _adm, aot
+from . import admissibility, admissibility_layout as _adm, joint, reduce, task
 from .layout import FK_TOL, constants
 
-
-class _Kernels:
-    """The compiled kernels by name (``kernels.batch_full``), each resolved on first use and
-    kept: the ahead-of-time module's for the batch kernels of :data:`pp3rss.fast.aot.EXPORTS`
-    where it is built (:func:`pp3rss.fast.aot.kernel`), else numba's JIT kernel (importing
-    its module, and numba, then)."""
-
-    #: the other kernels: name -> module of :mod:`pp3rss.fast`
-    JIT = {"single": "task", "batch": "task", "joint_single": "joint", "margin": "joint",
-           "fk": "joint", "fd_batch": "joint"}
-
-    def __getattr__(self, name):
-        if name in aot.EXPORTS:
-            f = aot.kernel(name)
-        elif name in self.JIT:
-            module = importlib.import_module(f"{__package__}.{self.JIT[name]}")
-            if importlib.import_module(f"{__package__}.jit").numba is None \
-                    and aot.load("batch_full") is not None:
-                # available() found numba without importing it (the compiled modules serve the
-                # batch kernels), but it does not import: say so rather than run this kernel
-                # as plain Python, hundreds of times slower
-                from ..errors import MissingExtraError
-                raise MissingExtraError(f"the kernel {name} needs numba, which does not import "
-                                        "(reinstall numba, or use backend='numpy')")
-            f = getattr(module, name)
-        else:
-            raise AttributeError(f"no kernel {name!r}")
-        setattr(self, name, f)          # the next lookups are plain attribute reads
-        return f
-
-
-#: the kernels the entry points call (resolved on first use, :class:`_Kernels`)
-kernels = _Kernels()
+#: the kernels the entry points call, by name (a test may replace one)
+kernels = SimpleNamespace(
+    single=task.single, batch=task.batch, batch_full=task.batch_full,
+    admissibility=admissibility.evaluate, column_extremes=reduce.column_extremes,
+    series_extremes=reduce.series_extremes, joint_single=joint.joint_single,
+    margin=joint.margin, fk=joint.fk, fk_trajectory=joint.fk_trajectory,
+    fd_batch=joint.fd_batch, task_rates_batch=joint.task_rates_batch)
 
 
 def _as_batch(pose, pose_dot, pose_ddot):

@@ -1,22 +1,31 @@
-"""How the kernels are compiled: numba's ``njit`` with IEEE semantics and an on-disk cache.
+"""How the kernels are compiled: numba's ``njit`` with IEEE semantics and numba's on-disk cache.
 
 ``fastmath=False`` (no reassociation, no FMA contraction), so that the kernels agree with the
 numpy reference to round-off; ``error_model="numpy"`` (a division by zero gives inf or NaN as in
-numpy, no ZeroDivisionError); ``nogil=True``.  Compiled code is cached on disk so that only the
-first call on a machine pays the compilation.  numba invalidates a cached kernel only when the
-kernel's own source file changes, but the kernels inline functions of the other modules of this
-package (legs, trig, layout): so the cache key also holds a hash of every module of
-:mod:`pp3rss.fast` (:data:`STAMP`), and a change anywhere recompiles every kernel instead of
-loading stale code.  Where no cache directory is writable (numba then raises RuntimeError when
-the cache is set up: read-only installs, containers), or numba's cache classes are not as
-expected, the kernels are compiled without a cache.
+numpy, no ZeroDivisionError); ``nogil=True``.
+
+Cache: ``cache=True``, so that only the first call on a machine compiles a kernel.  Where numba
+finds no writable cache directory (a read-only install without a writable user cache),
+``cache=True`` raises RuntimeError ("cannot cache function ...: no locator available") as the
+function is decorated; :func:`jit` then compiles it without a cache (:data:`cached` False).
+
+Stale code: numba checks a cached kernel against its own source file only, but the kernels
+inline functions of the other modules of this package (legs, trig, layout, ...).  So the first
+kernel decorated in a process compares the hash of every module of :mod:`pp3rss.fast`
+(:func:`package_stamp`) with the one kept beside numba's cache files (:data:`STAMP_FILE` in the
+dispatcher's ``stats.cache_path``); if they differ, it removes the cache files there (``*.nbi``,
+``*.nbc``: that directory holds only this package's) and writes the new hash, so that every
+kernel compiles again (:func:`discard_stale_cache`).
 
 Without numba (:func:`available` False) the decorator is the identity and the kernels run as
 plain Python: slow, but the same arithmetic (the tests use this).
 """
 from __future__ import annotations
 
-from .aot import package_stamp
+import hashlib
+import os
+import pathlib
+import threading
 
 try:
     import numba
@@ -32,48 +41,50 @@ NO_FK = 8           #: joint space: forward kinematics found no pose of the work
 
 _OPTIONS = {"fastmath": False, "error_model": "numpy", "nogil": True}
 
-#: the hash of this package's sources, part of every kernel's cache key
-STAMP = package_stamp()
+_HERE = pathlib.Path(__file__).resolve().parent
 
-#: True while every kernel compiled so far has an on-disk cache (False after a fallback)
+#: the file beside numba's cache files that holds :func:`package_stamp` of the cached kernels
+STAMP_FILE = "pp3rss-fast-sources.sha256"
+
+#: True while every kernel decorated so far has an on-disk cache (False after a fallback)
 cached = True
 
-_PackageCache = None
-if numba is not None:
+_checked: set = set()           # cache directories compared with the sources in this process
+_lock = threading.Lock()        # (kernel modules may be imported by two threads at once)
+
+
+def package_stamp(folder=_HERE) -> str:
+    """sha256 (hex) of the names and contents of every module (*.py) of ``folder`` (default:
+    this package), in name order."""
+    h = hashlib.sha256()
+    for f in sorted(pathlib.Path(folder).glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def discard_stale_cache(cache_dir, stamp) -> bool:
+    """Unless ``cache_dir``'s :data:`STAMP_FILE` holds ``stamp``, remove numba's cache files
+    (``*.nbi``, ``*.nbc``) in ``cache_dir`` and write ``stamp`` there.  True if they were
+    removed.  A file that cannot be removed or written is left (numba recompiles what it cannot
+    load, and the next process tries again)."""
+    d = pathlib.Path(cache_dir)
     try:
-        from numba.core.caching import FunctionCache
-
-        class _PackageCache(FunctionCache):
-            """numba's per-function cache, its index key extended by :data:`STAMP`."""
-
-            def _index_key(self, sig, codegen):
-                return super()._index_key(sig, codegen) + (STAMP,)
-
-            def load_overload(self, sig, target_context):
-                """Load a cached kernel without numba's full context refresh.
-
-                numba's ``Cache.load_overload`` first calls ``target_context.refresh()``,
-                which imports and installs every lowering registry of numba (arraymath,
-                linalg and with it scipy, random, typed containers, ...): about 0.3 s of
-                every command's start-up, although running code that is already compiled
-                needs none of it, only numba's runtime (NRT: the kernels allocate their
-                chunk buffers), which ``rtsys.initialize`` sets up.  On a cache miss numba
-                compiles, and its compiler refreshes the context itself.
-                """
-                try:
-                    from numba.core.runtime import rtsys
-                    guard, load = self._guard_against_spurious_io_errors, self._load_overload
-                except (ImportError, AttributeError):   # pragma: no cover - other numba
-                    return super().load_overload(sig, target_context)
-                try:
-                    rtsys.initialize(target_context)
-                    with guard():
-                        return load(sig, target_context)
-                except Exception:       # pragma: no cover - another numba's internals
-                    return super().load_overload(sig, target_context)
-                return None     # pragma: no cover - the guard swallowed an error (Windows)
-    except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numba
-        _PackageCache = None
+        if (d / STAMP_FILE).read_text().strip() == stamp:
+            return False
+    except OSError:
+        pass                    # no stamp yet: the cache, if any, is of unknown sources
+    for f in [*d.glob("*.nbi"), *d.glob("*.nbc")]:
+        try:
+            f.unlink()
+        except OSError:
+            pass
+    try:
+        tmp = d / f"{STAMP_FILE}.{os.getpid()}"
+        tmp.write_text(stamp + "\n")
+        os.replace(tmp, d / STAMP_FILE)         # atomic: another process reads all or nothing
+    except OSError:
+        pass
+    return True
 
 
 def available() -> bool:
@@ -82,22 +93,25 @@ def available() -> bool:
 
 
 def jit(**kw):
-    """Decorator: ``numba.njit(fastmath=False, error_model="numpy", nogil=True, **kw)`` with the
-    on-disk cache keyed by :data:`STAMP` (what ``cache=True`` does, with that key), falling
-    back to no cache where none can be set up; the identity without numba."""
+    """Decorator: ``numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True,
+    **kw)``, without the cache where numba can set none up; the identity without numba.  The
+    first kernel of a cache directory discards the cache there if it is of other sources (see
+    the module doc)."""
     if numba is None:
         return lambda f: f
 
     def decorate(f):
         global cached
-        dispatcher = numba.njit(cache=False, **_OPTIONS, **kw)(f)
         try:
-            if _PackageCache is None:
-                raise RuntimeError("numba's FunctionCache is not available")
-            # as Dispatcher.enable_caching, with the package-wide key; RuntimeError: "cannot
-            # cache function ...: no locator available" (no writable cache directory)
-            dispatcher._cache = _PackageCache(f)
-        except (RuntimeError, AttributeError, TypeError, OSError):
+            dispatcher = numba.njit(cache=True, **_OPTIONS, **kw)(f)
+        except RuntimeError:            # no locator available: no writable cache directory
             cached = False
+            return numba.njit(**_OPTIONS, **kw)(f)
+        path = getattr(getattr(dispatcher, "stats", None), "cache_path", None)
+        if path is not None:            # (None: NUMBA_DISABLE_JIT gives the Python function)
+            with _lock:
+                if path not in _checked:
+                    _checked.add(path)
+                    discard_stale_cache(path, package_stamp())
         return dispatcher
     return decorate

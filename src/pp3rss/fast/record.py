@@ -15,7 +15,7 @@ if numba is not None:
     def _load_record(typingctx, cst):
         """Load the SIZE floats of a C-contiguous vector into a :class:`Constants` record,
         element by element in straight-line code (numba's ``to_fixed_tuple`` builds it in a
-        loop through memory, which costs the single-state kernels ~0.4 us)."""
+        loop through memory, slower for the single-state kernels: docs/performance.md)."""
         if not (isinstance(cst, types.Array) and cst.ndim == 1 and cst.layout == "C"
                 and cst.dtype == types.float64):
             return None
