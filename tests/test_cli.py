@@ -273,6 +273,25 @@ def test_closed_pipe_ends_quietly(tmp_path):
     assert r.stderr == "", r.stderr
 
 
+@pytest.mark.parametrize("argv", [
+    ["motion", "yaw", "--out", "-"],                 # more than a pipe holds: fails mid-write
+    ["ik", "--pose", "0", "0", "0.5", "0", "0", "0"],    # a few lines: fail at the flush
+    ["fk", "--q", "0", "0", "0", "0", "0", "0"],     # an error (status 1) on stderr
+])
+def test_program_exits_cleanly_when_the_reader_is_gone(argv):
+    """The program (run(): a normal interpreter exit) with its standard output closed before it
+    writes: exit status 141 (as SIGPIPE) or the command's own error status, no traceback, and
+    no hang at exit (no thread or process of a command left)."""
+    proc = subprocess.Popen([sys.executable, "-m", "pp3rss", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    code = proc.wait(timeout=120)
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert code in (141, 1), (code, err)
+    assert code == 1 or err == "", err
+
+
 def test_closed_pipe_exit_status(capsys, monkeypatch):
     """In-process: a BrokenPipeError while writing ends main with status 141 (as SIGPIPE) and
     prints nothing."""

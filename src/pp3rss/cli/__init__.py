@@ -51,7 +51,7 @@ def main(argv=None):
     except BrokenPipeError:
         # the reader went away (`pp3rss motion yaw --out - | head -1`): end quietly, as a
         # program killed by SIGPIPE; stdout to /dev/null so that Python's final flush is silent
-        _silence_stdout()
+        _silence(sys.stdout)
         return 141
     except OSError as exc:
         # an I/O error of the system the library did not locate (its file writes name their
@@ -61,7 +61,7 @@ def main(argv=None):
             raise
         where = exc.filename or "standard output"
         print(f"pp3rss: error: {where}: {exc.strerror or exc}", file=sys.stderr)
-        _silence_stdout()
+        _silence(sys.stdout)
         return 1
     except MemoryError:
         print("pp3rss: error: out of memory (the request is too large: fewer samples, a lower "
@@ -73,40 +73,34 @@ def main(argv=None):
     return status if isinstance(status, int) else 0
 
 
-#: commands whose work is done when :func:`main` returns (files closed, no threads or worker
-#: processes left): :func:`run` ends them without the interpreter's teardown
-QUICK_EXIT = frozenset({"motion", "dynamics", "ik", "fk", "simulate", "sizing", "check"})
-
-
 def run(argv=None):
     """The ``pp3rss`` program (console script and ``python -m pp3rss``): :func:`main`, then
-    exit.  For the file commands (:data:`QUICK_EXIT`) the exit skips the interpreter's
-    teardown (module clean-up with numba and pyarrow loaded, ~0.05-0.1 s of every run) by
-    ``os._exit`` once standard output and error are flushed: their outputs are written and
-    closed by then (atomically), and nothing else is pending.  Before a file command the
-    allocator is asked to keep freed memory (:func:`pp3rss.memory.retain_freed_memory`: every
-    piece of a streamed motion allocates the same arrays again)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    quick = bool(argv) and argv[0] in QUICK_EXIT
-    if quick:
-        from ..memory import retain_freed_memory
-        retain_freed_memory()
+    exit with its status.  Standard output and error are flushed first: where that fails (the
+    reader went away: status 141 as for SIGPIPE, another I/O error: 1, unless the command
+    already failed), the stream is sent to /dev/null so that the interpreter's own flush at exit
+    prints no traceback."""
     status = main(argv)
-    if quick:
-        for stream in (sys.stdout, sys.stderr):
-            try:
-                stream.flush()
-            except (OSError, ValueError):   # a closed pipe: main already reported it
-                pass
-        os._exit(status)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except BrokenPipeError:
+            _silence(stream)
+            status = status or 141
+        except (OSError, ValueError):   # ValueError: a closed stream object
+            _silence(stream)
+            status = status or 1
     sys.exit(status)
 
 
-def _silence_stdout():
+def _silence(stream):
+    """Point ``stream``'s file descriptor at /dev/null (what is left in its buffer goes there)."""
     try:
+        fd = stream.fileno()
         devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError):   # pragma: no cover - stdout without a file descriptor
+        if devnull != fd:           # (equal where fd was closed: it is /dev/null now)
+            os.dup2(devnull, fd)
+            os.close(devnull)
+    except (OSError, ValueError, AttributeError):   # pragma: no cover - no file descriptor
         pass
 
 
