@@ -28,29 +28,10 @@ it.  Layout:
 >>> result.motion.pose.shape[1], result.metrics["feasibility"]["feasible"]
 (6, True)
 """
-#: the public names, each imported from its module on first access (the CLI reads
-#: ``cueing.vehicle.DRIVES`` for its help without loading the cueing pipeline)
-_NAMES = {"cue": "pipeline", "CueResult": "pipeline", "format_table": "pipeline",
-          "CueingInfeasibleError": "pipeline", "Workspace": "workspace",
-          "VehicleMotion": "vehicle", "read_vehicle": "vehicle", "write_vehicle": "vehicle",
-          "test_drive": "vehicle", "CueConfigError": "config"}
+from .config import CueConfigError
+from .pipeline import CueingInfeasibleError, CueResult, cue, format_table
+from .vehicle import VehicleMotion, read_vehicle, test_drive, write_vehicle
+from .workspace import Workspace
 
 __all__ = ["cue", "CueResult", "format_table", "Workspace", "VehicleMotion", "read_vehicle",
            "write_vehicle", "test_drive", "CueConfigError", "CueingInfeasibleError"]
-
-
-_MODULES = frozenset({"channels", "config", "limits", "lti", "optimal", "perception",
-                      "pipeline", "plots", "telemetry", "vehicle", "washout", "workspace"})
-
-
-def __getattr__(name):
-    import importlib
-    if name in _NAMES:
-        return getattr(importlib.import_module(f"{__name__}.{_NAMES[name]}"), name)
-    if name in _MODULES:                # pp3rss.cueing.pipeline as an attribute, as before
-        return importlib.import_module(f"{__name__}.{name}")
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__) | _MODULES)
