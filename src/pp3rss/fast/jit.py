@@ -10,12 +10,13 @@ finds no writable cache directory (a read-only install without a writable user c
 function is decorated; :func:`jit` then compiles it without a cache (:data:`cached` False).
 
 Stale code: numba checks a cached kernel against its own source file only, but the kernels
-inline functions of the other modules of this package (legs, trig, layout, ...).  So the first
-kernel decorated in a process compares the hash of every module of :mod:`pp3rss.fast`
-(:func:`package_stamp`) with the one kept beside numba's cache files (:data:`STAMP_FILE` in the
-dispatcher's ``stats.cache_path``); if they differ, it removes the cache files there (``*.nbi``,
-``*.nbc``: that directory holds only this package's) and writes the new hash, so that every
-kernel compiles again (:func:`discard_stale_cache`).
+inline functions of the other modules of this package (legs, trig, layout, ...; so do the
+kernels of :mod:`pp3rss.control.laws`, which :func:`jit` compiles too).  So in each process
+the first kernel decorated per cache directory (the dispatcher's ``stats.cache_path``: one per
+source folder) compares the hash of every module of :mod:`pp3rss.fast` (:func:`package_stamp`)
+with the one kept there (:data:`STAMP_FILE`); if they differ, it removes numba's cache files
+there (``*.nbi``, ``*.nbc``) and writes the new hash, so that those kernels compile again
+(:func:`discard_stale_cache`).
 
 Without numba (:func:`available` False) the decorator is the identity and the kernels run as
 plain Python: slow, but the same arithmetic (the tests use this).
@@ -95,8 +96,8 @@ def available() -> bool:
 def jit(**kw):
     """Decorator: ``numba.njit(cache=True, fastmath=False, error_model="numpy", nogil=True,
     **kw)``, without the cache where numba can set none up; the identity without numba.  The
-    first kernel of a cache directory discards the cache there if it is of other sources (see
-    the module doc)."""
+    first kernel of a cache directory in a process discards the cache there if it is of other
+    sources (see the module doc)."""
     if numba is None:
         return lambda f: f
 
