@@ -25,7 +25,7 @@ SRC = Path(__import__("pp3rss").__file__).resolve().parent
 #: until issue 21's other changes are merged (then delete these two): the modules that item 1
 #: removes (the ahead-of-time kernels), left out while they exist, and the one cycle the cueing
 #: rewrite breaks
-GOING = ("pp3rss.fast.aot",)
+GOING = ()
 PENDING_CYCLES = (["pp3rss.cueing.limits", "pp3rss.cueing.workspace"],)
 
 #: private names one module may import from another, and why (none but the CLI's helpers)
