@@ -20,6 +20,8 @@ def cmd_check(args):
     with _about(args.motion):
         res = check_file(robot, args.motion)      # in chunks: bounded memory
     print(res.table(), file=table_stream(args.json))
+    for w in res.warnings:
+        _info(f"pp3rss: warning: {w}")
     if args.json:
         write_json(args.json, res.to_dict())
     return 0 if res.feasible else INFEASIBLE

@@ -52,6 +52,10 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "zeta": ([0.7, 0.7, 1.0], "pos3", "damping ratio of the second-order high pass"),
         "omega_b": ([0.2, 0.2, 0.4], "pos3",
                     "rad/s, break frequency of the first-order high pass (third order in all)"),
+        "frame": ("yaw", "choice:yaw|world",
+                  "'yaw': the high pass runs in the frame turning with the platform's yaw (a "
+                  "sustained cornering force washes out instead of sweeping the table round); "
+                  "'world': in the world frame"),
     },
     "rotational": {
         "omega": ([1.0, 1.0], "pos2", "rad/s, second-order high pass on the roll and pitch rate"),
@@ -101,9 +105,40 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "singularity_margin": (0.05, "frac",
                                "|n_i.(e3 x u_i)| and |det W| / b^3 every pose of the box keeps"),
     },
-    "adaptive": {
+    "limiter": {
         "enabled": (True, "bool",
-                    "reduce the input gain near the first violation until the motion is feasible"),
+                    "classical: pass the washout's output through the causal motion limiter "
+                    "(pp3rss.cueing.limiter) in one pass; false: the washout alone, with the "
+                    "[adaptive] gain loop if enabled"),
+        "margin": (0.05, "nonneg", "part of every limit kept in reserve (and the normalised "
+                                   "admissibility margin of the stopping pose)"),
+        "brake": (0.5, "frac", "part of the acceleration and effort limits a stop may use "
+                               "(the viability reserve; at most 1 - margin)"),
+        "stroke_brake": (1.5, "pos", "m/s^2, largest braking acceleration before a stroke "
+                                     "end (x, y, z): the braking is felt, so it starts early "
+                                     "and gently"),
+        "weights": ([1.0, 1.0, 1.0, 1.0, 1.0, 100.0], "pos6",
+                    "channel weights of the projection x y z roll pitch yaw (a shared limit "
+                    "cuts the lighter channels first)"),
+        "track": (4.0, "pos", "rad/s, the critically damped pull back to the washout's state "
+                              "after the limiter acted"),
+    },
+    "rest": {
+        "home": (True, "bool", "when the vehicle has come to rest, move home and stop (the "
+                               "output is extended with rest samples if its tail is too short)"),
+        "hold": (1.0, "nonneg", "s, the washout runs this long after the vehicle comes to rest "
+                                "before the move home"),
+        "accel": ([0.1, 0.1, 0.1, 0.05, 0.05, 0.05], "pos6",
+                  "m/s^2, rad/s^2: scale of the accelerations of the move home (its duration)"),
+        "min_time": (2.0, "pos", "s, shortest move home"),
+        "tol_f": (1e-3, "pos", "m/s^2, |f - (0, 0, 9.81)| below which the vehicle is at rest"),
+        "tol_omega": (1e-4, "pos", "rad/s, |omega| below which the vehicle is at rest"),
+    },
+    "adaptive": {
+        "enabled": (False, "bool",
+                    "reduce the input gain near the first violation until the motion is "
+                    "feasible (for what the limiter cannot keep: RMS limits, the check hook; "
+                    "and the old loop with limiter.enabled = false)"),
         "before": (3.0, "nonneg", "s, the gain is reduced from this long before the violation"),
         "after": (1.0, "nonneg", "s, ... to this long after it"),
         "taper": (1.0, "pos", "s, raised-cosine edges of the reduced window"),

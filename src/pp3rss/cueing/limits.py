@@ -268,7 +268,8 @@ def _thresholds(ev_home, cfg_ws):
 
 
 def workspace_from_limits(robot, cfg_ws):
-    """The cueing :class:`~pp3rss.cueing.workspace.Workspace` of a robot with limits (module
+    """The fields (a dict: home, lower, upper, speed, accel, tilt, source, notes) of the
+    cueing :class:`~pp3rss.cueing.workspace.Workspace` of a robot with limits (module
     docstring): excursions, rates, accelerations and tilt that hold for combined motions.
 
     robot : :class:`~pp3rss.Robot` whose file gives ``[limits.*]``; cfg_ws : the [workspace]
@@ -276,7 +277,6 @@ def workspace_from_limits(robot, cfg_ws):
     """
     from ..admissibility import evaluate
     from ..rig.envelope import check_home_admissible, excursions
-    from .workspace import Workspace
     p = robot.params
     check_home_admissible(robot)
     home = np.array(p.home, dtype=float)
@@ -459,8 +459,8 @@ def workspace_from_limits(robot, cfg_ws):
                       for k, d in enumerate(DOF)}
     notes["method"] = ("rates and accelerations: the configuration's demands lowered until the "
                        "linearised actuator limits hold over the box (pp3rss.cueing.limits)")
-    return Workspace(home, lower, upper, speed, accel, tilt,
-                     source="robot limits (pp3rss.rig) + cueing configuration", notes=notes)
+    return dict(home=home, lower=lower, upper=upper, speed=speed, accel=accel, tilt=tilt,
+                source="robot limits (pp3rss.rig) + cueing configuration", notes=notes)
 
 
 # --- the limits checker as the cueing's check --------------------------------------------------

@@ -58,7 +58,9 @@ import numpy as np
 from ..errors import Pp3rssError
 from ..trajectory import Motion
 from . import config as config_mod
+from .limiter import MotionLimiter
 from .perception import AXES, evaluate
+from .rest import extend, homing_accel, homing_time, rest_start
 from .workspace import DOF, Workspace, robot_check
 
 
@@ -95,8 +97,9 @@ def failures(motion, workspace, checks):
     """Every failing check: list of (first time [s] or None for the whole motion, check name,
     reason, ratio, details), sorted by time (None last); ratio = |value| / bound where the
     check gives one (workspace bounds, actuator limits), else None."""
-    out = [(t, "workspace", why, ratio, bound)
-           for t, why, ratio, bound in workspace.violations(motion, details=True)]
+    out = [] if workspace is None else [
+        (t, "workspace", why, ratio, bound)
+        for t, why, ratio, bound in workspace.violations(motion, details=True)]
     for name, fn in checks:
         ok, t, why, ratio, details = _normalise(fn(motion))
         if not ok:
@@ -149,6 +152,92 @@ def _event(t_v, name, why, details):
     return e
 
 
+def t_end_str(vehicle):
+    return f"{vehicle.t[-1]:.6g}"
+
+
+def make_limiter(robot, ws, cfg):
+    """The :class:`~pp3rss.cueing.limiter.MotionLimiter` of a configuration's [limiter]."""
+    lc = cfg["limiter"]
+    return MotionLimiter(robot, ws, margin=lc["margin"], brake=min(lc["brake"],
+                                                                   1 - lc["margin"]),
+                         weights=lc["weights"], track=(lc["track"], 1.0),
+                         stroke_brake=lc["stroke_brake"])
+
+
+def _prepare_rest(vehicle, cfg):
+    """(vehicle, t_home): the vehicle extended with rest samples so that the move home can
+    start ``rest.hold`` s after it came to rest (:func:`pp3rss.cueing.rest.rest_start`), and
+    that start time (None with ``rest.home`` false)."""
+    rc = cfg["rest"]
+    if not rc["home"]:
+        return vehicle, None
+    k = rest_start(vehicle, rc["tol_f"], rc["tol_omega"])
+    t_rest = vehicle.t[k] if k < vehicle.t.size else vehicle.t[-1]
+    t_home = t_rest + rc["hold"]
+    vehicle, _ = extend(vehicle, t_home)
+    return vehicle, t_home
+
+
+def limit_motion(vehicle, desired, limiter, cfg, t_home):
+    """(vehicle, motion, info): the desired motion through the limiter, from its first state;
+    from ``t_home`` on (None: never) the reference is the move home
+    (:func:`pp3rss.cueing.rest.homing_accel`) and the vehicle and motion are extended with rest
+    samples as long as that move needs.  info: {"limiter": the limiter's activity summary,
+    "rest": {"home_start", "home_time", "extended", "end_offset", "end_speed"}}."""
+    rc = cfg["rest"]
+    t = desired.t
+    n = t.size
+    limiter.reset(desired.pose[0], desired.pose_dot[0])
+    k_home = n if t_home is None else int(np.searchsorted(t, t_home - 1e-9))
+    P, V, A = [], [], []
+    for k in range(min(k_home, n - 1)):
+        P.append(limiter.pos)
+        V.append(limiter.vel)
+        A.append(limiter.step(t[k + 1] - t[k], desired.pose[k], desired.pose_dot[k],
+                              desired.pose_ddot[k]))
+    rest = {"home_start": None, "home_time": None, "extended": 0}
+    home = np.asarray(limiter.home, dtype=float)
+    homed = np.array([True] * 5 + [bool(cfg["yaw"]["washout"])])
+    if k_home < n:
+        T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"], rc["min_time"])
+        t0 = t[k_home]
+        vehicle, added = extend(vehicle, t0 + T)
+        tt = vehicle.t
+        # the end of the move: the first sample at or after t0 + T
+        k_end = min(int(np.searchsorted(tt, t0 + T - 1e-9)), tt.size - 1)
+        rest.update(home_start=float(t0), home_time=float(tt[k_end] - t0), extended=added)
+        for k in range(k_home, tt.size - 1):
+            P.append(limiter.pos)
+            V.append(limiter.vel)
+            dt = tt[k + 1] - tt[k]
+            if k < k_end:
+                a_ref = homing_accel(tt[k:k_end + 1], limiter.pos, limiter.vel, limiter.acc,
+                                     home, homed)
+            else:
+                a_ref = -limiter.vel / dt
+            A.append(limiter.step(dt, None, None, None, a_ref=a_ref))
+        t = tt
+    P.append(limiter.pos)
+    V.append(limiter.vel)
+    A.append(np.zeros(6))
+    P, V, A = np.array(P), np.array(V), np.array(A)
+    if k_home < n:
+        # at rest at the end: exact zeros rather than round-off (homing lands to ~1e-15)
+        done = np.all(np.abs(V[-1]) < 1e-9) and np.all(np.abs(P[-1, homed] - home[homed])
+                                                       < 1e-9)
+        if done:
+            P[-1, homed] = home[homed]
+            V[-1] = 0.0
+    rest["end_offset"] = float(np.linalg.norm((P[-1] - home)[:3]))
+    rest["end_angle"] = float(np.abs((P[-1] - home)[3:5]).max())
+    rest["end_speed"] = float(np.abs(V[-1]).max())
+    motion = Motion(t, P, V, A, name=desired.name.replace("classical washout",
+                                                          "classical washout, limited"),
+                    source=desired.source)
+    return vehicle, motion, {"limiter": limiter.activity.summary(t), "rest": rest}
+
+
 def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None, log=None,
         limits_check=True):
     """Motion cueing of a vehicle motion for a robot.
@@ -182,8 +271,20 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         checks.append(("limits", limits))
     if check is not None:
         checks.append(("hook", check))
-    t = vehicle.t
     feas = {"checks": ["workspace"] + [name for name, _ in checks], "events": []}
+    use_limiter = mode == "classical" and cfg["limiter"]["enabled"]
+    limiter = None
+    ws_check = ws
+    if use_limiter:
+        limiter = make_limiter(robot, ws, cfg)
+        vehicle, home_at = _prepare_rest(vehicle, cfg)
+        if not limiter.use_ws:
+            # with actuator limits the limiter keeps them at the state it is in; the derived
+            # box (a sufficient condition over combined motions) is reported, not enforced
+            ws_check = None
+            feas["checks"] = feas["checks"][1:]
+    t = vehicle.t
+    vehicle_in = vehicle
 
     if mode == "classical":
         from .channels import influence, select
@@ -193,8 +294,12 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         gain = np.ones((t.size, nc))
         windows = []        # [failure time (None: everywhere), gain levels (6,), before]
         for it in range(ac["max_iterations"] + 1):
-            motion, chan = classical(vehicle, robot, cfg, gain, workspace=ws)
-            fails = failures(motion, ws, checks)
+            motion, chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)
+            if use_limiter:
+                desired = motion
+                vehicle, motion, lim_info = limit_motion(vehicle_in, motion, limiter, cfg,
+                                                         home_at)
+            fails = failures(motion, ws_check, checks)
             if not fails:
                 break
             t_v, name, why, ratio, details = fails[0]
@@ -209,10 +314,22 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
             # channels' at first); if those are all down to it, every channel with an
             # influence, then every channel
             cut = np.zeros(nc, bool)
-            if ac["attribution"] == "translation-first":
+            infl = None
+            if use_limiter:
+                # the gains shape the washout's input: attribute on its (desired) motion
+                # where the failure lies within it, else cut every live channel
+                cut = np.zeros(nc, bool)
+                if t_v is not None and t_v <= desired.t[-1]:
+                    try:
+                        infl = influence(robot, ws, desired, chan,
+                                         (t_v, name, why, ratio, details))
+                        cut = select(infl) & live
+                    except Exception:           # noqa: BLE001 (attribution is a heuristic)
+                        infl = None
+            elif ac["attribution"] == "translation-first":
                 infl = influence(robot, ws, motion, chan, fails[0], tilt_moves_M=False)
                 cut = select(infl) & live
-            if not np.any(cut):
+            if not np.any(cut) and not use_limiter:
                 infl = influence(robot, ws, motion, chan, fails[0])
                 cut = select(infl) & live
             if not np.any(cut):
@@ -269,8 +386,17 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                 log(f"cue: {_at(t_v)} {name}: {why}; gain of "
                     f"{', '.join(feas['events'][-1]['channels'])} lowered to "
                     f"{now(gain)[cut].min():.3g}")
-        feas.update({"method": ("adaptive input scaling per channel" if feas["events"]
-                                else "none needed"),
+        if use_limiter:
+            method = "causal limiter" + (" + adaptive input scaling per channel"
+                                         if feas["events"] else "")
+            feas.update({"limiter": lim_info["limiter"], "rest": lim_info["rest"]})
+            if lim_info["rest"]["extended"] and log:
+                log(f"cue: the input's tail is too short to stop at home: extended by "
+                    f"{lim_info['rest']['extended']} rest samples to t = {t_end_str(vehicle)} s")
+        else:
+            method = ("adaptive input scaling per channel" if feas["events"]
+                      else "none needed")
+        feas.update({"method": method,
                      "iterations": len(feas["events"]), "min_gain": float(gain.min()),
                      "reduced_intervals": _reduced_intervals(t, gain.min(axis=1)),
                      "gains": {c: {"min": float(gain[:, j].min()),
@@ -343,7 +469,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         }
     report = {
         "mode": mode, "robot": robot.params.source, "vehicle": vehicle.source or vehicle.name,
-        "samples": int(t.size), "duration": float(t[-1] - t[0]),
+        "samples": int(vehicle.t.size), "duration": float(vehicle.t[-1] - vehicle.t[0]),
         "felt": metrics["felt"], "perceived": metrics["perceived"], "summary": summary,
         "feasibility": feas, "utilisation": ws.utilisation(motion),
         "workspace": ws.to_dict(), **extra, "config": config_mod.as_json(cfg),

@@ -243,6 +243,27 @@ def platform_state(home, head, centre, head_state, euler_state):
             np.concatenate([a_M, d_eta_ddot], axis=-1))
 
 
+def yaw_frame_to_world(state, psi, psi_dot, psi_ddot):
+    """(p, v, a) (N, 3) in the world frame of a point whose (p_Y, v_Y, a_Y) (N, 3) are given
+    in the frame Rz(psi) turning about z (psi, psi_dot, psi_ddot (N,)):
+    p = Rz p_Y, v = Rz (v_Y + psi' e3 x p_Y), a = Rz (a_Y + 2 psi' e3 x v_Y + psi'' e3 x p_Y
+    - psi'^2 (p_Y,x, p_Y,y, 0))."""
+    p, v, a = (np.asarray(x, dtype=float) for x in state)
+    w, wd = psi_dot[:, None], psi_ddot[:, None]
+
+    def ez(x):                      # e3 x x
+        return np.stack([-x[:, 1], x[:, 0], np.zeros(x.shape[0])], axis=-1)
+    flat = np.concatenate([p[:, :2], np.zeros((p.shape[0], 1))], axis=-1)
+    v_r = v + w * ez(p)
+    a_r = a + 2.0 * w * ez(v) + wd * ez(p) - w ** 2 * flat
+    c, s = np.cos(psi), np.sin(psi)
+
+    def rot(x):
+        return np.stack([c * x[:, 0] - s * x[:, 1], s * x[:, 0] + c * x[:, 1], x[:, 2]],
+                        axis=-1)
+    return rot(p), rot(v_r), rot(a_r)
+
+
 def classical(vehicle, robot, cfg, gain=None, workspace=None):
     """Classical washout of ``vehicle`` for ``robot`` (see the module docstring).
 
@@ -289,12 +310,23 @@ def classical(vehicle, robot, cfg, gain=None, workspace=None):
            - np.einsum("nij,nj->ni", R_rest, f_rest))
     a_I = a_I * G[:, :3]                              # the gains of the world axes x, y, z
     tr = cfg["translational"]
+    yawed = tr["frame"] == "yaw"
+    if yawed:
+        # filter in the frame that turns with the platform's yaw (psi about home), so that a
+        # sustained force in the platform's frame (cornering) washes out there instead of
+        # rotating in the world frame at the yaw rate
+        c, s = np.cos(d_eta[:, 2]), np.sin(d_eta[:, 2])
+        a_I = np.stack([c * a_I[:, 0] + s * a_I[:, 1], -s * a_I[:, 0] + c * a_I[:, 1],
+                        a_I[:, 2]], axis=-1)
     ph = [lti.simulate(lti.translational_highpass(tr["omega"][i], tr["zeta"][i],
                                                   tr["omega_b"][i]), t, a_I[:, i])
           for i in range(3)]
     p_h = np.stack([ph[i][:, 0] for i in range(3)], axis=-1)
     v_h = np.stack([ph[i][:, 1] for i in range(3)], axis=-1)
     a_h = np.stack([ph[i][:, 2] for i in range(3)], axis=-1)
+    if yawed:
+        p_h, v_h, a_h = yaw_frame_to_world((p_h, v_h, a_h), d_eta[:, 2], d_eta_dot[:, 2],
+                                           d_eta_ddot[:, 2])
 
     pose, rate, acc = platform_state(home, head, cfg[""]["centre"], (p_h, v_h, a_h),
                                      (d_eta, d_eta_dot, d_eta_ddot))

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..rotation import rotation_matrix
+from .limits import workspace_from_limits
 
 DOF = ("x", "y", "z", "roll", "pitch", "yaw")
 
@@ -67,8 +68,7 @@ class Workspace:
         ws = defaults()["workspace"] if cfg_workspace is None else cfg_workspace
         p = robot.params
         if ws["limits"] and p.has_limits:
-            from .limits import workspace_from_limits
-            return workspace_from_limits(robot, ws)
+            return cls(**workspace_from_limits(robot, ws))
         home = np.array(p.home, dtype=float)
         notes = {}
         r_m, s_m = ws["reach_margin"], ws["singularity_margin"]

@@ -117,6 +117,7 @@ class CheckResult:
     motion: str = ""
     robot: str = ""
     usage: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
     def to_dict(self):
         """The JSON form: {"feasible": bool, "violations": [...]}."""
@@ -334,6 +335,25 @@ class _Extreme:
         self.used = used if self.used is None else max(self.used, used)
 
 
+#: |pose_dot| [m/s, rad/s] and |pose_ddot| [m/s^2, rad/s^2] above which a motion's last sample
+#: is not at rest
+END_REST_TOL = (1e-6, 1e-6)
+
+
+def end_rest_warning(t, pose_dot, pose_ddot, tol=END_REST_TOL):
+    """A warning (str) when a motion's last sample, at time t [s] with rates pose_dot and
+    pose_ddot (6,), is not at rest (a rig cannot play it as it is: it would have to stop
+    abruptly), naming the largest rate; None when it ends at rest."""
+    from ..io import POSE_COLUMNS
+    v, a = np.abs(np.asarray(pose_dot, float)), np.abs(np.asarray(pose_ddot, float))
+    if v.max() <= tol[0] and a.max() <= tol[1]:
+        return None
+    j, k = int(np.argmax(v)), int(np.argmax(a))
+    return (f"the motion ends away from rest at t = {t:.6g} s (largest rate "
+            f"{POSE_COLUMNS[j]}_dot = {v[j]:.3g}, acceleration {POSE_COLUMNS[k]}_ddot = "
+            f"{a[k]:.3g}): a rig playing it would have to stop abruptly")
+
+
 class CheckAccumulator:
     """The feasibility of a motion fed in consecutive pieces (:meth:`update`, each a
     :class:`~pp3rss.trajectory.Motion` piece in time order), read by :meth:`result`: the same
@@ -363,6 +383,7 @@ class CheckAccumulator:
         t, ev, off = m.t, m.ev, self.n
         if t.size == 0:
             return
+        self.end = (float(t[-1]), motion.pose_dot[-1], motion.pose_ddot[-1])
         if self.names is None:
             self.names, self.scale = list(ev.names), ev.scale
             self.name = motion.source or motion.name
@@ -551,7 +572,8 @@ class CheckAccumulator:
         return CheckResult(feasible=not viol, violations=viol, samples=self.n,
                            duration=self.t1 - self.t0, checked=checked,
                            undefined=self.n - self.defined, motion=self.name,
-                           robot=self.p.source, usage=usage)
+                           robot=self.p.source, usage=usage,
+                           warnings=[w for w in (end_rest_warning(*self.end),) if w])
 
 
 #: samples per piece of :func:`check` (a piece's admissibility, with its temporaries, stays

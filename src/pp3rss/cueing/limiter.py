@@ -1,0 +1,487 @@
+"""The causal motion limiter: a desired platform motion in, an admissible one out, sample by
+sample (:class:`MotionLimiter`), shared by ``cue`` (classical) and the live loop.
+
+The limiter integrates its own platform state (p, v) (pose and Euler-angle rates, (6,) each)
+with a commanded acceleration a that is constant over each sample interval dt_k:
+
+    v_{k+1} = v_k + a_k dt_k,    p_{k+1} = p_k + v_k dt_k + a_k dt_k^2 / 2,
+
+so the output is a piecewise-quadratic pose whose rate and acceleration columns are its exact
+derivatives (``pose_ddot[k]`` = a_k, the acceleration on [t_k, t_{k+1}]; the last sample's is
+the one it holds after).  Each sample:
+
+1. **Reference.**  a_ref = a_des + omega_t^2 (p_des - p) + 2 zeta_t omega_t (v_des - v): the
+   desired acceleration plus a critically damped pull back to the desired state (a no-op while
+   the limiter has never acted, p = p_des up to the filters' own discretisation).
+2. **The admissible set of a at the state it is in**, linear inequalities G a <= c from the
+   kinematics and dynamics evaluated at (p, v) (one fused evaluation of the robot's inverse
+   dynamics at 8 states): the actuator rates q_dot = C(p) v and accelerations q_ddot = C(p) a +
+   b(p, v), the efforts Q = D(p) a + h(p, v) (eq. 16; D the task-space mass matrix, h the
+   velocity and gravity terms), every limit kept to (1 - margin) of its value:
+
+   - acceleration |C a + b|_j <= qdd_max_j;
+   - speed at the next sample |C (v + a dt)|_j <= qd_max_j (and the motor's last speed);
+   - effort |D a + h|_j <= min(F_j, P_j / qd_j+) with qd_j+ the largest speed reachable by the
+     next sample (the power limit as an effort limit at that speed);
+   - motor peak torque: tau_m = J_r ratio q_ddot + viscous w + coulomb sign(w) + Q / (ratio e)
+     within the peak curve at the largest reachable motor speed, for both e = eff and 1 / eff;
+   - viability of every stroke: the next state must be able to stop before the stroke end
+     braking at a_b,j = ``brake`` x (the accel limit, or what the force limit leaves of the
+     velocity and gravity terms over the joint's mass, at most ``stroke_brake``), i.e. with x = q_dot_j at the next
+     sample, x^2 / (2 a_b) + x dt <= s_end - q_j - q_dot_j dt / 2 (the discrete stopping
+     distance of constant-acceleration samples is at most x^2 / (2 a_b) + x dt / 2): solved
+     exactly for the largest x, so a linear bound on q_ddot_j;
+   - without actuator limits, the cueing :class:`~pp3rss.cueing.workspace.Workspace`: pose
+     rates and accelerations within its speed and accel, and each bounded DOF viable against its
+     excursion as a stroke.
+3. **Projection.**  a = argmin sum_k w_k (a_k - a_ref,k)^2 over that set: least-distance
+   programming solved exactly through its dual, a non-negative least-squares problem
+   (Lawson and Hanson, ch. 23; ``scipy.optimize.nnls``), only when a_ref is outside the set.  A
+   constraint that involves one DOF (a stroke of x) moves that DOF only; the weights (yaw
+   heaviest by default) decide how a shared limit (a rotary torque) is split.  If the set is
+   empty (a state that cannot keep every limit any more, e.g. after a large disturbance) the
+   viability and speed rows are dropped first, then the effort rows; each such sample is
+   counted (``infeasible``).
+4. **Admissibility beyond the strokes** (reach, singularity, cones, clearances, tilt): the pose
+   at which the platform would come to rest braking from the next state along a straight line
+   (a = -v / T_s, T_s the shortest stop that keeps every actuator within ``brake`` of its
+   acceleration and effort limits) must keep every normalised margin of
+   :func:`pp3rss.admissibility.evaluate` above its threshold; otherwise a moves towards that
+   braking acceleration (bisection on the blend, projected again) until it does.
+
+What the limiter changed is recorded per sample and channel: ``delta`` = a - a_ref (N, 6), the
+binding constraint's name, and the samples where step 3 found the set empty.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import nnls
+
+from ..admissibility import evaluate
+from ..errors import Pp3rssError
+from ..io import POSE_COLUMNS
+from ..params import ACTUATORS
+from ..robot import backend_module
+
+#: default channel weights of the projection, x y z roll pitch yaw (yaw last to give)
+WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 100.0)
+
+
+@dataclass(frozen=True)
+class RigLimits:
+    """The instantaneous limits of a robot file, per actuator (6,), inf where not given:
+    speed, accel, effort (force or torque), power; stroke (6, 2) (nan where none); the drives
+    (ratio, rotor inertia, viscous, coulomb, efficiency (6,) each, and the peak curves)."""
+
+    speed: np.ndarray
+    accel: np.ndarray
+    effort: np.ndarray
+    power: np.ndarray
+    stroke: np.ndarray
+    drive: np.ndarray           # (5, 6) ratio, J_r, viscous, coulomb, efficiency; ratio 0: none
+    curves: tuple               # (6,) peak curve (K, 2) or None
+
+    @classmethod
+    def of(cls, p):
+        lim = {k: np.full(6, np.inf) for k in ("speed", "accel", "effort", "power")}
+        stroke = np.full((6, 2), np.nan)
+        for j in range(6):
+            rec = p.limits.actuator(j)
+            if rec is None:
+                continue
+            for key, col in (("speed", "speed"), ("accel", "accel"),
+                             ("force" if j < 3 else "torque", "effort"), ("power", "power")):
+                if rec[key] is not None:
+                    lim[col][j] = float(rec[key])
+            if j < 3 and rec["stroke"] is not None:
+                stroke[j] = np.asarray(rec["stroke"], dtype=float)
+        drive = np.zeros((5, 6))
+        drive[4] = 1.0
+        curves = [None] * 6
+        for j in range(6):
+            r = p.drives.actuator(j)
+            if r is not None:
+                drive[:, j] = (r.ratio, r.rotor_inertia, r.viscous, r.coulomb, r.efficiency)
+                if r.peak_torque_curve is not None:
+                    curves[j] = np.asarray(r.peak_torque_curve, dtype=float)
+        return cls(lim["speed"], lim["accel"], lim["effort"], lim["power"], stroke, drive,
+                   tuple(curves))
+
+    @property
+    def any(self):
+        return bool(np.isfinite(np.concatenate([self.speed, self.accel, self.effort,
+                                                self.power])).any()
+                    or np.isfinite(self.stroke).any() or any(c is not None for c in self.curves))
+
+
+def _peak_torque(curve, w):
+    """T_peak(|w|) of a curve [[w, tau], ...], 0 beyond its last speed."""
+    s = abs(w)
+    if s > curve[-1, 0]:
+        return 0.0
+    return float(np.interp(s, curve[:, 0], curve[:, 1]))
+
+
+def _max_speed_to_stop(q, qd, end, a_b, dt):
+    """Largest next-sample speed x towards ``end`` (distance along the motion, end - q > 0 for
+    the upper end) from which braking at a_b stops inside: x^2 / (2 a_b) + x dt <= D0,
+    D0 = end - q - qd dt / 2.  Returns x (may be negative: must move away)."""
+    D0 = end - q - 0.5 * qd * dt
+    if D0 <= 0:
+        # beyond the viable set already: move back at least so fast that q stays put
+        return 2.0 * D0 / dt if dt > 0 else 0.0
+    return -a_b * dt + math.sqrt(a_b * a_b * dt * dt + 2.0 * a_b * D0)
+
+
+def ldp(G, c, w):
+    """argmin sum_k w_k a_k^2 subject to G a <= c (m, n): least-distance programming through
+    the dual NNLS (Lawson & Hanson): with b = sqrt(w) a, E = [-G'^T; -c^T], min |E u - e_n+1|,
+    u >= 0; b = -r[:n] / r[n] with r the residual.  Returns a (n,) or None if the set is
+    empty."""
+    s = 1.0 / np.sqrt(w)
+    Gs = G * s                                       # rows of G in the b coordinates
+    n = Gs.shape[1]
+    E = np.empty((n + 1, Gs.shape[0]))
+    E[:n] = -Gs.T
+    E[n] = -c
+    f = np.zeros(n + 1)
+    f[n] = 1.0
+    u, _ = nnls(E, f, maxiter=50 * (n + 1 + Gs.shape[0]))
+    r = E @ u - f
+    if abs(r[n]) < 1e-12:
+        return None
+    return (-r[:n] / r[n]) * s
+
+
+@dataclass
+class Activity:
+    """What the limiter did, per sample: delta (N, 6) = a - a_ref; binding (N,) the binding
+    constraint's name ('' where the reference passed); infeasible (N,) bool; braking (N,) bool
+    (the stop-pose admissibility acted)."""
+
+    delta: list = field(default_factory=list)
+    binding: list = field(default_factory=list)
+    infeasible: list = field(default_factory=list)
+    braking: list = field(default_factory=list)
+
+    def summary(self, t, a_ref_scale=None):
+        """JSON-ready: per channel the fraction of samples changed, the largest |delta| and
+        the intervals [t0, t1, max |delta|] where it acted; the binding constraints and how
+        often; the infeasible and braking sample counts."""
+        d = np.asarray(self.delta, dtype=float).reshape(-1, 6)
+        t = np.asarray(t, dtype=float)[:d.shape[0]]
+        out = {"samples": int(d.shape[0]), "channels": {}}
+        for j, name in enumerate(POSE_COLUMNS):
+            col = np.abs(d[:, j])
+            on = col > 1e-9 * (1.0 + np.abs(col).max())
+            iv = []
+            k = 0
+            while k < on.size:
+                if on[k]:
+                    m = k
+                    while m + 1 < on.size and on[m + 1]:
+                        m += 1
+                    iv.append([float(t[k]), float(t[m]), float(col[k:m + 1].max())])
+                    k = m + 1
+                else:
+                    k += 1
+            out["channels"][name] = {"fraction": float(on.mean()) if on.size else 0.0,
+                                     "max_delta": float(col.max()) if col.size else 0.0,
+                                     "intervals": iv[:50], "n_intervals": len(iv)}
+        names, counts = np.unique([b for b in self.binding if b], return_counts=True)
+        out["binding"] = {str(n): int(c) for n, c in sorted(zip(names, counts),
+                                                             key=lambda x: -x[1])}
+        out["infeasible"] = int(np.sum(self.infeasible))
+        out["braking"] = int(np.sum(self.braking))
+        out["acted"] = bool(np.any(np.abs(d) > 0))
+        return out
+
+
+class MotionLimiter:
+    """The causal limiter of the module docstring for ``robot``.
+
+    workspace : the cueing :class:`~pp3rss.cueing.workspace.Workspace` (its excursions, speed
+    and accel are enforced only for a robot without actuator limits; its tilt always);
+    margin : the part of every limit kept in reserve (dimensionless); brake : the part of the
+    acceleration and effort limits a stop may use (viability; dimensionless, < 1 - margin);
+    weights : (6,) channel weights of the projection; stroke_brake : the largest braking
+    acceleration [m/s^2] of the stroke (and x, y, z excursion) viability, below the limits'
+    share: the platform slows down earlier and gently before a stroke end instead of braking
+    hard at it (the braking is felt); track : (omega_t [rad/s], zeta_t) of the
+    pull back to the desired state; adm_margin : thresholds of the normalised admissibility
+    margins (default: min(margin, half the home pose's own) per column).
+
+    Use :meth:`reset` then :meth:`step` per sample (the live loop), or :meth:`run` over a
+    whole motion.
+    """
+
+    def __init__(self, robot, workspace=None, margin=0.05, brake=0.5, weights=WEIGHTS,
+                 track=(4.0, 1.0), adm_margin=None, use_workspace=None, stroke_brake=np.inf):
+        self.robot = robot
+        self.p = robot.params
+        self.lim = RigLimits.of(self.p)
+        self.ws = workspace
+        self.keep = 1.0 - float(margin)
+        self.brake = float(brake)
+        self.stroke_brake = float(stroke_brake)
+        if not 0 < self.brake <= self.keep:
+            raise Pp3rssError(f"limiter brake = {brake} must be in (0, 1 - margin]")
+        self.w = np.asarray(weights, dtype=float)
+        self.kp = track[0] ** 2
+        self.kd = 2.0 * track[1] * track[0]
+        self.fast = backend_module(robot.backend)
+        self.use_ws = (not self.lim.any) if use_workspace is None else bool(use_workspace)
+        home = np.asarray(robot.home, dtype=float)
+        self.home = home
+        ev = evaluate(self.p, home, tol=robot.singularity_tol)
+        self.adm_names = ev.names
+        # the strokes are kept by the viability rows exactly; the others through the stop pose
+        self.adm_cols = np.array([k for k, (lim, _) in enumerate(ev.names)
+                                  if lim != "stroke"], dtype=int)
+        thr = np.full(len(ev.names), float(margin) if adm_margin is None else adm_margin)
+        thr = np.minimum(thr, 0.5 * ev.normalised)
+        self.adm_thr = thr[self.adm_cols]
+        eye = np.eye(6)
+        self._A8 = np.zeros((8, 6))
+        self._A8[:6] = eye
+        self._V8 = np.zeros((8, 6))
+        self._P8 = np.zeros((8, 6))
+        self.reset(home, np.zeros(6))
+
+    # --- state ------------------------------------------------------------------------------
+
+    def reset(self, pose, pose_dot=None, pose_ddot=None):
+        """Start from a state (default at rest)."""
+        self.pos = np.array(pose, dtype=float)
+        self.vel = np.zeros(6) if pose_dot is None else np.array(pose_dot, dtype=float)
+        self.acc = np.zeros(6) if pose_ddot is None else np.array(pose_ddot, dtype=float)
+        self.activity = Activity()
+
+    def linearise(self, p, v):
+        """(C, b, qd, D, h, g) at state (p, v): q_dot = C v, q_ddot = C a + b, Q = D a + h,
+        g = Q at rest (the gravity load)."""
+        P8, V8 = self._P8, self._V8
+        P8[:] = p
+        V8[6] = v
+        if self.fast is not None:
+            r = self.fast.evaluate(self.p, P8, V8, self._A8, tol=self.robot.singularity_tol,
+                                   check=False)
+            if not np.any(r["status"]):
+                qdd, Q, qd = r["qddot"], r["Q"], r["qdot"]
+                return (qdd[:6].T, qdd[6], qd[6], (Q[:6] - Q[7]).T, Q[6], Q[7])
+        from ..kinematics import state_from_task       # the reference path (rare)
+        from ..errors import SingularityError, UnreachableError
+        try:
+            s = state_from_task(self.p, P8, V8, self._A8)
+            Q = self.robot.inverse_dynamics(P8, V8, self._A8, check=True)
+        except (UnreachableError, SingularityError) as exc:
+            raise Pp3rssError(f"limiter: the platform state {np.round(p, 6).tolist()} has no "
+                              f"configuration ({exc})") from None
+        return (s.qdd[:6].T, s.qdd[6], s.qd[6], (Q[:6] - Q[7]).T, Q[6], Q[7])
+
+    # --- one sample ---------------------------------------------------------------------------
+
+    def constraints(self, dt, lin):
+        """(G (m, 6), c (m,), names (m,), level (m,)) of the admissible accelerations at the
+        current state; level 0 accel/effort, 1 speed and viability."""
+        C, b, qd, D, h, g = lin
+        L = self.lim
+        keep = self.keep
+        rows, cs, names, lvl = [], [], [], []
+
+        def add(row, c, name, level):
+            rows.append(row)
+            cs.append(c)
+            names.append(name)
+            lvl.append(level)
+
+        dq_max = np.where(np.isfinite(L.accel), keep * L.accel, np.inf)
+        for j in range(6):
+            act = ACTUATORS[j]
+            Cj, Dj = C[j], D[j]
+            if np.isfinite(L.accel[j]):
+                add(Cj, keep * L.accel[j] - b[j], f"accel {act}", 0)
+                add(-Cj, keep * L.accel[j] + b[j], f"accel {act}", 0)
+            # the largest |q_dot_j| by the next sample
+            reach = abs(qd[j]) + (dq_max[j] if np.isfinite(dq_max[j]) else
+                                  abs(b[j]) + np.abs(Cj).sum() * 10.0) * dt
+            vmax = keep * L.speed[j]
+            ratio = L.drive[0, j]
+            curve = L.curves[j]
+            if curve is not None and ratio > 0:
+                vmax = min(vmax, keep * curve[-1, 0] / ratio)
+            if np.isfinite(vmax):
+                add(Cj * dt, vmax - qd[j], f"speed {act}", 1)
+                add(-Cj * dt, vmax + qd[j], f"speed {act}", 1)
+            F = keep * L.effort[j]
+            if np.isfinite(L.power[j]) and reach > 0:
+                F = min(F, keep * L.power[j] / reach)
+            eff = "force" if j < 3 else "torque"
+            if np.isfinite(F):
+                add(Dj, F - h[j], f"{eff} {act}", 0)
+                add(-Dj, F + h[j], f"{eff} {act}", 0)
+            if curve is not None and ratio > 0:
+                _, Jr, visc, coul, e = L.drive[:, j]
+                w = ratio * qd[j]
+                T = keep * _peak_torque(curve, ratio * min(reach, vmax if np.isfinite(vmax)
+                                                            else reach))
+                fric = visc * w + coul * np.sign(w)
+                for ee in (e, 1.0 / e):
+                    row = Jr * ratio * Cj + Dj / (ratio * ee)
+                    c0 = Jr * ratio * b[j] + fric + h[j] / (ratio * ee)
+                    add(row, T - c0, f"motor_peak {act}", 0)
+                    add(-row, T + c0, f"motor_peak {act}", 0)
+            # viability of the stroke
+            if not np.isnan(L.stroke[j, 0]):
+                abr = self._brake_accel(j, Cj, Dj, b[j], h[j])
+                q = self.pos[j]              # q_x, q_y, q_z = x, y, z
+                lo, hi = L.stroke[j]
+                span = keep * 0.5 * (hi - lo)
+                mid = 0.5 * (hi + lo)
+                x_hi = _max_speed_to_stop(q, qd[j], mid + span, abr, dt)
+                x_lo = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr, dt)
+                add(Cj * dt, x_hi - qd[j] - b[j] * dt, f"stroke {act}", 1)
+                add(-Cj * dt, x_lo + qd[j] + b[j] * dt, f"stroke {act}", 1)
+        if self.use_ws and self.ws is not None:
+            ws = self.ws
+            e = np.eye(6)
+            for k in range(6):
+                name = POSE_COLUMNS[k]
+                add(e[k], keep * ws.accel[k], f"workspace accel {name}", 0)
+                add(-e[k], keep * ws.accel[k], f"workspace accel {name}", 0)
+                add(e[k] * dt, keep * ws.speed[k] - self.vel[k], f"workspace speed {name}", 1)
+                add(-e[k] * dt, keep * ws.speed[k] + self.vel[k], f"workspace speed {name}", 1)
+                lo, hi = ws.lower[k], ws.upper[k]
+                if np.isfinite(lo) and np.isfinite(hi):
+                    abr = self.brake * ws.accel[k]
+                    if k < 3:
+                        abr = min(abr, self.stroke_brake)
+                    d = self.pos[k] - ws.home[k]
+                    x_hi = _max_speed_to_stop(d, self.vel[k], keep * hi, abr, dt)
+                    x_lo = _max_speed_to_stop(-d, -self.vel[k], -keep * lo, abr, dt)
+                    add(e[k] * dt, x_hi - self.vel[k], f"workspace {name}", 1)
+                    add(-e[k] * dt, x_lo + self.vel[k], f"workspace {name}", 1)
+        if not rows:
+            return np.zeros((0, 6)), np.zeros(0), [], np.zeros(0, int)
+        return np.array(rows), np.array(cs), names, np.array(lvl)
+
+    def _brake_accel(self, j, Cj, Dj, bj, hj):
+        """a_b of actuator j (a prismatic stroke): brake x the accel limit, and x what the
+        effort limit leaves of |h_j| over the joint's own mass |D_jj| (q_j = pose_j)."""
+        L = self.lim
+        cand = [L.accel[j]]
+        if np.isfinite(L.effort[j]) and abs(Dj[j]) > 0:
+            cand.append(max(L.effort[j] * self.keep - abs(hj), 0.05 * L.effort[j])
+                        / abs(Dj[j]))
+        a = min(cand)
+        if not np.isfinite(a):
+            a = self.ws.accel[j] if self.ws is not None else 2.0
+        return min(self.brake * a, self.stroke_brake)
+
+    def _project(self, a_ref, G, c, names, lvl):
+        """(a, binding name, infeasible) of the weighted projection of a_ref onto G a <= c."""
+        if G.shape[0] == 0:
+            return a_ref, "", False
+        viol = G @ a_ref - c
+        if np.all(viol <= 1e-12 * (1.0 + np.abs(c))):
+            return a_ref, "", False
+        worst = names[int(np.argmax(viol / (np.linalg.norm(G, axis=1) + 1e-300)))]
+        for keep_lvl in (1, 0):
+            m = lvl <= keep_lvl
+            d = ldp(G[m], c[m] - G[m] @ a_ref, self.w)
+            if d is not None:
+                return a_ref + d, worst, keep_lvl < 1
+        return a_ref, worst, True
+
+    def _stop_time(self, lin, v):
+        """T_s [s]: the shortest straight-line stop a = -v / T that keeps every actuator
+        within brake x its accel and effort limits (ignoring the rate terms' change)."""
+        C, b, qd, D, h, g = lin
+        L = self.lim
+        T = 0.0
+        cv = C @ v
+        dv = D @ v
+        for j in range(6):
+            if np.isfinite(L.accel[j]):
+                room = self.brake * L.accel[j] - abs(b[j])
+                T = max(T, abs(cv[j]) / max(room, 0.05 * L.accel[j]))
+            if np.isfinite(L.effort[j]):
+                room = self.brake * L.effort[j] - abs(h[j])
+                T = max(T, abs(dv[j]) / max(room, 0.05 * L.effort[j]))
+        if self.use_ws and self.ws is not None:
+            T = max(T, float(np.max(np.abs(v) / (self.brake * self.ws.accel))))
+        return T
+
+    def _stop_ok(self, p1, v1, T):
+        """Is the straight-line stop from (p1, v1) in time T admissible (every non-stroke
+        normalised margin above its threshold, and the workspace's tilt)?"""
+        ps = p1 + 0.5 * T * v1
+        P = np.stack([p1, ps])
+        ev = evaluate(self.p, P, tol=self.robot.singularity_tol)
+        ok = bool(np.all(ev.normalised[:, self.adm_cols] >= self.adm_thr))
+        if ok and self.ws is not None and np.isfinite(self.ws.tilt):
+            ok = bool(np.all(self.ws.tilt_of(P) <= self.ws.tilt * self.keep
+                             + (1 - self.keep) * self.ws.tilt_of(self.home)))
+        return ok
+
+    def step(self, dt, p_des, v_des, a_des, a_ref=None):
+        """Advance one sample of length dt [s] towards the desired state (p_des, v_des, a_des)
+        (6,) each; a_ref overrides the reference acceleration.  Returns the acceleration a (6,)
+        applied on [t, t + dt]; the new state is (self.pos, self.vel)."""
+        p, v = self.pos, self.vel
+        if a_ref is None:
+            a_ref = (np.asarray(a_des, dtype=float) + self.kp * (np.asarray(p_des) - p)
+                     + self.kd * (np.asarray(v_des) - v))
+        lin = self.linearise(p, v)
+        G, c, names, lvl = self.constraints(dt, lin)
+        a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
+        braking = False
+        p1 = p + v * dt + 0.5 * dt * dt * a
+        v1 = v + a * dt
+        T = self._stop_time(lin, v1)
+        if not self._stop_ok(p1, v1, T):
+            braking = True
+            binding = binding or "admissibility (stop pose)"
+            a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl)
+            lo, hi = 0.0, 1.0
+            for _ in range(5):
+                mid = 0.5 * (lo + hi)
+                am = (1 - mid) * a + mid * a_brake
+                p1m = p + v * dt + 0.5 * dt * dt * am
+                v1m = v + am * dt
+                if self._stop_ok(p1m, v1m, self._stop_time(lin, v1m)):
+                    hi = mid
+                else:
+                    lo = mid
+            a = (1 - hi) * a + hi * a_brake
+            p1 = p + v * dt + 0.5 * dt * dt * a
+            v1 = v + a * dt
+        act = self.activity
+        act.delta.append(a - a_ref)
+        act.binding.append(binding)
+        act.infeasible.append(infeasible)
+        act.braking.append(braking)
+        self.pos, self.vel, self.acc = p1, v1, a
+        return a
+
+    def run(self, t, pose, pose_dot, pose_ddot, reference=None):
+        """Limit a whole desired motion (t (N,), pose, pose_dot, pose_ddot (N, 6)), starting at
+        its first state.  reference : optional callable ``reference(k, limiter) -> a_ref or
+        None`` overriding the reference acceleration at sample k (the homing of ``cue``).
+        Returns (pose, pose_dot, pose_ddot) (N, 6), the limiter's state at every sample."""
+        t = np.asarray(t, dtype=float)
+        n = t.size
+        P = np.empty((n, 6))
+        V = np.empty((n, 6))
+        A = np.zeros((n, 6))
+        self.reset(pose[0], pose_dot[0])
+        for k in range(n - 1):
+            P[k], V[k] = self.pos, self.vel
+            a_ref = None if reference is None else reference(k, self)
+            A[k] = self.step(t[k + 1] - t[k], pose[k], pose_dot[k], pose_ddot[k], a_ref=a_ref)
+        P[n - 1], V[n - 1] = self.pos, self.vel
+        A[n - 1] = 0.0 if n > 1 and not np.any(V[n - 1]) else A[n - 2] if n > 1 else 0.0
+        return P, V, A
