@@ -117,9 +117,10 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "stroke_brake": (1.5, "pos", "m/s^2, largest braking acceleration before a stroke "
                                      "end (x, y, z): the braking is felt, so it starts early "
                                      "and gently"),
-        "weights": ([1.0, 1.0, 1.0, 1.0, 1.0, 100.0], "pos6",
-                    "channel weights of the projection x y z roll pitch yaw (a shared limit "
-                    "cuts the lighter channels first)"),
+        "weights": ([1.0, 1.0, 1.0, 10.0, 10.0, 100.0], "pos6",
+                    "weights of the projection: the head's linear acceleration x y z and the "
+                    "platform's angular acceleration (world axes; pose accelerations with "
+                    "centre = 'platform'): a limit cuts the lighter channels first"),
         "track": (4.0, "pos", "rad/s, the critically damped pull back to the washout's state "
                               "after the limiter acted"),
     },

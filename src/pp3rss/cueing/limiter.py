@@ -34,7 +34,9 @@ the one it holds after).  Each sample:
    - without actuator limits, the cueing :class:`~pp3rss.cueing.workspace.Workspace`: pose
      rates and accelerations within its speed and accel, and each bounded DOF viable against its
      excursion as a stroke.
-3. **Projection.**  a = argmin sum_k w_k (a_k - a_ref,k)^2 over that set: least-distance
+3. **Projection.**  a = argmin |S (a - a_ref)|^2 over that set, S = diag(sqrt(w)) T with T
+   the map from the pose accelerations to the head's linear and the platform's angular
+   acceleration (identity without a head): least-distance
    programming solved exactly through its dual, a non-negative least-squares problem
    (Lawson and Hanson, ch. 23; ``scipy.optimize.nnls``), only when a_ref is outside the set.  A
    constraint that involves one DOF (a stroke of x) moves that DOF only; the weights (yaw
@@ -65,9 +67,10 @@ from ..errors import Pp3rssError
 from ..io import POSE_COLUMNS
 from ..params import ACTUATORS
 from ..robot import backend_module
+from ..rotation import euler_rate_matrix, rotation_matrix
 
 #: default channel weights of the projection, x y z roll pitch yaw (yaw last to give)
-WEIGHTS = (1.0, 1.0, 1.0, 1.0, 1.0, 100.0)
+WEIGHTS = (1.0, 1.0, 1.0, 10.0, 10.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -137,12 +140,13 @@ def _max_speed_to_stop(q, qd, end, a_b, dt):
 
 
 def ldp(G, c, w):
-    """argmin sum_k w_k a_k^2 subject to G a <= c (m, n): least-distance programming through
-    the dual NNLS (Lawson & Hanson): with b = sqrt(w) a, E = [-G'^T; -c^T], min |E u - e_n+1|,
-    u >= 0; b = -r[:n] / r[n] with r the residual.  Returns a (n,) or None if the set is
-    empty."""
-    s = 1.0 / np.sqrt(w)
-    Gs = G * s                                       # rows of G in the b coordinates
+    """argmin |S a|^2 subject to G a <= c (m, n), S = diag(sqrt(w)) for w (n,) or S itself
+    (n, n) invertible: least-distance programming through the dual NNLS (Lawson & Hanson):
+    with b = S a, G' = G S^-1, E = [-G'^T; -c^T], min |E u - e_n+1|, u >= 0; b = -r[:n] / r[n]
+    with r the residual.  Returns a (n,) or None if the set is empty."""
+    w = np.asarray(w, dtype=float)
+    Si = np.diag(1.0 / np.sqrt(w)) if w.ndim == 1 else np.linalg.inv(w)
+    Gs = G @ Si                                      # rows of G in the b coordinates
     n = Gs.shape[1]
     E = np.empty((n + 1, Gs.shape[0]))
     E[:n] = -Gs.T
@@ -153,7 +157,7 @@ def ldp(G, c, w):
     r = E @ u - f
     if abs(r[n]) < 1e-12:
         return None
-    return (-r[:n] / r[n]) * s
+    return Si @ (-r[:n] / r[n])
 
 
 @dataclass
@@ -207,7 +211,9 @@ class MotionLimiter:
     and accel are enforced only for a robot without actuator limits; its tilt always);
     margin : the part of every limit kept in reserve (dimensionless); brake : the part of the
     acceleration and effort limits a stop may use (viability; dimensionless, < 1 - margin);
-    weights : (6,) channel weights of the projection; stroke_brake : the largest braking
+    weights : (6,) channel weights of the projection; head : (3,) the driver's head in {M} [m]
+    (None: the norm is in the pose accelerations; given: in the head's linear and the
+    platform's angular acceleration, :meth:`_metric`); stroke_brake : the largest braking
     acceleration [m/s^2] of the stroke (and x, y, z excursion) viability, below the limits'
     share: the platform slows down earlier and gently before a stroke end instead of braking
     hard at it (the braking is felt); track : (omega_t [rad/s], zeta_t) of the
@@ -219,7 +225,8 @@ class MotionLimiter:
     """
 
     def __init__(self, robot, workspace=None, margin=0.05, brake=0.5, weights=WEIGHTS,
-                 track=(4.0, 1.0), adm_margin=None, use_workspace=None, stroke_brake=np.inf):
+                 track=(4.0, 1.0), adm_margin=None, use_workspace=None, stroke_brake=np.inf,
+                 head=None):
         self.robot = robot
         self.p = robot.params
         self.lim = RigLimits.of(self.p)
@@ -227,6 +234,7 @@ class MotionLimiter:
         self.keep = 1.0 - float(margin)
         self.brake = float(brake)
         self.stroke_brake = float(stroke_brake)
+        self.head = None if head is None else np.asarray(head, dtype=float)
         if not 0 < self.brake <= self.keep:
             raise Pp3rssError(f"limiter brake = {brake} must be in (0, 1 - margin]")
         self.w = np.asarray(weights, dtype=float)
@@ -391,10 +399,28 @@ class MotionLimiter:
         worst = names[int(np.argmax(viol / (np.linalg.norm(G, axis=1) + 1e-300)))]
         for keep_lvl in (1, 0):
             m = lvl <= keep_lvl
-            d = ldp(G[m], c[m] - G[m] @ a_ref, self.w)
+            d = ldp(G[m], c[m] - G[m] @ a_ref, self._metric())
             if d is not None:
                 return a_ref + d, worst, keep_lvl < 1
         return a_ref, worst, True
+
+    def _metric(self):
+        """S (6, 6) of the projection's norm |S (a - a_ref)|: without a head, diag(sqrt(w));
+        with one, the head's linear and the platform's angular acceleration, weighted:
+        S = diag(sqrt(w)) [[I, -[R h]x E], [0, E]] (E the Euler-rate matrix at the present
+        pose), so that a cut translation is made up by the rotation where the head feels it."""
+        sw = np.sqrt(self.w)
+        if self.head is None:
+            return np.diag(sw)
+        eta = self.pos[3:6]
+        E = euler_rate_matrix(eta)
+        r = rotation_matrix(eta) @ self.head
+        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        T = np.zeros((6, 6))
+        T[:3, :3] = np.eye(3)
+        T[:3, 3:] = -rx @ E
+        T[3:, 3:] = E
+        return sw[:, None] * T
 
     def _stop_time(self, lin, v):
         """T_s [s]: the shortest straight-line stop a = -v / T that keeps every actuator
@@ -415,17 +441,24 @@ class MotionLimiter:
             T = max(T, float(np.max(np.abs(v) / (self.brake * self.ws.accel))))
         return T
 
-    def _stop_ok(self, p1, v1, T):
-        """Is the straight-line stop from (p1, v1) in time T admissible (every non-stroke
-        normalised margin above its threshold, and the workspace's tilt)?"""
-        ps = p1 + 0.5 * T * v1
-        P = np.stack([p1, ps])
+    def _score(self, P):
+        """(M,) the smallest normalised admissibility margin (non-stroke columns) above its
+        threshold, and the workspace's tilt bound's, of poses P (M, 6): >= 0 inside."""
         ev = evaluate(self.p, P, tol=self.robot.singularity_tol)
-        ok = bool(np.all(ev.normalised[:, self.adm_cols] >= self.adm_thr))
-        if ok and self.ws is not None and np.isfinite(self.ws.tilt):
-            ok = bool(np.all(self.ws.tilt_of(P) <= self.ws.tilt * self.keep
-                             + (1 - self.keep) * self.ws.tilt_of(self.home)))
-        return ok
+        sc = (ev.normalised[:, self.adm_cols] - self.adm_thr).min(axis=1)
+        if self.ws is not None and np.isfinite(self.ws.tilt):
+            th = self.ws.tilt_of(self.home)
+            bound = self.ws.tilt * self.keep + (1 - self.keep) * th
+            sc = np.minimum(sc, (bound - self.ws.tilt_of(P)) / max(bound - th, 1e-9))
+        return sc
+
+    def _stop_ok(self, p1, v1, T, now):
+        """Is the straight-line stop from (p1, v1) in time T admissible: the next and the stop
+        pose keep every non-stroke normalised margin above its threshold and the workspace's
+        tilt, or (from a state already outside, ``now`` the present score) no worse?"""
+        ps = p1 + 0.5 * T * v1
+        sc = float(self._score(np.stack([p1, ps])).min())
+        return sc >= 0.0 or sc >= now
 
     def step(self, dt, p_des, v_des, a_des, a_ref=None):
         """Advance one sample of length dt [s] towards the desired state (p_des, v_des, a_des)
@@ -442,7 +475,8 @@ class MotionLimiter:
         p1 = p + v * dt + 0.5 * dt * dt * a
         v1 = v + a * dt
         T = self._stop_time(lin, v1)
-        if not self._stop_ok(p1, v1, T):
+        now = float(self._score(p[None])[0])
+        if not self._stop_ok(p1, v1, T, now):
             braking = True
             binding = binding or "admissibility (stop pose)"
             a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl)
@@ -452,7 +486,7 @@ class MotionLimiter:
                 am = (1 - mid) * a + mid * a_brake
                 p1m = p + v * dt + 0.5 * dt * dt * am
                 v1m = v + am * dt
-                if self._stop_ok(p1m, v1m, self._stop_time(lin, v1m)):
+                if self._stop_ok(p1m, v1m, self._stop_time(lin, v1m), now):
                     hi = mid
                 else:
                     lo = mid

@@ -162,7 +162,8 @@ def make_limiter(robot, ws, cfg):
     return MotionLimiter(robot, ws, margin=lc["margin"], brake=min(lc["brake"],
                                                                    1 - lc["margin"]),
                          weights=lc["weights"], track=(lc["track"], 1.0),
-                         stroke_brake=lc["stroke_brake"])
+                         stroke_brake=lc["stroke_brake"],
+                         head=cfg[""]["head"] if cfg[""]["centre"] == "head" else None)
 
 
 def _prepare_rest(vehicle, cfg):
@@ -198,8 +199,12 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
                               desired.pose_ddot[k]))
     rest = {"home_start": None, "home_time": None, "extended": 0}
     home = np.asarray(limiter.home, dtype=float)
-    homed = np.array([True] * 5 + [bool(cfg["yaw"]["washout"])])
+    homed = np.ones(6, bool)
     if k_home < n:
+        if not cfg["yaw"]["washout"]:
+            # yaw that follows the vehicle ends at the washout's yaw (the heading), not home
+            home = home.copy()
+            home[5] = desired.pose[k_home, 5]
         T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"], rc["min_time"])
         t0 = t[k_home]
         vehicle, added = extend(vehicle, t0 + T)
