@@ -699,42 +699,62 @@ def control_bench(robot, quick):
           f"{1e3 / step_us:.0f} simulated s per wall s of closed loop")
 
 
+#: the cueing methods of the side-by-side: (label, mode, configuration)
+CUE_METHODS = (("classical", "classical", None),
+               ("optimal", "optimal", None),
+               ("gain loop", "classical", {"limiter": {"enabled": False},
+                                           "adaptive": {"enabled": True},
+                                           "rest": {"home": False}}))
+
+
 def cueing_side_by_side(robot=None):
-    """Motion cueing (issue 11): classical washout against the offline optimal trajectory on a
-    lane change and a braking-and-turn drive (100 Hz) on a robot with limits (default the
-    example rig, pp3rss/data/example_rig.toml): felt and perceived RMSE and correlation per
-    axis, the feasibility adjustments, the most used limits (pp3rss.rig.check's usage, 1 on
-    the limit) and the wall time of each."""
-    from pp3rss.cueing import cue, test_drive
+    """Motion cueing (issues 11, 22): the classical washout through the causal limiter, the
+    offline optimal trajectory and the old adaptive gain loop, on the example rig's lane change
+    and braking-and-turn drives (100 Hz) and on the new user's rig and drive
+    (tests/data/new_user_*): felt RMSE and correlation per axis, the felt surge peaks while
+    accelerating and braking, how the output ends (distance from home, largest rate), whether
+    ``pp3rss check`` passes, and the wall time of each."""
+    from pathlib import Path
+
+    from pp3rss.cueing import CueingInfeasibleError, cue, read_vehicle, test_drive
     from pp3rss.cueing.perception import AXES
     from pp3rss.rig import check, example_robot
-    robot = robot or example_robot()
-    print(f"motion cueing, robot: {robot.params.source}: RMSE [m/s^2, rad/s] / correlation, "
-          "felt (perceived)")
-    print(f"{'drive':12s} {'mode':10s} " + " ".join(f"{a:>23s}" for a in AXES)
-          + f" {'adj':>4s} {'wall s':>7s}")
-    for name in ("lane-change", "brake-turn"):
-        v = test_drive(name)
-        for mode in ("classical", "optimal"):
+    data = Path(__file__).resolve().parent.parent / "tests" / "data"
+    rig = robot or example_robot()
+    cases = [(rig, "lane-change", test_drive("lane-change")),
+             (rig, "brake-turn", test_drive("brake-turn"))]
+    if (data / "new_user_rig.toml").exists():
+        cases.append((Robot.from_toml(data / "new_user_rig.toml"), "new user",
+                      read_vehicle(data / "new_user_drive.csv")))
+    print("motion cueing: felt RMSE [m/s^2, rad/s] / correlation per axis; felt f_x peaks "
+          "(vehicle's in brackets); end: |pose - home| of x y z [m], largest |rate|")
+    print(f"{'drive':12s} {'method':10s} " + " ".join(f"{a:>13s}" for a in AXES)
+          + f" {'peaks +/-':>22s} {'end m':>7s} {'end v':>7s} {'check':>6s} {'wall s':>7s}")
+    for robot_, name, v in cases:
+        for label, mode, cfg in CUE_METHODS:
             t0 = time.perf_counter()
-            res = cue(v, robot, mode=mode)
+            try:
+                res = cue(v, robot_, cfg, mode=mode)
+            except CueingInfeasibleError as exc:
+                print(f"{name:12s} {label:10s} failed after {time.perf_counter() - t0:.1f} s: "
+                      f"{str(exc)[:110]}")
+                continue
             wall = time.perf_counter() - t0
             m = res.metrics
             cells = []
             for a in AXES:
-                f, p = m["felt"][a], m["perceived"][a]
-                c = "-" if f["correlation"] is None else f"{f['correlation']:.3f}"
-                cp = "-" if p["correlation"] is None else f"{p['correlation']:.3f}"
-                cells.append(f"{f['rmse']:.3f}/{c} ({p['rmse']:.3f}/{cp})")
-            fe = m["feasibility"]
-            print(f"{name:12s} {mode:10s} " + " ".join(f"{c:>23s}" for c in cells)
-                  + f" {fe['iterations']:4d} {wall:7.2f}")
-            feasible = check(robot, res.motion).feasible
-            used = ", ".join(f"{c['limit']} {c['item']} {c['used']:.3f}"
-                             for c in fe.get("limits", {}).get("closest", []))
-            print(f"{'':23s} pp3rss check: {'feasible' if feasible else 'INFEASIBLE'}; most "
-                  f"used limits: {used}; felt RMSE/threshold (mean over axes) "
-                  f"{m['summary']['felt']['rmse_over_threshold']:.3f}")
+                f = m["felt"][a]
+                c = "-" if f["correlation"] is None else f"{f['correlation']:.2f}"
+                cells.append(f"{f['rmse']:.3f}/{c}")
+            fp = res.signals["felt_platform"][:, 0]
+            fv = res.signals["felt_vehicle"][:, 0]
+            peaks = (f"{fp.max():+.2f}({fv.max():+.1f}) {fp.min():+.2f}({fv.min():+.1f})")
+            mo = res.motion
+            end = float(np.linalg.norm(mo.pose[-1, :3] - np.asarray(robot_.home)[:3]))
+            ok = check(robot_, mo).feasible
+            print(f"{name:12s} {label:10s} " + " ".join(f"{c:>13s}" for c in cells)
+                  + f" {peaks:>22s} {end:7.3f} {np.abs(mo.pose_dot[-1]).max():7.3f} "
+                  f"{'pass' if ok else 'FAIL':>6s} {wall:7.2f}")
 
 
 def main(argv=None):

@@ -294,7 +294,8 @@ def test_check_hook_is_honoured_and_reported(mode, lane_change):
         bad = np.flatnonzero(np.abs(m.pose[:, 1] - PAPER.home[1]) > 0.1)
         return (bad.size == 0, float(m.t[bad[0]]) if bad.size else None, "y stroke 0.1 m")
 
-    res = cue(lane_change, PAPER, mode=mode, check=hook)
+    # a hook is what the causal limiter cannot keep: the gain loop (off by default) does
+    res = cue(lane_change, PAPER, {"adaptive": {"enabled": True}}, mode=mode, check=hook)
     assert np.abs(res.motion.pose[:, 1] - PAPER.home[1]).max() <= 0.1
     fe = res.metrics["feasibility"]
     assert "hook" in fe["checks"] and fe["iterations"] >= 1
@@ -306,7 +307,7 @@ def test_check_hook_is_honoured_and_reported(mode, lane_change):
 
 def test_infeasible_everywhere_is_a_clear_error(lane_change):
     from pp3rss.cueing import CueingInfeasibleError
-    with pytest.raises(CueingInfeasibleError, match=r"t = .* hook: never"):
+    with pytest.raises(CueingInfeasibleError, match=r"t = .*hook: never"):
         cue(lane_change, PAPER, check=lambda m: (False, 3.0, "never"))
 
 

@@ -7,8 +7,11 @@ it.  Layout:
 - :mod:`~pp3rss.cueing.config`: the configuration schema, defaults, TOML loader;
 - :mod:`~pp3rss.cueing.lti`: the linear filters (scipy.signal state-space systems) and their
   exact first-order-hold simulation;
-- :mod:`~pp3rss.cueing.washout`: classical washout (the default), one adaptive gain per
-  channel;
+- :mod:`~pp3rss.cueing.washout`: classical washout (the default);
+- :mod:`~pp3rss.cueing.limiter`: the causal motion limiter every classical output passes
+  through (and the live loop's safety layer): the limits at the state the platform is in,
+  viability, a weighted projection;
+- :mod:`~pp3rss.cueing.rest`: the move home once the vehicle has come to rest;
 - :mod:`~pp3rss.cueing.channels`: which channels a violated limit cuts (their influence
   through the kinematics and dynamics at the failing sample);
 - :mod:`~pp3rss.cueing.optimal`: the offline optimal trajectory (mode "optimal");
@@ -17,8 +20,8 @@ it.  Layout:
   ``pp3rss.rig``) and the limits checker as the feasibility loop's check;
 - :mod:`~pp3rss.cueing.perception`: felt specific force and angular velocity, vestibular
   models, metrics;
-- :mod:`~pp3rss.cueing.pipeline`: :func:`cue` (feasibility loop, the limits checker, the
-  ``check`` hook, report);
+- :mod:`~pp3rss.cueing.pipeline`: :func:`cue` (one pass through the limiter; the optional
+  adaptive gain loop, the limits checker, the ``check`` hook, report);
 - :mod:`~pp3rss.cueing.telemetry`: recording a simulator's UDP telemetry (LFS OutSim);
 - :mod:`~pp3rss.cueing.plots`: one figure per axis.
 
@@ -39,8 +42,9 @@ __all__ = ["cue", "CueResult", "format_table", "Workspace", "VehicleMotion", "re
            "write_vehicle", "test_drive", "CueConfigError", "CueingInfeasibleError"]
 
 
-_MODULES = frozenset({"channels", "config", "limits", "lti", "optimal", "perception",
-                      "pipeline", "plots", "telemetry", "vehicle", "washout", "workspace"})
+_MODULES = frozenset({"channels", "config", "limiter", "limits", "lti", "optimal",
+                      "perception", "pipeline", "plots", "rest", "telemetry", "vehicle",
+                      "washout", "workspace"})
 
 
 def __getattr__(name):

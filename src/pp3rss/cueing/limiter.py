@@ -31,9 +31,10 @@ the one it holds after).  Each sample:
      sample, x^2 / (2 a_b) + x dt <= s_end - q_j - q_dot_j dt / 2 (the discrete stopping
      distance of constant-acceleration samples is at most x^2 / (2 a_b) + x dt / 2): solved
      exactly for the largest x, so a linear bound on q_ddot_j;
-   - without actuator limits, the cueing :class:`~pp3rss.cueing.workspace.Workspace`: pose
-     rates and accelerations within its speed and accel, and each bounded DOF viable against its
-     excursion as a stroke.
+   - the cueing :class:`~pp3rss.cueing.workspace.Workspace`'s excursion box (z, roll, pitch
+     and x, y: admissible by construction, convex, home inside): each bounded DOF viable
+     against it as against a stroke, so that no state leads out of it and the move home
+     stays in it; without actuator limits also its pose rates and accelerations.
 3. **Projection.**  a = argmin |S (a - a_ref)|^2 over that set, S = diag(sqrt(w)) T with T
    the map from the pose accelerations to the head's linear and the platform's angular
    acceleration (identity without a head): least-distance
@@ -42,12 +43,13 @@ the one it holds after).  Each sample:
    constraint that involves one DOF (a stroke of x) moves that DOF only; the weights (yaw
    heaviest by default) decide how a shared limit (a rotary torque) is split.  If the set is
    empty (a state that cannot keep every limit any more, e.g. after a large disturbance) the
-   viability and speed rows are dropped first, then the effort rows; each such sample is
-   counted (``infeasible``).
+   viability rows are dropped first, then the speed rows; each such sample is counted
+   (``infeasible``).  RMS limits (force_rms, torque_rms, the motors' continuous torque) are
+   kept as peak limits: sufficient, and the only causal form.
 4. **Admissibility beyond the strokes** (reach, singularity, cones, clearances, tilt): the pose
    at which the platform would come to rest braking from the next state along a straight line
-   (a = -v / T_s, T_s the shortest stop that keeps every actuator within ``brake`` of its
-   acceleration and effort limits) must keep every normalised margin of
+   (a = -v / T_s, T_s the shortest stop that keeps every acceleration and effort row within
+   ``brake`` of its room at the present state) must keep every normalised margin of
    :func:`pp3rss.admissibility.evaluate` above its threshold; otherwise a moves towards that
    braking acceleration (bisection on the blend, projected again) until it does.
 
@@ -99,6 +101,11 @@ class RigLimits:
                              ("force" if j < 3 else "torque", "effort"), ("power", "power")):
                 if rec[key] is not None:
                     lim[col][j] = float(rec[key])
+            # an RMS limit kept as a peak limit: sufficient, and the only causal form (the
+            # motion's length is not known while it runs)
+            rms = rec["force_rms" if j < 3 else "torque_rms"]
+            if rms is not None:
+                lim["effort"][j] = min(lim["effort"][j], float(rms))
             if j < 3 and rec["stroke"] is not None:
                 stroke[j] = np.asarray(rec["stroke"], dtype=float)
         drive = np.zeros((5, 6))
@@ -110,6 +117,15 @@ class RigLimits:
                 drive[:, j] = (r.ratio, r.rotor_inertia, r.viscous, r.coulomb, r.efficiency)
                 if r.peak_torque_curve is not None:
                     curves[j] = np.asarray(r.peak_torque_curve, dtype=float)
+                if r.continuous_torque_curve is not None:
+                    # the continuous (RMS) torque as a peak: its least value up to the last
+                    # speed of the curve it caps
+                    cont = np.asarray(r.continuous_torque_curve, dtype=float)
+                    c = (np.array([[0.0, np.inf], [np.inf, np.inf]]) if curves[j] is None
+                         else curves[j].copy())
+                    c[:, 1] = np.minimum(c[:, 1], cont[:, 1].min())
+                    c[-1, 0] = min(c[-1, 0], cont[-1, 0])
+                    curves[j] = c
         return cls(lim["speed"], lim["accel"], lim["effort"], lim["power"], stroke, drive,
                    tuple(curves))
 
@@ -257,6 +273,31 @@ class MotionLimiter:
         self._A8[:6] = eye
         self._V8 = np.zeros((8, 6))
         self._P8 = np.zeros((8, 6))
+        L = self.lim
+        self._i_accel = np.flatnonzero(np.isfinite(L.accel))
+        vmax = self.keep * L.speed
+        for j in range(6):
+            if L.curves[j] is not None and L.drive[0, j] > 0:
+                vmax[j] = min(vmax[j], self.keep * L.curves[j][-1, 0] / L.drive[0, j])
+        self._vmax = vmax
+        self._i_speed = np.flatnonzero(np.isfinite(vmax))
+        self._i_motor = np.array([j for j in range(6) if L.curves[j] is not None
+                                  and L.drive[0, j] > 0], dtype=int)
+        self._i_stroke = np.flatnonzero(~np.isnan(L.stroke[:, 0]))
+        self._i_box = ([] if workspace is None else
+                       [k for k in range(6) if np.isfinite(workspace.lower[k])
+                        and np.isfinite(workspace.upper[k])])
+        # braking of the box's DOFs: the workspace's accel without actuator limits; with them
+        # what the actuators' accel limits allow that DOF alone at home (C at home)
+        self._box_brake = np.full(6, np.inf)
+        if workspace is not None:
+            self._box_brake = self.brake * np.asarray(workspace.accel, dtype=float)
+            if not self.use_ws:
+                C = self.linearise(home, np.zeros(6))[0]
+                with np.errstate(divide="ignore"):
+                    cap = np.min(np.where(np.abs(C) > 1e-12, L.accel[:, None] / np.abs(C),
+                                          np.inf), axis=0)
+                self._box_brake = self.brake * 0.5 * np.where(np.isfinite(cap), cap, 2.0)
         self.reset(home, np.zeros(6))
 
     # --- state ------------------------------------------------------------------------------
@@ -294,87 +335,87 @@ class MotionLimiter:
 
     def constraints(self, dt, lin):
         """(G (m, 6), c (m,), names (m,), level (m,)) of the admissible accelerations at the
-        current state; level 0 accel/effort, 1 speed and viability."""
+        current state; level 0 accel/effort, 1 speed, 2 viability (dropped first when the
+        set is empty)."""
         C, b, qd, D, h, g = lin
         L = self.lim
         keep = self.keep
-        rows, cs, names, lvl = [], [], [], []
+        blocks = []
 
-        def add(row, c, name, level):
-            rows.append(row)
-            cs.append(c)
-            names.append(name)
-            lvl.append(level)
+        def add(idx, rows, c_hi, c_lo, kind, level):
+            """rows a <= c_hi and -rows a <= c_lo for the actuators idx."""
+            if idx.size:
+                blocks.append((np.concatenate([rows, -rows]), np.concatenate([c_hi, c_lo]),
+                               [f"{kind} {ACTUATORS[j]}" for j in idx] * 2, level))
 
-        dq_max = np.where(np.isfinite(L.accel), keep * L.accel, np.inf)
-        for j in range(6):
-            act = ACTUATORS[j]
-            Cj, Dj = C[j], D[j]
-            if np.isfinite(L.accel[j]):
-                add(Cj, keep * L.accel[j] - b[j], f"accel {act}", 0)
-                add(-Cj, keep * L.accel[j] + b[j], f"accel {act}", 0)
-            # the largest |q_dot_j| by the next sample
-            reach = abs(qd[j]) + (dq_max[j] if np.isfinite(dq_max[j]) else
-                                  abs(b[j]) + np.abs(Cj).sum() * 10.0) * dt
-            vmax = keep * L.speed[j]
-            ratio = L.drive[0, j]
-            curve = L.curves[j]
-            if curve is not None and ratio > 0:
-                vmax = min(vmax, keep * curve[-1, 0] / ratio)
-            if np.isfinite(vmax):
-                add(Cj * dt, vmax - qd[j], f"speed {act}", 1)
-                add(-Cj * dt, vmax + qd[j], f"speed {act}", 1)
-            F = keep * L.effort[j]
-            if np.isfinite(L.power[j]) and reach > 0:
-                F = min(F, keep * L.power[j] / reach)
-            eff = "force" if j < 3 else "torque"
-            if np.isfinite(F):
-                add(Dj, F - h[j], f"{eff} {act}", 0)
-                add(-Dj, F + h[j], f"{eff} {act}", 0)
-            if curve is not None and ratio > 0:
-                _, Jr, visc, coul, e = L.drive[:, j]
-                w = ratio * qd[j]
-                T = keep * _peak_torque(curve, ratio * min(reach, vmax if np.isfinite(vmax)
-                                                            else reach))
-                fric = visc * w + coul * np.sign(w)
-                for ee in (e, 1.0 / e):
-                    row = Jr * ratio * Cj + Dj / (ratio * ee)
-                    c0 = Jr * ratio * b[j] + fric + h[j] / (ratio * ee)
-                    add(row, T - c0, f"motor_peak {act}", 0)
-                    add(-row, T + c0, f"motor_peak {act}", 0)
-            # viability of the stroke
-            if not np.isnan(L.stroke[j, 0]):
-                abr = self._brake_accel(j, Cj, Dj, b[j], h[j])
-                q = self.pos[j]              # q_x, q_y, q_z = x, y, z
+        ia = self._i_accel
+        add(ia, C[ia], keep * L.accel[ia] - b[ia], keep * L.accel[ia] + b[ia], "accel", 0)
+        # the largest |q_dot_j| by the next sample
+        step = np.where(np.isfinite(L.accel), keep * L.accel,
+                        np.abs(b) + np.abs(C).sum(axis=1) * 10.0) * dt
+        reach = np.abs(qd) + step
+        vmax = self._vmax
+        iv = self._i_speed
+        add(iv, C[iv] * dt, vmax[iv] - qd[iv], vmax[iv] + qd[iv], "speed", 1)
+        with np.errstate(divide="ignore"):
+            F = np.minimum(keep * L.effort, np.where(reach > 0, keep * L.power / reach, np.inf))
+        ie = np.flatnonzero(np.isfinite(F))
+        if ie.size:
+            for kind, sel in (("force", ie[ie < 3]), ("torque", ie[ie >= 3])):
+                add(sel, D[sel], F[sel] - h[sel], F[sel] + h[sel], kind, 0)
+        im = self._i_motor
+        if im.size:
+            ratio, Jr, visc, coul, e = (L.drive[k, im] for k in range(5))
+            w = ratio * qd[im]
+            T = keep * np.array([_peak_torque(L.curves[j], ratio[n] * min(reach[j], vmax[j]))
+                                 for n, j in enumerate(im)])
+            fric = visc * w + coul * np.sign(w)
+            for ee in (e, 1.0 / e):
+                rows = (Jr * ratio)[:, None] * C[im] + D[im] / (ratio * ee)[:, None]
+                c0 = Jr * ratio * b[im] + fric + h[im] / (ratio * ee)
+                add(im, rows, T - c0, T + c0, "motor_peak", 0)
+        # viability of the strokes (q_x, q_y, q_z = x, y, z)
+        ist = self._i_stroke
+        if ist.size:
+            x_hi, x_lo = np.empty(ist.size), np.empty(ist.size)
+            for n, j in enumerate(ist):
+                abr = self._brake_accel(j, C[j], D[j], b[j], h[j])
                 lo, hi = L.stroke[j]
                 span = keep * 0.5 * (hi - lo)
                 mid = 0.5 * (hi + lo)
-                x_hi = _max_speed_to_stop(q, qd[j], mid + span, abr, dt)
-                x_lo = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr, dt)
-                add(Cj * dt, x_hi - qd[j] - b[j] * dt, f"stroke {act}", 1)
-                add(-Cj * dt, x_lo + qd[j] + b[j] * dt, f"stroke {act}", 1)
-        if self.use_ws and self.ws is not None:
+                q = self.pos[j]
+                x_hi[n] = _max_speed_to_stop(q, qd[j], mid + span, abr, dt)
+                x_lo[n] = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr, dt)
+            add(ist, C[ist] * dt, x_hi - qd[ist] - b[ist] * dt, x_lo + qd[ist] + b[ist] * dt,
+                "stroke", 2)
+        if self.ws is not None:
             ws = self.ws
-            e = np.eye(6)
-            for k in range(6):
-                name = POSE_COLUMNS[k]
-                add(e[k], keep * ws.accel[k], f"workspace accel {name}", 0)
-                add(-e[k], keep * ws.accel[k], f"workspace accel {name}", 0)
-                add(e[k] * dt, keep * ws.speed[k] - self.vel[k], f"workspace speed {name}", 1)
-                add(-e[k] * dt, keep * ws.speed[k] + self.vel[k], f"workspace speed {name}", 1)
-                lo, hi = ws.lower[k], ws.upper[k]
-                if np.isfinite(lo) and np.isfinite(hi):
-                    abr = self.brake * ws.accel[k]
-                    if k < 3:
-                        abr = min(abr, self.stroke_brake)
-                    d = self.pos[k] - ws.home[k]
-                    x_hi = _max_speed_to_stop(d, self.vel[k], keep * hi, abr, dt)
-                    x_lo = _max_speed_to_stop(-d, -self.vel[k], -keep * lo, abr, dt)
-                    add(e[k] * dt, x_hi - self.vel[k], f"workspace {name}", 1)
-                    add(-e[k] * dt, x_lo + self.vel[k], f"workspace {name}", 1)
-        if not rows:
+            e6 = np.eye(6)
+            if self.use_ws:
+                ac, sp = keep * ws.accel, keep * ws.speed
+                names = [f"workspace accel {d}" for d in POSE_COLUMNS] * 2
+                blocks.append((np.concatenate([e6, -e6]), np.concatenate([ac, ac]), names, 0))
+                names = [f"workspace speed {d}" for d in POSE_COLUMNS] * 2
+                blocks.append((np.concatenate([e6, -e6]) * dt,
+                               np.concatenate([sp - self.vel, sp + self.vel]), names, 1))
+            # the excursion box (admissible by construction, convex, home inside): viable
+            for k in self._i_box:
+                abr = self._box_brake[k]
+                if k < 3:
+                    abr = min(abr, self.stroke_brake)
+                d = self.pos[k] - ws.home[k]
+                x_hi = _max_speed_to_stop(d, self.vel[k], keep * ws.upper[k], abr, dt)
+                x_lo = _max_speed_to_stop(-d, -self.vel[k], -keep * ws.lower[k], abr, dt)
+                blocks.append((np.stack([e6[k] * dt, -e6[k] * dt]),
+                               np.array([x_hi - self.vel[k], x_lo + self.vel[k]]),
+                               [f"workspace {POSE_COLUMNS[k]}"] * 2, 2))
+        if not blocks:
             return np.zeros((0, 6)), np.zeros(0), [], np.zeros(0, int)
-        return np.array(rows), np.array(cs), names, np.array(lvl)
+        G = np.concatenate([bl[0] for bl in blocks])
+        c = np.concatenate([bl[1] for bl in blocks])
+        names = [nm for bl in blocks for nm in bl[2]]
+        lvl = np.concatenate([np.full(bl[1].size, bl[3]) for bl in blocks])
+        return G, c, names, lvl
 
     def _brake_accel(self, j, Cj, Dj, bj, hj):
         """a_b of actuator j (a prismatic stroke): brake x the accel limit, and x what the
@@ -397,18 +438,19 @@ class MotionLimiter:
         if np.all(viol <= 1e-12 * (1.0 + np.abs(c))):
             return a_ref, "", False
         worst = names[int(np.argmax(viol / (np.linalg.norm(G, axis=1) + 1e-300)))]
-        for keep_lvl in (1, 0):
+        for keep_lvl in (2, 1, 0):
             m = lvl <= keep_lvl
             d = ldp(G[m], c[m] - G[m] @ a_ref, self._metric())
             if d is not None:
-                return a_ref + d, worst, keep_lvl < 1
+                return a_ref + d, worst, keep_lvl < 2
         return a_ref, worst, True
 
     def _metric(self):
         """S (6, 6) of the projection's norm |S (a - a_ref)|: without a head, diag(sqrt(w));
-        with one, the head's linear and the platform's angular acceleration, weighted:
-        S = diag(sqrt(w)) [[I, -[R h]x E], [0, E]] (E the Euler-rate matrix at the present
-        pose), so that a cut translation is made up by the rotation where the head feels it."""
+        with one, the head's linear acceleration and the Euler-angle accelerations, weighted:
+        S = diag(sqrt(w)) [[I, -[R h]x E_rp, 0], [0, I, 0], [0, 0, 1]] (E_rp the roll and pitch
+        columns of the Euler-rate matrix at the present pose), so that a cut translation is
+        made up by the rotation where the head feels it, and yaw is never traded."""
         sw = np.sqrt(self.w)
         if self.head is None:
             return np.diag(sw)
@@ -416,49 +458,50 @@ class MotionLimiter:
         E = euler_rate_matrix(eta)
         r = rotation_matrix(eta) @ self.head
         rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-        T = np.zeros((6, 6))
-        T[:3, :3] = np.eye(3)
-        T[:3, 3:] = -rx @ E
-        T[3:, 3:] = E
+        T = np.eye(6)
+        # the head's acceleration from the roll and pitch accelerations; yaw turns about the
+        # vertical through M (washout step 6) and stays a coordinate of its own, so that no
+        # limit of another DOF moves it through the norm
+        T[:3, 3:5] = -rx @ E[:, :2]
         return sw[:, None] * T
 
-    def _stop_time(self, lin, v):
-        """T_s [s]: the shortest straight-line stop a = -v / T that keeps every actuator
-        within brake x its accel and effort limits (ignoring the rate terms' change)."""
-        C, b, qd, D, h, g = lin
-        L = self.lim
-        T = 0.0
-        cv = C @ v
-        dv = D @ v
-        for j in range(6):
-            if np.isfinite(L.accel[j]):
-                room = self.brake * L.accel[j] - abs(b[j])
-                T = max(T, abs(cv[j]) / max(room, 0.05 * L.accel[j]))
-            if np.isfinite(L.effort[j]):
-                room = self.brake * L.effort[j] - abs(h[j])
-                T = max(T, abs(dv[j]) / max(room, 0.05 * L.effort[j]))
-        if self.use_ws and self.ws is not None:
-            T = max(T, float(np.max(np.abs(v) / (self.brake * self.ws.accel))))
-        return T
+    def _stop_time(self, G, c, lvl, v):
+        """T_s [s]: the shortest straight-line stop a = -v / T that keeps every acceleration
+        and effort row (level 0: accel, force/torque with power, motor peak; the workspace's
+        accel) within ``brake`` / (1 - margin) of its room: for a row g a <= c with g v < 0,
+        T >= -g v / (c brake / (1 - margin))."""
+        m = lvl == 0
+        gv = G[m] @ v
+        room = np.maximum(c[m], 1e-9) * (self.brake / self.keep)
+        need = -gv / room
+        return float(max(need.max(initial=0.0), 0.0))
 
     def _score(self, P):
-        """(M,) the smallest normalised admissibility margin (non-stroke columns) above its
-        threshold, and the workspace's tilt bound's, of poses P (M, 6): >= 0 inside."""
+        """(M, K) per constraint: the normalised admissibility margin (non-stroke columns)
+        above its threshold, and last the workspace's tilt bound's, of poses P (M, 6): >= 0
+        inside."""
         ev = evaluate(self.p, P, tol=self.robot.singularity_tol)
-        sc = (ev.normalised[:, self.adm_cols] - self.adm_thr).min(axis=1)
+        sc = ev.normalised[:, self.adm_cols] - self.adm_thr
         if self.ws is not None and np.isfinite(self.ws.tilt):
             th = self.ws.tilt_of(self.home)
             bound = self.ws.tilt * self.keep + (1 - self.keep) * th
-            sc = np.minimum(sc, (bound - self.ws.tilt_of(P)) / max(bound - th, 1e-9))
+            tl = (bound - self.ws.tilt_of(P)) / max(bound - th, 1e-9)
+            sc = np.concatenate([sc, tl[:, None]], axis=1)
         return sc
 
-    def _stop_ok(self, p1, v1, T, now):
+    def _stop_ok(self, p1, v1, T, now=None):
         """Is the straight-line stop from (p1, v1) in time T admissible: the next and the stop
         pose keep every non-stroke normalised margin above its threshold and the workspace's
-        tilt, or (from a state already outside, ``now`` the present score) no worse?"""
+        tilt, or, for a constraint already outside (``now``: the present pose's scores), no
+        worse?  With ``now`` None the present pose (self.pos) is scored in the same
+        evaluation; returns (ok, now)."""
         ps = p1 + 0.5 * T * v1
-        sc = float(self._score(np.stack([p1, ps])).min())
-        return sc >= 0.0 or sc >= now
+        if now is None:
+            sc = self._score(np.stack([self.pos, p1, ps]))
+            now, sc = sc[0], sc[1:].min(axis=0)
+        else:
+            sc = self._score(np.stack([p1, ps])).min(axis=0)
+        return bool(np.all(sc >= np.minimum(now, 0.0) - 1e-12)), now
 
     def step(self, dt, p_des, v_des, a_des, a_ref=None):
         """Advance one sample of length dt [s] towards the desired state (p_des, v_des, a_des)
@@ -474,9 +517,9 @@ class MotionLimiter:
         braking = False
         p1 = p + v * dt + 0.5 * dt * dt * a
         v1 = v + a * dt
-        T = self._stop_time(lin, v1)
-        now = float(self._score(p[None])[0])
-        if not self._stop_ok(p1, v1, T, now):
+        T = self._stop_time(G, c, lvl, v1)
+        ok, now = self._stop_ok(p1, v1, T)
+        if not ok:
             braking = True
             binding = binding or "admissibility (stop pose)"
             a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl)
@@ -486,7 +529,7 @@ class MotionLimiter:
                 am = (1 - mid) * a + mid * a_brake
                 p1m = p + v * dt + 0.5 * dt * dt * am
                 v1m = v + am * dt
-                if self._stop_ok(p1m, v1m, self._stop_time(lin, v1m), now):
+                if self._stop_ok(p1m, v1m, self._stop_time(G, c, lvl, v1m), now)[0]:
                     hi = mid
                 else:
                     lo = mid
@@ -501,17 +544,18 @@ class MotionLimiter:
         self.pos, self.vel, self.acc = p1, v1, a
         return a
 
-    def run(self, t, pose, pose_dot, pose_ddot, reference=None):
+    def run(self, t, pose, pose_dot, pose_ddot, reference=None, start=None):
         """Limit a whole desired motion (t (N,), pose, pose_dot, pose_ddot (N, 6)), starting at
         its first state.  reference : optional callable ``reference(k, limiter) -> a_ref or
-        None`` overriding the reference acceleration at sample k (the homing of ``cue``).
+        None`` overriding the reference acceleration at sample k; start : the first state
+        (pose, pose_dot) (default the desired one's; an admissible one is the caller's care).
         Returns (pose, pose_dot, pose_ddot) (N, 6), the limiter's state at every sample."""
         t = np.asarray(t, dtype=float)
         n = t.size
         P = np.empty((n, 6))
         V = np.empty((n, 6))
         A = np.zeros((n, 6))
-        self.reset(pose[0], pose_dot[0])
+        self.reset(*((pose[0], pose_dot[0]) if start is None else start))
         for k in range(n - 1):
             P[k], V[k] = self.pos, self.vel
             a_ref = None if reference is None else reference(k, self)

@@ -212,16 +212,32 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
         # the end of the move: the first sample at or after t0 + T
         k_end = min(int(np.searchsorted(tt, t0 + T - 1e-9)), tt.size - 1)
         rest.update(home_start=float(t0), home_time=float(tt[k_end] - t0), extended=added)
-        for k in range(k_home, tt.size - 1):
-            P.append(limiter.pos)
-            V.append(limiter.vel)
-            dt = tt[k + 1] - tt[k]
-            if k < k_end:
+        k = k_home
+        for attempt in range(4):
+            for k in range(k, k_end):
+                P.append(limiter.pos)
+                V.append(limiter.vel)
                 a_ref = homing_accel(tt[k:k_end + 1], limiter.pos, limiter.vel, limiter.acc,
                                      home, homed)
-            else:
-                a_ref = -limiter.vel / dt
-            A.append(limiter.step(dt, None, None, None, a_ref=a_ref))
+                A.append(limiter.step(tt[k + 1] - tt[k], None, None, None, a_ref=a_ref))
+            k = k_end
+            off = np.abs(limiter.pos - home).max()
+            if (np.abs(limiter.vel).max() < 1e-9 and off < 1e-9) or attempt == 3:
+                break
+            # the limiter acted during the move: move home again from where it is
+            T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"],
+                            rc["min_time"])
+            vehicle, more = extend(vehicle, tt[k_end] + T)
+            added += more
+            tt = vehicle.t
+            k_end = min(int(np.searchsorted(tt, tt[k_end] + T - 1e-9)), tt.size - 1)
+        # rest samples after the move (the vehicle's tail beyond it)
+        for k in range(k_end, tt.size - 1):
+            P.append(limiter.pos)
+            V.append(limiter.vel)
+            A.append(limiter.step(tt[k + 1] - tt[k], None, None, None,
+                                  a_ref=-limiter.vel / (tt[k + 1] - tt[k])))
+        rest["extended"] = added
         t = tt
     P.append(limiter.pos)
     V.append(limiter.vel)

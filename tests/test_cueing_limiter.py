@@ -1,0 +1,245 @@
+"""The causal motion limiter (pp3rss.cueing.limiter), the move home (pp3rss.cueing.rest) and the
+classical cue in one pass through them: random robots with random limits, violent desired
+trajectories, the new user's rig and drive (tests/data/new_user_*)."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot
+from pp3rss.cli import main
+from pp3rss.cueing import cue, read_vehicle, test_drive
+from pp3rss.cueing.limiter import MotionLimiter, ldp
+from pp3rss.cueing.rest import homing_accel
+from pp3rss.cueing.washout import yaw_frame_to_world
+from pp3rss.cueing.workspace import Workspace
+from pp3rss.kinematics import state_from_task
+from pp3rss.rig import check, example_robot
+from pp3rss.rig.feasibility import end_rest_warning
+from pp3rss.testing import random_limits, random_params
+from pp3rss.trajectory import Motion
+
+DATA = Path(__file__).parent / "data"
+SEEDS = [1, 4, 7]
+
+
+@pytest.fixture(scope="module")
+def rigs():
+    return {s: Robot(random_limits(random_params(s), s)) for s in SEEDS}
+
+
+def actuator_usage(robot, motion):
+    """The largest |value| / limit of every actuator speed and accel limit over a motion, by
+    an independent evaluation (state_from_task at every sample)."""
+    p = robot.params
+    s = state_from_task(p, motion.pose, motion.pose_dot, motion.pose_ddot)
+    out = {}
+    for j in range(6):
+        rec = p.limits.actuator(j)
+        if rec is None:
+            continue
+        for key, val in (("speed", s.qd[:, j]), ("accel", s.qdd[:, j])):
+            if rec[key] is not None:
+                out[f"{key} {j}"] = float(np.abs(val).max() / rec[key])
+    return out
+
+
+def violent(kind, n, dt, home, rng):
+    """A desired (pose, rate, accel) (n, 6) that no rig can follow: steps, white noise, huge
+    sines (the rates and accelerations are not even consistent with the poses)."""
+    t = np.arange(n) * dt
+    if kind == "steps":
+        pose = home + np.where(t[:, None] > 0.3, rng.uniform(-2, 2, 6), 0.0)
+        rate = np.zeros((n, 6))
+        acc = np.zeros((n, 6))
+    elif kind == "noise":
+        pose = home + rng.normal(0, 0.5, (n, 6))
+        rate = rng.normal(0, 5, (n, 6))
+        acc = rng.normal(0, 100, (n, 6))
+    else:
+        w = rng.uniform(1, 10, 6)
+        a = rng.uniform(1, 5, 6)
+        pose = home + a * np.sin(w * t[:, None])
+        rate = a * w * np.cos(w * t[:, None])
+        acc = -a * w ** 2 * np.sin(w * t[:, None])
+    return t, pose, rate, acc
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("kind", ["steps", "noise", "sines"])
+def test_limiter_never_exceeds_a_speed_or_accel_limit(rigs, seed, kind):
+    robot = rigs[seed]
+    rng = np.random.default_rng(seed)
+    home = np.asarray(robot.home, float)
+    t, pose, rate, acc = violent(kind, 300, 0.01, home, rng)
+    lim = MotionLimiter(robot, Workspace.from_robot(robot), head=[0.0, 0.0, 0.8])
+    P, V, A = lim.run(t, pose, rate, acc, start=(home, np.zeros(6)))
+    motion = Motion(t, P, V, A)
+    use = actuator_usage(robot, motion)
+    # the limiter keeps 1 - margin = 0.95 at the state it is in; the speed row is linearised
+    # over one sample
+    assert use and max(use.values()) <= 1.0, use
+    res = check(robot, motion)
+    bad = [v for v in res.violations if v.limit in ("speed", "accel", "stroke", "force",
+                                                    "torque", "power", "motor_peak")]
+    assert not bad, [(v.limit, v.item, v.worst_value, v.limit_value) for v in bad]
+    # exact derivatives of the constant-acceleration samples
+    dt = np.diff(t)[:, None]
+    assert np.allclose(V[1:] - V[:-1], A[:-1] * dt, atol=1e-12, rtol=0)
+    assert np.allclose(P[1:] - P[:-1], 0.5 * (V[1:] + V[:-1]) * dt, atol=1e-12, rtol=0)
+    assert lim.activity.summary(t)["acted"]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_classical_output_is_feasible_derivative_consistent_and_ends_at_rest_at_home(rigs,
+                                                                                     seed):
+    robot = rigs[seed]
+    ws = Workspace.from_robot(robot)
+    home = np.asarray(robot.home, float)
+    for drive, opts in (("lane-change", dict(duration=7.0, start=1.0, period=3.0)),
+                        ("brake-turn", dict(duration=9.0))):
+        v = test_drive(drive, rate=50, **opts)
+        res = cue(v, robot, workspace=ws)
+        m = res.motion
+        r = check(robot, m)
+        assert r.feasible and not r.warnings, (r.violations, r.warnings)
+        dt = np.diff(m.t)[:, None]
+        assert np.allclose(m.pose_dot[1:] - m.pose_dot[:-1], m.pose_ddot[:-1] * dt,
+                           atol=1e-12, rtol=0)
+        assert np.allclose(m.pose[1:] - m.pose[:-1], 0.5 * (m.pose_dot[1:] + m.pose_dot[:-1])
+                           * dt, atol=1e-12, rtol=0)
+        # central differences agree to the order of the scheme: the accelerations' jumps
+        cd = (m.pose[2:] - m.pose[:-2]) / (m.t[2:] - m.t[:-2])[:, None]
+        jump = np.abs(np.diff(m.pose_ddot, axis=0))[:-1]
+        assert np.all(np.abs(cd - m.pose_dot[1:-1]) <= 0.25 * jump * dt[1:] + 1e-12)
+        assert np.array_equal(m.pose[-1, :5], home[:5]) and not np.any(m.pose_dot[-1])
+        fe = res.metrics["feasibility"]
+        assert fe["method"].startswith("causal limiter") and fe["rest"]["end_offset"] == 0.0
+        assert res.signals["felt_platform"].shape[0] == m.t.size
+
+
+def test_limiter_is_the_identity_where_it_does_not_act():
+    """A gentle drive on a rig with large limits: the output is the washout's own, up to the
+    constant-acceleration discretisation of its samples."""
+    robot = example_robot()
+    v = test_drive("lane-change", amplitude=0.2, rate=100)
+    cfg = {"rest": {"home": False}}
+    lim = cue(v, robot, cfg, limits_check=False)
+    free = cue(v, robot, {"limiter": {"enabled": False}, **cfg}, limits_check=False)
+    fe = lim.metrics["feasibility"]
+    assert not fe["limiter"]["acted"]
+    # constant-acceleration samples against the washout's exact ones: O(jerk dt^2) per
+    # sample, held by the pull back (omega_t = 4 rad/s)
+    assert np.abs(lim.motion.pose - free.motion.pose).max() < 1e-4
+    assert np.abs(lim.motion.pose_dot - free.motion.pose_dot).max() < 1e-3
+
+
+def test_a_stroke_never_cuts_yaw():
+    """x pressed against its stroke: the projection moves x (and what makes up for it at the
+    head), never yaw, which has the heaviest weight and no share in the stroke."""
+    robot = example_robot()
+    ws = Workspace.from_robot(robot)
+    lim = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
+    n, dt = 200, 0.01
+    t = np.arange(n) * dt
+    home = np.asarray(robot.home, float)
+    pose = np.tile(home, (n, 1))
+    rate = np.zeros((n, 6))
+    acc = np.zeros((n, 6))
+    acc[:, 0] = 8.0                          # far more x than the stroke allows
+    acc[:, 5] = 0.5                          # a gentle yaw
+    rate[:, 5] = 0.5 * t
+    pose[:, 5] += 0.25 * t ** 2
+    P, V, A = lim.run(t, pose, rate, acc)
+    assert np.abs(A[:-1, 5] - 0.5).max() < 1e-9
+    assert lim.activity.summary(t)["channels"]["x"]["fraction"] > 0.5
+
+
+def test_ldp_against_a_brute_force_projection():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        G = rng.normal(size=(12, 3))
+        c = rng.uniform(0.1, 1.0, 12) - G @ rng.normal(size=3) * 0   # contains 0's neighbourhood
+        a_ref = rng.normal(size=3) * 3
+        w = rng.uniform(0.5, 2, 3)
+        d = ldp(G, c - G @ a_ref, w)
+        a = a_ref + d
+        assert np.all(G @ a <= c + 1e-9)
+        # no feasible point on a fine random cloud is closer in the weighted norm
+        cand = a + rng.normal(size=(20000, 3)) * 0.3
+        ok = np.all(cand @ G.T <= c, axis=1)
+        dist = lambda x: np.sum(w * (x - a_ref) ** 2, axis=-1)      # noqa: E731
+        assert dist(a) <= dist(cand[ok]).min() + 1e-9
+
+
+def test_the_move_home_lands_exactly():
+    rng = np.random.default_rng(5)
+    t = np.cumsum(rng.uniform(0.008, 0.012, 400))
+    p, v, a = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+    target = rng.normal(size=6)
+    homed = np.array([True] * 5 + [False])
+    for k in range(t.size - 1):
+        a = homing_accel(t[k:], p, v, a, target, homed)
+        dt = t[k + 1] - t[k]
+        p, v = p + v * dt + 0.5 * a * dt * dt, v + a * dt
+    assert np.allclose(p[homed], target[homed], atol=1e-12) and np.allclose(v, 0, atol=1e-12)
+
+
+def test_yaw_frame_kinematics_by_finite_differences():
+    t = np.linspace(0, 2, 2001)
+    psi = 0.7 * t ** 2
+    pY = np.stack([np.sin(t), t ** 2, np.cos(3 * t)], axis=-1)
+    vY = np.stack([np.cos(t), 2 * t, -3 * np.sin(3 * t)], axis=-1)
+    aY = np.stack([-np.sin(t), 2 + 0 * t, -9 * np.cos(3 * t)], axis=-1)
+    p, v, a = yaw_frame_to_world((pY, vY, aY), psi, 1.4 * t, 1.4 + 0 * t)
+    h = t[1] - t[0]
+    # central differences: error h^2 / 6 |third derivative| (< 100 here)
+    assert np.allclose(np.gradient(p, h, axis=0)[1:-1], v[1:-1], atol=20 * h * h, rtol=0)
+    assert np.allclose(np.gradient(v, h, axis=0)[1:-1], a[1:-1], atol=200 * h * h, rtol=0)
+
+
+def test_check_warns_about_a_motion_that_ends_away_from_rest(tmp_path, capsys):
+    assert end_rest_warning(1.0, np.zeros(6), np.zeros(6)) is None
+    w = end_rest_warning(2.5, [0, 0.18, 0, 0, 0, 0], np.zeros(6))
+    assert "t = 2.5 s" in w and "y_dot = 0.18" in w
+    from pp3rss.io import write_motion
+    v = test_drive("lane-change", duration=4.0, rate=50)
+    for cfg, warned in (({"limiter": {"enabled": False}, "rest": {"home": False}}, True),
+                        (None, False)):
+        res = cue(v, Robot.paper(), cfg, limits_check=False)
+        assert bool(check(Robot.paper(), res.motion).warnings) == warned
+        f = tmp_path / "m.csv"
+        write_motion(f, res.motion)
+        capsys.readouterr()
+        main(["check", str(f)])
+        assert ("ends away from rest" in capsys.readouterr().err) == warned
+
+
+@pytest.fixture(scope="module")
+def new_user():
+    robot = Robot.from_toml(DATA / "new_user_rig.toml")
+    vehicle = read_vehicle(DATA / "new_user_drive.csv")
+    return robot, vehicle, {m: cue(vehicle, robot, mode=m) for m in ("classical", "optimal")}
+
+
+def test_new_user_rig_and_drive(new_user):
+    """Issue 22's done-when: the classical felt peaks within 2x of the optimal mode's, yaw at
+    the vehicle's heading, at rest at home, check passes."""
+    pytest.importorskip("clarabel")
+    robot, vehicle, res = new_user
+    t = vehicle.t
+    acc, brk = (t > 0.5) & (t < 4.0), t > 8.0
+    peaks = {}
+    for mode, r in res.items():
+        fp = r.signals["felt_platform"][:t.size]
+        peaks[mode] = (fp[acc, 0].max(), fp[brk, 0].min())
+    (ca, cb), (oa, ob) = peaks["classical"], peaks["optimal"]
+    assert 0.5 * oa <= ca <= 2 * oa and 2 * ob <= cb <= 0.5 * ob, peaks
+    m = res["classical"].motion
+    dt = np.diff(t)
+    heading = np.sum(0.5 * (vehicle.omega[1:, 2] + vehicle.omega[:-1, 2]) * dt)
+    assert abs(m.pose[-1, 5] - robot.home[5] - heading) < 1e-3
+    home = np.asarray(robot.home, float)
+    assert np.array_equal(m.pose[-1, :5], home[:5]) and not np.any(m.pose_dot[-1])
+    r = check(robot, m)
+    assert r.feasible and not r.warnings
