@@ -10,6 +10,11 @@ import pytest
 from helpers import explicit_R, rig_with
 from pp3rss import Robot
 from pp3rss.cueing import Workspace, config, cue, test_drive
+
+#: the adaptive gain loop these tests are about (an option since the causal limiter of
+#: issue 22: test_cueing_limiter.py)
+OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
+            "rest": {"home": False}}
 from pp3rss.cueing.channels import influence, select
 from pp3rss.cueing.washout import CHANNELS, classical, scaled_cues, yaw_channel
 from pp3rss.params import ACTUATORS
@@ -28,7 +33,7 @@ def heading(v):
 @pytest.fixture(scope="module")
 def brake_turn():
     v = test_drive("brake-turn", rate=50)
-    return v, cue(v, RIG, mode="classical")
+    return v, cue(v, RIG, OLD_LOOP, mode="classical")
 
 
 def test_yaw_follows_the_heading_while_the_table_channels_are_cut(brake_turn):
@@ -199,7 +204,7 @@ def test_translation_first_cuts_the_table_before_the_tilt(brake_turn):
     translational channels while they are above adaptive.min_gain (the tilt's shift of M is
     counted as theirs), so the tilt keeps more of the sustained braking cue."""
     v, default = brake_turn
-    cfg = config.defaults()
+    cfg = config.resolve(OLD_LOOP)
     cfg["adaptive"]["attribution"] = "translation-first"
     res = cue(v, RIG, cfg)
     assert check(RIG, res.motion).feasible

@@ -108,7 +108,8 @@ def test_config_keys_change_the_result(tmp_path):
     v = test_drive("lane-change", rate=50)
     a = cue(v, Robot.paper(), config={"scale": {"f": [0.5, 0.3, 0.5]}}).motion
     b = cue(v, Robot.paper()).motion
-    assert np.abs(a.pose[:, 1] - b.pose[:, 1]).max() > 0.05
+    n = min(a.t.size, b.t.size)             # each may be extended to stop at home
+    assert np.abs(a.pose[:n, 1] - b.pose[:n, 1]).max() > 0.05
 
 
 # --- command line -------------------------------------------------------------------------------
@@ -120,8 +121,9 @@ def test_vehicle_cue_dynamics_pipeline(tmp_path, capsys):
     assert code == 0, err
     assert "f_y" in out and "felt RMSE" in out
     mo = read_motion(m)                      # rate columns present: no derived-rates warning
-    assert mo.t.size == 501
     metrics = json.loads(js.read_text())
+    # the 501 samples, and the rest samples the move home needed (at the input's rate)
+    assert mo.t.size == metrics["samples"] == 501 + metrics["feasibility"]["rest"]["extended"]
     assert metrics["feasibility"]["feasible"] is True
     assert set(metrics["felt"]) == {"f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z"}
     assert 0 < metrics["felt"]["f_y"]["correlation"] <= 1

@@ -193,8 +193,8 @@ def test_yaw_frame_kinematics_by_finite_differences():
     aY = np.stack([-np.sin(t), 2 + 0 * t, -9 * np.cos(3 * t)], axis=-1)
     p, v, a = yaw_frame_to_world((pY, vY, aY), psi, 1.4 * t, 1.4 + 0 * t)
     h = t[1] - t[0]
-    # central differences: error h^2 / 6 |third derivative| (< 100 here)
-    assert np.allclose(np.gradient(p, h, axis=0)[1:-1], v[1:-1], atol=20 * h * h, rtol=0)
+    # central differences: error h^2 / 6 |third derivative| (here < 300 for p, 1200 for v)
+    assert np.allclose(np.gradient(p, h, axis=0)[1:-1], v[1:-1], atol=50 * h * h, rtol=0)
     assert np.allclose(np.gradient(v, h, axis=0)[1:-1], a[1:-1], atol=200 * h * h, rtol=0)
 
 

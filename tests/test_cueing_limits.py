@@ -23,6 +23,9 @@ from pp3rss.testing import random_params, random_limits
 pytest.importorskip("clarabel")
 RIG = example_robot()
 RIG_FILE = str(resources.files("pp3rss").joinpath("data/example_rig.toml"))
+#: the adaptive gain loop (an option since the causal limiter of issue 22)
+OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
+            "rest": {"home": False}}
 
 
 def random_states(ws, n, rng):
@@ -130,11 +133,17 @@ def test_limits_check_makes_a_loose_workspace_feasible(mode):
     """With the geometric workspace (+-0.5 m of XY travel on a rig whose strokes are +-0.3 m)
     only the limits checker stands between the output and the strokes: it finds them, names
     them in the metrics, and the output passes; without it the output does not."""
-    cfg = config.defaults()
+    cfg = config.resolve(OLD_LOOP if mode == "classical" else None)
     cfg["workspace"]["limits"] = False
     loose = Workspace.from_robot(RIG, cfg["workspace"])
     assert loose.upper[1] == 0.5
     v = test_drive("lane-change", rate=25)
+    if mode == "classical":
+        # the causal limiter keeps the strokes itself, without the checker
+        kept = cue(v, RIG, {"workspace": {"limits": False}}, workspace=loose,
+                   limits_check=False)
+        assert check(RIG, kept.motion).feasible
+        assert kept.metrics["feasibility"]["limiter"]["binding"]
     bad = cue(v, RIG, cfg, mode=mode, workspace=loose, limits_check=False)
     assert not check(RIG, bad.motion).feasible
     res = cue(v, RIG, cfg, mode=mode, workspace=loose)
@@ -150,10 +159,13 @@ def test_an_rms_limit_lowers_the_gain_over_the_whole_drive():
     """An RMS limit has no time: the classical gain is lowered everywhere, and the event says
     so (time None)."""
     v = test_drive("brake-turn", rate=20, duration=9.0)
-    free = cue(v, RIG, mode="classical")
+    free = cue(v, RIG, OLD_LOOP, mode="classical")
     rms = free.metrics["feasibility"]["limits"]["usage"]["force_rms q_x"] * 300.0
     robot = rig_with(q_x={"force_rms": 0.97 * rms})
-    res = cue(v, robot, mode="classical")
+    # the limiter keeps an RMS limit as a peak limit, in one pass
+    one = cue(v, robot, mode="classical")
+    assert check(robot, one.motion).feasible and not one.metrics["feasibility"]["events"]
+    res = cue(v, robot, OLD_LOOP, mode="classical")
     assert check(robot, res.motion).feasible
     ev = [e for e in res.metrics["feasibility"]["events"] if e.get("limit") == "force_rms"]
     assert ev and ev[0]["time"] is None and ev[0]["item"] == "q_x"

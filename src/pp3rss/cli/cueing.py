@@ -70,14 +70,18 @@ def cmd_cue(args):
         import numpy as np
         thr = np.concatenate([result.config["perception"]["f_threshold"],
                               result.config["perception"]["omega_threshold"]])
-        axis_figures(vehicle.t, result.signals, args.plot,
+        axis_figures(result.motion.t, result.signals, args.plot,
                      title=f"{vehicle.name}, {result.metrics['mode']}", thresholds=thr)
     # the motion or the metrics may be on stdout
     table = sys.stderr if "-" in (args.out, args.json) else sys.stdout
-    print(f"felt by the driver, platform against vehicle ({vehicle.name}, {vehicle.t.size} "
+    n = result.motion.t.size
+    print(f"felt by the driver, platform against vehicle ({vehicle.name}, {n} "
           f"samples, robot: {robot.params.source})", file=table)
     print(format_table(result.metrics), file=table)
-    _info(f"wrote {vehicle.t.size} samples of platform motion to {args.out}")
+    added = result.metrics["feasibility"].get("rest", {}).get("extended", 0)
+    _info(f"wrote {n} samples of platform motion to {args.out}"
+          + (f" ({vehicle.t.size} of the input and {added} rest samples at its rate: its "
+             f"tail was too short to stop at home)" if added else ""))
 
 
 def cmd_vehicle(args):

@@ -374,18 +374,21 @@ class MotionLimiter:
                 rows = (Jr * ratio)[:, None] * C[im] + D[im] / (ratio * ee)[:, None]
                 c0 = Jr * ratio * b[im] + fric + h[im] / (ratio * ee)
                 add(im, rows, T - c0, T + c0, "motor_peak", 0)
+        # what the acceleration and effort rows leave each pose DOF alone for braking
+        up, down = self._capacity(blocks)
         # viability of the strokes (q_x, q_y, q_z = x, y, z)
         ist = self._i_stroke
         if ist.size:
             x_hi, x_lo = np.empty(ist.size), np.empty(ist.size)
             for n, j in enumerate(ist):
-                abr = self._brake_accel(j, C[j], D[j], b[j], h[j])
+                cap = self._brake_accel(j, C[j], D[j], b[j], h[j])
+                abr, abr_lo = min(cap, down[j]), min(cap, up[j])
                 lo, hi = L.stroke[j]
                 span = keep * 0.5 * (hi - lo)
                 mid = 0.5 * (hi + lo)
                 q = self.pos[j]
                 x_hi[n] = _max_speed_to_stop(q, qd[j], mid + span, abr, dt)
-                x_lo[n] = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr, dt)
+                x_lo[n] = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr_lo, dt)
             add(ist, C[ist] * dt, x_hi - qd[ist] - b[ist] * dt, x_lo + qd[ist] + b[ist] * dt,
                 "stroke", 2)
         if self.ws is not None:
@@ -404,8 +407,10 @@ class MotionLimiter:
                 if k < 3:
                     abr = min(abr, self.stroke_brake)
                 d = self.pos[k] - ws.home[k]
-                x_hi = _max_speed_to_stop(d, self.vel[k], keep * ws.upper[k], abr, dt)
-                x_lo = _max_speed_to_stop(-d, -self.vel[k], -keep * ws.lower[k], abr, dt)
+                x_hi = _max_speed_to_stop(d, self.vel[k], keep * ws.upper[k],
+                                          min(abr, down[k]), dt)
+                x_lo = _max_speed_to_stop(-d, -self.vel[k], -keep * ws.lower[k],
+                                          min(abr, up[k]), dt)
                 blocks.append((np.stack([e6[k] * dt, -e6[k] * dt]),
                                np.array([x_hi - self.vel[k], x_lo + self.vel[k]]),
                                [f"workspace {POSE_COLUMNS[k]}"] * 2, 2))
@@ -416,6 +421,22 @@ class MotionLimiter:
         names = [nm for bl in blocks for nm in bl[2]]
         lvl = np.concatenate([np.full(bl[1].size, bl[3]) for bl in blocks])
         return G, c, names, lvl
+
+    def _capacity(self, blocks):
+        """(up, down) (6,): brake / (1 - margin) x the largest acceleration +s e_k and -s e_k
+        of each pose DOF alone that the level-0 rows so far (acceleration, effort, motor
+        peak) allow at this state (inf where none binds; floored at a small positive value)."""
+        rows = [bl for bl in blocks if bl[3] == 0]
+        up, down = np.full(6, np.inf), np.full(6, np.inf)
+        if rows:
+            G = np.concatenate([bl[0] for bl in rows])
+            c = np.maximum(np.concatenate([bl[1] for bl in rows]), 0.0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r_up = np.where(G > 1e-12, c[:, None] / G, np.inf)
+                r_dn = np.where(G < -1e-12, c[:, None] / -G, np.inf)
+            up, down = r_up.min(axis=0), r_dn.min(axis=0)
+        f = self.brake / self.keep
+        return np.maximum(f * up, 1e-3), np.maximum(f * down, 1e-3)
 
     def _brake_accel(self, j, Cj, Dj, bj, hj):
         """a_b of actuator j (a prismatic stroke): brake x the accel limit, and x what the

@@ -523,6 +523,22 @@ def format_table(metrics):
         cut = ", ".join(f"{c} {v['min']:.3g}" for c, v in g.items() if v["min"] < 1)
         full = ", ".join(c for c, v in g.items() if v["min"] >= 1)
         lines.append(f"smallest input gain per channel: {cut}" + (f"; {full} 1" if full else ""))
+    if "limiter" in fe:
+        lm = fe["limiter"]
+        acted = ", ".join(f"{c} {v['fraction']:.0%} (|delta a| <= {v['max_delta']:.3g})"
+                          for c, v in lm["channels"].items() if v["fraction"] > 0)
+        bind = ", ".join(f"{k} {v}" for k, v in list(lm["binding"].items())[:4])
+        lines.append(f"limiter: acted on {acted or 'no channel'} of the samples"
+                     + (f"; binding: {bind}" if bind else "")
+                     + (f"; {lm['infeasible']} sample(s) with an empty admissible set"
+                        if lm["infeasible"] else ""))
+        r = fe.get("rest", {})
+        if r.get("home_start") is not None:
+            lines.append(f"rest: moved home from t = {r['home_start']:.4g} s in "
+                         f"{r['home_time']:.4g} s; ends {r['end_offset']:.3g} m from home at "
+                         f"|rate| {r['end_speed']:.3g}"
+                         + (f" (output extended by {r['extended']} rest samples)"
+                            if r["extended"] else ""))
     if "limits" in fe:
         close = ", ".join(f"{c['limit']} {c['item']} {c['used']:.3f}"
                           for c in fe["limits"]["closest"][:3])
