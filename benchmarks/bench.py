@@ -704,6 +704,7 @@ CUE_METHODS = (("classical", "classical", None),
                ("optimal", "optimal", None),
                ("gain loop", "classical", {"limiter": {"enabled": False},
                                            "adaptive": {"enabled": True},
+                                           "translational": {"frame": "world"},
                                            "rest": {"home": False}}))
 
 

@@ -10,16 +10,17 @@ import pytest
 from helpers import explicit_R, rig_with
 from pp3rss import Robot
 from pp3rss.cueing import Workspace, config, cue, test_drive
-
-#: the adaptive gain loop these tests are about (an option since the causal limiter of
-#: issue 22: test_cueing_limiter.py)
-OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
-            "rest": {"home": False}}
 from pp3rss.cueing.channels import influence, select
 from pp3rss.cueing.washout import CHANNELS, classical, scaled_cues, yaw_channel
 from pp3rss.params import ACTUATORS
 from pp3rss.rig import check, example_robot
 from pp3rss.testing import random_limits, random_params
+
+#: the adaptive gain loop these tests are about (an option since the causal limiter of
+#: issue 22: test_cueing_limiter.py)
+OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
+            "translational": {"frame": "world"},
+            "rest": {"home": False}}
 
 RIG = example_robot()
 

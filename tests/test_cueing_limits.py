@@ -25,6 +25,7 @@ RIG = example_robot()
 RIG_FILE = str(resources.files("pp3rss").joinpath("data/example_rig.toml"))
 #: the adaptive gain loop (an option since the causal limiter of issue 22)
 OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
+            "translational": {"frame": "world"},
             "rest": {"home": False}}
 
 

@@ -114,6 +114,12 @@ SCHEMA: dict[str, dict[str, tuple]] = {
                                    "admissibility margin of the stopping pose)"),
         "brake": (0.5, "frac", "part of the acceleration and effort limits a stop may use "
                                "(the viability reserve; at most 1 - margin)"),
+        "prescale": (1.0, "nonneg", "offline: one constant input gain per translational axis, "
+                                    "(0.9 workspace / washout excursion)^prescale (at most "
+                                    "1), so the limiter brakes at the strokes less; 0: off"),
+        "prescale_tilt": (0.5, "nonneg", "the tilt coordination of an axis' cue gets its "
+                                         "prescale gain to this power (1: the felt cue's shape "
+                                         "kept, scaled; 0: all the tilt's sustained cue)"),
         "stroke_brake": (1.5, "pos", "m/s^2, largest braking acceleration before a stroke "
                                      "end (x, y, z): the braking is felt, so it starts early "
                                      "and gently"),

@@ -156,6 +156,25 @@ def t_end_str(vehicle):
     return f"{vehicle.t[-1]:.6g}"
 
 
+def translational_prescale(vehicle, robot, cfg, ws):
+    """(3,) one constant input gain per world axis x, y, z of the translational washout, from
+    one run of the washout: (fit x room / excursion)^limiter.prescale, at most 1, with room
+    the workspace's excursion on the side the washout goes furthest and fit 0.9.  Offline only
+    (it looks at the whole drive): the washout is linear in its input, so the excursion
+    scales with the gain and the limiter's stroke braking (felt, and opposite to the cue) is
+    needed less; 0 turns it off (the live loop's case)."""
+    from .washout import classical
+    motion, _ = classical(vehicle, robot, cfg, None, workspace=ws)
+    d = motion.pose[:, :3] - ws.home[:3]
+    out = np.ones(3)
+    for i in range(3):
+        hi, lo = d[:, i].max(), -d[:, i].min()
+        ratio = min(ws.upper[i] / hi if hi > 0 else np.inf,
+                    -ws.lower[i] / lo if lo > 0 else np.inf)
+        out[i] = min(1.0, (0.9 * ratio) ** cfg["limiter"]["prescale"])
+    return out
+
+
 def make_limiter(robot, ws, cfg):
     """The :class:`~pp3rss.cueing.limiter.MotionLimiter` of a configuration's [limiter]."""
     lc = cfg["limiter"]
@@ -314,6 +333,14 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         nc = len(CHANNELS)
         gain = np.ones((t.size, nc))
         windows = []        # [failure time (None: everywhere), gain levels (6,), before]
+        prescale = None
+        if use_limiter and cfg["limiter"]["prescale"] > 0:
+            prescale = translational_prescale(vehicle_in, robot, cfg, ws)
+            gain[:, :3] = prescale
+            # the tilt of that axis' cue (f_x -> pitch, f_y -> roll) gets gain^prescale_tilt:
+            # 1 keeps the felt cue's shape, scaled; 0 keeps all the tilt's sustained cue
+            gain[:, 4] = prescale[0] ** cfg["limiter"]["prescale_tilt"]
+            gain[:, 3] = prescale[1] ** cfg["limiter"]["prescale_tilt"]
         for it in range(ac["max_iterations"] + 1):
             motion, chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)
             if use_limiter:
@@ -411,6 +438,8 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
             method = "causal limiter" + (" + adaptive input scaling per channel"
                                          if feas["events"] else "")
             feas.update({"limiter": lim_info["limiter"], "rest": lim_info["rest"]})
+            if prescale is not None:
+                feas["limiter"]["prescale"] = {c: float(g) for c, g in zip("xyz", prescale)}
             if lim_info["rest"]["extended"] and log:
                 log(f"cue: the input's tail is too short to stop at home: extended by "
                     f"{lim_info['rest']['extended']} rest samples to t = {t_end_str(vehicle)} s")
