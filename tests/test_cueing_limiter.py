@@ -243,3 +243,25 @@ def test_new_user_rig_and_drive(new_user):
     assert np.array_equal(m.pose[-1, :5], home[:5]) and not np.any(m.pose_dot[-1])
     r = check(robot, m)
     assert r.feasible and not r.warnings
+
+
+@pytest.mark.parametrize("edit,match", [
+    (lambda v: (v.f - [0, 0, 9.81], v.omega), r"f_z = 0 .*acceleration instead of specific"),
+    (lambda v: (v.f / 9.81, v.omega), r"f_z = 1 .*specific force in g\? .*--units g"),
+    (lambda v: (v.f, np.degrees(v.omega)), r"omega_z = 22.5 rad/s at t = .* deg/s\? .*--deg"),
+])
+def test_vehicle_files_in_the_wrong_units_are_named(edit, match):
+    from pp3rss.cueing.vehicle import VehicleMotion, converted, plausibility
+    v = test_drive("turn", rate=20)
+    assert plausibility(v) == []
+    f, w = edit(v)
+    if "22.5" in match:                    # a 90 degree turn over 4 s
+        w = np.zeros_like(w)
+        w[5:, 2] = np.radians(22.5)
+        w = np.degrees(w)
+    bad = VehicleMotion(v.t, f, w)
+    warns = plausibility(bad)
+    assert len(warns) == 1 and __import__("re").search(match, warns[0]), warns
+    fixed = converted(bad, "g" if "units" in match else "SI", "--deg" in match)
+    if "acceleration" not in match:
+        assert plausibility(fixed) == []

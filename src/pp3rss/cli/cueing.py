@@ -57,7 +57,10 @@ def cmd_cue(args):
     _outputs(args)
     cfg = cfg_mod.load(args.config) if args.config else cfg_mod.defaults()
     robot = _robot(args)
-    vehicle = read_vehicle(args.vehicle)
+    from ..cueing.vehicle import converted, plausibility
+    vehicle = converted(read_vehicle(args.vehicle), args.units, args.deg)
+    for w in plausibility(vehicle):
+        _info(f"pp3rss: warning: {args.vehicle}: {w}")
     with _about(args.vehicle):
         result = cue(vehicle, robot, cfg, mode=args.mode, log=_info,
                      limits_check=not args.no_check)
@@ -141,6 +144,10 @@ def register(sub):
     p.add_argument("--plot", metavar="DIR", help="one figure per axis in DIR (PNG)")
     p.add_argument("--print-config", action="store_true",
                    help="write the configuration (defaults, or --config merged) and exit")
+    p.add_argument("--units", choices=["SI", "g"], default="SI",
+                   help="unit of the specific force columns: SI (m/s^2, default) or g")
+    p.add_argument("--deg", action="store_true",
+                   help="the angular-rate columns are in deg/s (default rad/s)")
     p.add_argument("--no-check", action="store_true",
                    help="skip the limits checker (forces through the dynamics, RMS, power) on "
                         "each candidate: faster; the workspace bounds derived from the limits, "

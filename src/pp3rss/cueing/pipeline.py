@@ -15,9 +15,25 @@ Feasibility.  Every output motion is checked by
    measured value over its limit, or None); ``t_first`` None means the whole motion (as for
    an RMS limit),
 
-and the algorithm adapts until all pass:
+and the output is made to pass them:
 
-- classical washout: **adaptive input scaling per channel**.  The input of each channel of
+- classical washout (default): **one pass through the causal motion limiter**
+  (:mod:`pp3rss.cueing.limiter`, ``[limiter]``): the washout's desired motion is projected,
+  sample by sample, onto what the robot's limits allow at the state the platform is in, with
+  viability (every stroke and the workspace's excursion box only as far as the platform can
+  still stop inside); when the vehicle has come to rest the platform moves home and stops
+  (:mod:`pp3rss.cueing.rest`, ``[rest]``), the output extended with rest samples at the input's
+  rate if its tail is too short (``feasibility.rest.extended``).  Offline, before that pass, one
+  run of the washout gives each translational axis one constant input gain
+  (``limiter.prescale``: the washout is linear in its input, so its excursion scales with the
+  gain; the limiter then brakes at the strokes, a cue opposite to the vehicle's, far less), and
+  the tilt of that axis' cue the gain's ``limiter.prescale_tilt`` power.  With a robot file
+  with limits the workspace's speed and accel bounds are not enforced (the limiter keeps the
+  limits themselves) nor checked.  What the check hook or anything else the limiter does not
+  keep still finds is an error, unless ``[adaptive] enabled = true`` (off by default): then
+  the old loop below runs around the limiter.
+- classical with ``limiter.enabled = false``: the washout alone, and, with ``[adaptive]
+  enabled``, **adaptive input scaling per channel**.  The input of each channel of
   the washout (:data:`~pp3rss.cueing.washout.CHANNELS`: the translational high pass of world
   x, y, z, the roll and pitch channels, tilt coordination and rotational high pass, and yaw)
   is multiplied by its own gain gamma_c(t), 1 at first; while some check fails, the gains of
@@ -40,7 +56,9 @@ and the algorithm adapts until all pass:
   multiplied by ``optimal.shrink`` (for a yaw bound, the yaw channel's gain instead: yaw is not
   optimised) and it is solved again, at most ``optimal.max_retries`` times.
 
-What was done is reported in ``metrics["feasibility"]``: the checks, every event (time, check,
+What was done is reported in ``metrics["feasibility"]``: the limiter's activity per channel and
+time (``limiter``: intervals, largest change of the acceleration, binding constraints, the
+prescale gains) and the move home (``rest``), the checks, every event (time, check,
 limit and item for the limits checker, reason, the gain or the bounds changed, and in classical
 mode the channels cut and every channel's influence), the gains per channel (``gains``:
 smallest value and reduced intervals of each) or the workspace factors used, and for the

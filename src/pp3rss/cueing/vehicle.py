@@ -61,6 +61,48 @@ def read_vehicle(path) -> VehicleMotion:
                          name="stdin" if str(path) == "-" else Path(path).stem, source=str(path))
 
 
+#: largest plausible |angular rate| of a driven vehicle [rad/s] (above: deg/s?)
+OMEGA_PLAUSIBLE = 5.0
+
+
+def plausibility(v: VehicleMotion):
+    """Warnings (list of str) about a vehicle motion in the wrong units or convention, each
+    naming the column, the value, its time and the likely cause: f_z far from +9.81 where the
+    vehicle is otherwise still ("acceleration instead of specific force?"), a specific force
+    that looks like g (f_z near 1), f_z near -9.81 (z down?), angular rates that look like
+    deg/s (|omega| above :data:`OMEGA_PLAUSIBLE` rad/s)."""
+    out = []
+    fz = v.f[:, 2]
+    k = int(np.argmin(np.abs(fz - np.median(fz))))
+    med = float(np.median(fz))
+    at = f"(median of {fz.size} samples; e.g. t = {v.t[k]:.6g} s)"
+    if 0.7 <= med <= 1.3:
+        out.append(f"f_z = {med:.4g} {at}: specific force in g? (at rest f_z = +9.81 m/s^2; "
+                   "pp3rss cue --units g converts)")
+    elif -11.0 <= med <= -8.5:
+        out.append(f"f_z = {med:.4g} {at}: z axis down? (the body frame is z up: at rest "
+                   "f_z = +9.81 m/s^2)")
+    elif abs(med) < 3.0:
+        out.append(f"f_z = {med:.4g} {at}: acceleration instead of specific force? (the "
+                   "specific force is acceleration minus gravity: at rest f_z = +9.81 m/s^2)")
+    w = np.abs(v.omega)
+    j = int(np.argmax(w.max(axis=0)))
+    if w[:, j].max() > OMEGA_PLAUSIBLE:
+        kk = int(np.argmax(w[:, j]))
+        out.append(f"{OMEGA_COLUMNS[j]} = {v.omega[kk, j]:.4g} rad/s at t = {v.t[kk]:.6g} s: "
+                   f"deg/s? (a car rarely turns faster than {OMEGA_PLAUSIBLE:g} rad/s; "
+                   "pp3rss cue --deg converts)")
+    return out
+
+
+def converted(v: VehicleMotion, units="SI", deg=False):
+    """The vehicle motion with its specific force from g to m/s^2 (units "g") and its angular
+    rates from deg/s to rad/s (deg True)."""
+    f = v.f * G_VEHICLE if units == "g" else v.f
+    w = np.radians(v.omega) if deg else v.omega
+    return VehicleMotion(v.t, f, w, v.name, v.source)
+
+
 def write_vehicle(path, v: VehicleMotion):
     """Write a vehicle motion file atomically (full precision)."""
     from ..io import write_table
