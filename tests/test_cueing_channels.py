@@ -91,9 +91,13 @@ def test_a_limit_that_yaw_loads_cuts_yaw():
     """The rotary actuators turn with yaw: a theta speed limit below the turn's yaw rate is
     the yaw channel's (its influence, not the table's), and the output keeps it."""
     robot = rig_with(theta={"speed": 0.25})
-    cfg = config.defaults()
-    cfg["workspace"]["limits"] = False             # let pp3rss.rig.check find the limit
     v = test_drive("turn", rate=25, duration=12.0, period=5.0)
+    # the causal limiter keeps it in one pass, by cutting yaw
+    one = cue(v, robot, {"workspace": {"limits": False}})
+    assert check(robot, one.motion).feasible
+    assert one.metrics["feasibility"]["limiter"]["channels"]["yaw"]["fraction"] > 0
+    cfg = config.resolve(OLD_LOOP)
+    cfg["workspace"]["limits"] = False             # let pp3rss.rig.check find the limit
     res = cue(v, robot, cfg)
     assert check(robot, res.motion).feasible
     fe = res.metrics["feasibility"]
