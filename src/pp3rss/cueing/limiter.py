@@ -26,9 +26,9 @@ the one it holds after).  Each sample:
    - motor peak torque: tau_m = J_r ratio q_ddot + viscous w + coulomb sign(w) + Q / (ratio e)
      within the peak curve at the largest reachable motor speed, for both e = eff and 1 / eff;
    - viability of every stroke: the next state must be able to stop before the stroke end
-     braking at a_b,j = ``brake`` x (the accel limit, or what the force limit leaves of the
-     velocity and gravity terms over the joint's mass, at most ``stroke_brake``), i.e. with x = q_dot_j at the next
-     sample, x^2 / (2 a_b) + x dt <= s_end - q_j - q_dot_j dt / 2 (the discrete stopping
+     braking at a_b,j = ``brake`` / (1 - margin) x what the acceleration, effort and motor
+     rows leave that DOF alone at this state (at most ``stroke_brake``), i.e. with x =
+     q_dot_j at the next sample, x^2 / (2 a_b) + x dt <= s_end - q_j - q_dot_j dt / 2 (the discrete stopping
      distance of constant-acceleration samples is at most x^2 / (2 a_b) + x dt / 2): solved
      exactly for the largest x, so a linear bound on q_ddot_j;
    - the cueing :class:`~pp3rss.cueing.workspace.Workspace`'s excursion box (z, roll, pitch
