@@ -562,8 +562,10 @@ def format_table(metrics):
     u = metrics["utilisation"]
     worst = max(((v, f"{d} {k}") for d, vals in u.items() if isinstance(vals, dict)
                  for k, v in vals.items() if v is not None), default=(0, ""))
+    box = ("closest to a bound" if "workspace" in fe["checks"] else
+           "the derived workspace box (reported, not enforced: the limits are)")
     lines.append(f"units: f [m/s^2], omega [rad/s]; mode {metrics['mode']}; feasibility: "
-                 f"{fe['method']} ({fe['iterations']} adjustment(s)); closest to a bound: "
+                 f"{fe['method']} ({fe['iterations']} adjustment(s)); {box}: "
                  f"{worst[1]} at {worst[0]:.3f} of it, tilt {u['tilt']:.3f}")
     if "gains" in fe and fe["min_gain"] < 1:
         g = fe["gains"]
