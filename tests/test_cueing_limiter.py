@@ -265,3 +265,19 @@ def test_vehicle_files_in_the_wrong_units_are_named(edit, match):
     fixed = converted(bad, "g" if "units" in match else "SI", "--deg" in match)
     if "acceleration" not in match:
         assert plausibility(fixed) == []
+
+
+def test_spurious_cues_and_the_rmse_against_the_scaled_target():
+    from pp3rss.cueing.perception import compare
+    t = np.linspace(0, 10, 1001)
+    v = np.zeros((t.size, 6))
+    v[:, 0] = np.where(t < 5, 2.0, 0.0)                 # a cue, then nothing
+    p = 0.5 * v.copy()                                  # the scaled cue...
+    p[(t > 7) & (t < 8), 0] = 0.3                       # ...and a spurious one of 1 s
+    thr = np.array([0.17, 0.17, 0.28, 0.05, 0.06, 0.05])
+    m = compare(t, p, v, thr, 1.0, target=0.5 * v)["f_x"]
+    assert m["spurious_cues"]["episodes"] == 1
+    assert abs(m["spurious_cues"]["duration"] - 1.0) < 0.02
+    assert m["false_cues"]["episodes"] == 0
+    assert m["rmse_target"] < m["rmse"]
+    assert abs(m["rmse_target"] - np.sqrt(0.3 ** 2 * 1.0 / 10)) < 0.01

@@ -33,7 +33,9 @@ platform lags), refined by a
 parabola through the peak (``delay_at_limit`` says the peak is at the end of the range: no
 meaningful delay); false cues, the time during which the platform's cue exceeds the
 threshold with the opposite sign to the vehicle's (a sign reversal), with the number of episodes
-and the largest such cue.
+and the largest such cue; spurious cues, the platform's cue above the threshold while the
+vehicle's is below it; for the felt signals also the RMSE against the scaled target
+(``rmse_target``: the cue the washout was asked for, [scale] and [limit]).
 """
 from __future__ import annotations
 
@@ -109,9 +111,19 @@ def delay(t, platform, vehicle, max_delay):
     return lag * h
 
 
-def compare(t, platform, vehicle, thresholds, max_delay):
+def _episodes(mask, w, p, thr):
+    """{"duration", "episodes", "largest", "threshold"} of the samples in ``mask``."""
+    episodes = int(np.count_nonzero(mask[1:] & ~mask[:-1]) + (1 if mask[0] else 0))
+    return {"duration": float(np.sum(w[mask])), "episodes": episodes,
+            "largest": float(np.abs(p[mask]).max()) if np.any(mask) else 0.0,
+            "threshold": float(thr)}
+
+
+def compare(t, platform, vehicle, thresholds, max_delay, target=None):
     """Per-axis metrics (list of dicts) of platform against vehicle signals (N, 6) that are
-    deviations from rest (so that their sign is the direction of the cue)."""
+    deviations from rest (so that their sign is the direction of the cue).  target : optional
+    (N, 6) the scaled cue the washout was asked for (``rmse_target``: the RMSE against it,
+    which does not count the scale as an error)."""
     w = _weights(t)
     W = w.sum()
     out = {}
@@ -124,6 +136,8 @@ def compare(t, platform, vehicle, thresholds, max_delay):
                 if sp > 1e-12 and sv > 1e-12 else None)
         false = (p * v < 0) & (np.abs(p) > thresholds[j])
         episodes = int(np.count_nonzero(false[1:] & ~false[:-1]) + (1 if false[0] else 0))
+        # spurious: felt above threshold while the vehicle's is below it
+        spurious = (np.abs(p) > thresholds[j]) & (np.abs(v) <= thresholds[j])
         lag = delay(t, p, v, max_delay)
         out[name] = {
             "rmse": rmse, "correlation": corr, "delay": lag,
@@ -132,8 +146,11 @@ def compare(t, platform, vehicle, thresholds, max_delay):
             "false_cues": {"duration": float(np.sum(w[false])), "episodes": episodes,
                            "largest": float(np.abs(p[false]).max()) if np.any(false) else 0.0,
                            "threshold": float(thresholds[j])},
+            "spurious_cues": _episodes(spurious, w, p, thresholds[j]),
             "peak_platform": float(np.abs(p).max()), "peak_vehicle": float(np.abs(v).max()),
         }
+        if target is not None:
+            out[name]["rmse_target"] = float(np.sqrt(np.sum(w * (p - target[:, j]) ** 2) / W))
     return out
 
 
@@ -157,7 +174,12 @@ def evaluate(vehicle, motion, cfg, gravity, home):
     md = cfg["metrics"]["max_delay"]
     perc_p = perceive(vehicle.t, plat, pc)
     perc_v = perceive(vehicle.t, veh, pc)
-    metrics = {"felt": compare(vehicle.t, plat, veh, thr, md),
+    # the scaled cue the washout is asked for (cfg [scale] and [limit], body frame)
+    target = np.concatenate([np.clip(veh[:, :3] * cfg["scale"]["f"], -cfg["limit"]["f"],
+                                     cfg["limit"]["f"]),
+                             np.clip(veh[:, 3:] * cfg["scale"]["omega"], -cfg["limit"]["omega"],
+                                     cfg["limit"]["omega"])], axis=-1)
+    metrics = {"felt": compare(vehicle.t, plat, veh, thr, md, target=target),
                "perceived": compare(vehicle.t, perc_p, perc_v, thr, md)}
     signals = {"felt_vehicle": veh, "felt_platform": plat, "perceived_vehicle": perc_v,
                "perceived_platform": perc_p}

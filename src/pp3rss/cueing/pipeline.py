@@ -554,8 +554,9 @@ def format_table(metrics):
         return f"{x:{fmt}}" if x is not None else "-".rjust(len(f"{0:{fmt}}"))
     for a in AXES:
         f, p = metrics["felt"][a], metrics["perceived"][a]
+        dl = ("limit".rjust(8) if f["delay_at_limit"] else num(f["delay"], "8.3f"))
         lines.append(f"{a:8s} {f['rmse']:10.4g} {num(f['correlation'], '7.3f')} "
-                     f"{num(f['delay'], '8.3f')} {f['false_cues']['duration']:8.3g}   "
+                     f"{dl} {f['false_cues']['duration']:8.3g}   "
                      f"{p['rmse']:14.4g} {num(p['correlation'], '7.3f')} "
                      f"{p['false_cues']['duration']:8.3g}")
     fe = metrics["feasibility"]
