@@ -22,11 +22,6 @@ from importlinter.cli import lint_imports
 ROOT = Path(__file__).resolve().parents[1]
 SRC = Path(__import__("pp3rss").__file__).resolve().parent
 
-#: until issue 21's other changes are merged (then delete these two): the modules that item 1
-#: removes (the ahead-of-time kernels), left out while they exist, and the one cycle the cueing
-#: rewrite breaks
-GOING = ()
-PENDING_CYCLES = (["pp3rss.cueing.limits", "pp3rss.cueing.workspace"],)
 
 #: private names one module may import from another, and why (none but the CLI's helpers)
 PRIVATE_ALLOWED = {
@@ -97,10 +92,7 @@ def test_import_contracts():
 
 def test_no_import_cycle():
     graph = grimp.build_graph("pp3rss", cache_dir=None)
-    for module in GOING:
-        if module in graph.modules:
-            graph.remove_module(module)
-    found = [c for c in cycles(graph) if c not in PENDING_CYCLES]
+    found = cycles(graph)
     assert not found, "import cycles among pp3rss's modules:\n" + "\n".join(
         describe(graph, c) for c in found)
 
@@ -133,8 +125,6 @@ def private_imports():
     out = []
     for path in sorted(SRC.rglob("*.py")):
         module, is_pkg = _module_name(path)
-        if module in GOING:
-            continue
         package = module if is_pkg else module.rpartition(".")[0]
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if not isinstance(node, ast.ImportFrom):

@@ -16,6 +16,12 @@ from pp3rss.params import ACTUATORS
 from pp3rss.rig import check, example_robot
 from pp3rss.testing import random_limits, random_params
 
+#: the adaptive gain loop these tests are about (an option since the causal limiter of
+#: issue 22: test_cueing_limiter.py)
+OLD_LOOP = {"limiter": {"enabled": False}, "adaptive": {"enabled": True},
+            "translational": {"frame": "world"},
+            "rest": {"home": False}}
+
 RIG = example_robot()
 
 
@@ -28,7 +34,7 @@ def heading(v):
 @pytest.fixture(scope="module")
 def brake_turn():
     v = test_drive("brake-turn", rate=50)
-    return v, cue(v, RIG, mode="classical")
+    return v, cue(v, RIG, OLD_LOOP, mode="classical")
 
 
 def test_yaw_follows_the_heading_while_the_table_channels_are_cut(brake_turn):
@@ -85,9 +91,13 @@ def test_a_limit_that_yaw_loads_cuts_yaw():
     """The rotary actuators turn with yaw: a theta speed limit below the turn's yaw rate is
     the yaw channel's (its influence, not the table's), and the output keeps it."""
     robot = rig_with(theta={"speed": 0.25})
-    cfg = config.defaults()
-    cfg["workspace"]["limits"] = False             # let pp3rss.rig.check find the limit
     v = test_drive("turn", rate=25, duration=12.0, period=5.0)
+    # the causal limiter keeps it in one pass, by cutting yaw
+    one = cue(v, robot, {"workspace": {"limits": False}})
+    assert check(robot, one.motion).feasible
+    assert one.metrics["feasibility"]["limiter"]["channels"]["yaw"]["fraction"] > 0
+    cfg = config.resolve(OLD_LOOP)
+    cfg["workspace"]["limits"] = False             # let pp3rss.rig.check find the limit
     res = cue(v, robot, cfg)
     assert check(robot, res.motion).feasible
     fe = res.metrics["feasibility"]
@@ -199,7 +209,7 @@ def test_translation_first_cuts_the_table_before_the_tilt(brake_turn):
     translational channels while they are above adaptive.min_gain (the tilt's shift of M is
     counted as theirs), so the tilt keeps more of the sustained braking cue."""
     v, default = brake_turn
-    cfg = config.defaults()
+    cfg = config.resolve(OLD_LOOP)
     cfg["adaptive"]["attribution"] = "translation-first"
     res = cue(v, RIG, cfg)
     assert check(RIG, res.motion).feasible

@@ -46,15 +46,13 @@ _compiled = None
 
 
 def compiled():
-    """(recurrence, rate_limiter_rk4), compiled if numba imports, else the Python ones."""
+    """(recurrence, rate_limiter_rk4), compiled by :func:`pp3rss.fast.jit.jit` (numba's cache
+    where a directory is writable, uncached where none is; the Python functions without
+    numba).  Imported on first use: importing the kernels imports numba."""
     global _compiled
     if _compiled is None:
-        try:
-            import numba
-            _compiled = (numba.njit(cache=True)(recurrence),
-                         numba.njit(cache=True)(rate_limiter_rk4))
-        except Exception:  # pragma: no cover - numba is a core dependency
-            _compiled = (recurrence, rate_limiter_rk4)
+        from ..fast.jit import jit
+        _compiled = (jit()(recurrence), jit()(rate_limiter_rk4))
     return _compiled
 
 

@@ -15,9 +15,25 @@ Feasibility.  Every output motion is checked by
    measured value over its limit, or None); ``t_first`` None means the whole motion (as for
    an RMS limit),
 
-and the algorithm adapts until all pass:
+and the output is made to pass them:
 
-- classical washout: **adaptive input scaling per channel**.  The input of each channel of
+- classical washout (default): **one pass through the causal motion limiter**
+  (:mod:`pp3rss.cueing.limiter`, ``[limiter]``): the washout's desired motion is projected,
+  sample by sample, onto what the robot's limits allow at the state the platform is in, with
+  viability (every stroke and the workspace's excursion box only as far as the platform can
+  still stop inside); when the vehicle has come to rest the platform moves home and stops
+  (:mod:`pp3rss.cueing.rest`, ``[rest]``), the output extended with rest samples at the input's
+  rate if its tail is too short (``feasibility.rest.extended``).  Offline, before that pass, one
+  run of the washout gives each translational axis one constant input gain
+  (``limiter.prescale``: the washout is linear in its input, so its excursion scales with the
+  gain; the limiter then brakes at the strokes, a cue opposite to the vehicle's, far less), and
+  the tilt of that axis' cue the gain's ``limiter.prescale_tilt`` power.  With a robot file
+  with limits the workspace's speed and accel bounds are not enforced (the limiter keeps the
+  limits themselves) nor checked.  What the check hook or anything else the limiter does not
+  keep still finds is an error, unless ``[adaptive] enabled = true`` (off by default): then
+  the old loop below runs around the limiter.
+- classical with ``limiter.enabled = false``: the washout alone, and, with ``[adaptive]
+  enabled``, **adaptive input scaling per channel**.  The input of each channel of
   the washout (:data:`~pp3rss.cueing.washout.CHANNELS`: the translational high pass of world
   x, y, z, the roll and pitch channels, tilt coordination and rotational high pass, and yaw)
   is multiplied by its own gain gamma_c(t), 1 at first; while some check fails, the gains of
@@ -40,7 +56,9 @@ and the algorithm adapts until all pass:
   multiplied by ``optimal.shrink`` (for a yaw bound, the yaw channel's gain instead: yaw is not
   optimised) and it is solved again, at most ``optimal.max_retries`` times.
 
-What was done is reported in ``metrics["feasibility"]``: the checks, every event (time, check,
+What was done is reported in ``metrics["feasibility"]``: the limiter's activity per channel and
+time (``limiter``: intervals, largest change of the acceleration, binding constraints, the
+prescale gains) and the move home (``rest``), the checks, every event (time, check,
 limit and item for the limits checker, reason, the gain or the bounds changed, and in classical
 mode the channels cut and every channel's influence), the gains per channel (``gains``:
 smallest value and reduced intervals of each) or the workspace factors used, and for the
@@ -58,7 +76,9 @@ import numpy as np
 from ..errors import Pp3rssError
 from ..trajectory import Motion
 from . import config as config_mod
+from .limiter import MotionLimiter
 from .perception import AXES, evaluate
+from .rest import extend, homing_accel, homing_time, rest_start
 from .workspace import DOF, Workspace, robot_check
 
 
@@ -95,8 +115,9 @@ def failures(motion, workspace, checks):
     """Every failing check: list of (first time [s] or None for the whole motion, check name,
     reason, ratio, details), sorted by time (None last); ratio = |value| / bound where the
     check gives one (workspace bounds, actuator limits), else None."""
-    out = [(t, "workspace", why, ratio, bound)
-           for t, why, ratio, bound in workspace.violations(motion, details=True)]
+    out = [] if workspace is None else [
+        (t, "workspace", why, ratio, bound)
+        for t, why, ratio, bound in workspace.violations(motion, details=True)]
     for name, fn in checks:
         ok, t, why, ratio, details = _normalise(fn(motion))
         if not ok:
@@ -149,6 +170,132 @@ def _event(t_v, name, why, details):
     return e
 
 
+def t_end_str(vehicle):
+    return f"{vehicle.t[-1]:.6g}"
+
+
+def translational_prescale(vehicle, robot, cfg, ws):
+    """(3,) one constant input gain per world axis x, y, z of the translational washout, from
+    one run of the washout: (fit x room / excursion)^limiter.prescale, at most 1, with room
+    the workspace's excursion on the side the washout goes furthest and fit 0.9.  Offline only
+    (it looks at the whole drive): the washout is linear in its input, so the excursion
+    scales with the gain and the limiter's stroke braking (felt, and opposite to the cue) is
+    needed less; 0 turns it off (the live loop's case)."""
+    from .washout import classical
+    motion, _ = classical(vehicle, robot, cfg, None, workspace=ws)
+    d = motion.pose[:, :3] - ws.home[:3]
+    out = np.ones(3)
+    for i in range(3):
+        hi, lo = d[:, i].max(), -d[:, i].min()
+        ratio = min(ws.upper[i] / hi if hi > 0 else np.inf,
+                    -ws.lower[i] / lo if lo > 0 else np.inf)
+        out[i] = min(1.0, (0.9 * ratio) ** cfg["limiter"]["prescale"])
+    return out
+
+
+def make_limiter(robot, ws, cfg):
+    """The :class:`~pp3rss.cueing.limiter.MotionLimiter` of a configuration's [limiter]."""
+    lc = cfg["limiter"]
+    return MotionLimiter(robot, ws, margin=lc["margin"], brake=min(lc["brake"],
+                                                                   1 - lc["margin"]),
+                         weights=lc["weights"], track=(lc["track"], 1.0),
+                         stroke_brake=lc["stroke_brake"],
+                         head=cfg[""]["head"] if cfg[""]["centre"] == "head" else None)
+
+
+def _prepare_rest(vehicle, cfg):
+    """(vehicle, t_home): the vehicle extended with rest samples so that the move home can
+    start ``rest.hold`` s after it came to rest (:func:`pp3rss.cueing.rest.rest_start`), and
+    that start time (None with ``rest.home`` false)."""
+    rc = cfg["rest"]
+    if not rc["home"]:
+        return vehicle, None
+    k = rest_start(vehicle, rc["tol_f"], rc["tol_omega"])
+    t_rest = vehicle.t[k] if k < vehicle.t.size else vehicle.t[-1]
+    t_home = t_rest + rc["hold"]
+    vehicle, _ = extend(vehicle, t_home)
+    return vehicle, t_home
+
+
+def limit_motion(vehicle, desired, limiter, cfg, t_home):
+    """(vehicle, motion, info): the desired motion through the limiter, from its first state;
+    from ``t_home`` on (None: never) the reference is the move home
+    (:func:`pp3rss.cueing.rest.homing_accel`) and the vehicle and motion are extended with rest
+    samples as long as that move needs.  info: {"limiter": the limiter's activity summary,
+    "rest": {"home_start", "home_time", "extended", "end_offset", "end_speed"}}."""
+    rc = cfg["rest"]
+    t = desired.t
+    n = t.size
+    limiter.reset(desired.pose[0], desired.pose_dot[0])
+    k_home = n if t_home is None else int(np.searchsorted(t, t_home - 1e-9))
+    P, V, A = [], [], []
+    for k in range(min(k_home, n - 1)):
+        P.append(limiter.pos)
+        V.append(limiter.vel)
+        A.append(limiter.step(t[k + 1] - t[k], desired.pose[k], desired.pose_dot[k],
+                              desired.pose_ddot[k]))
+    rest = {"home_start": None, "home_time": None, "extended": 0}
+    home = np.asarray(limiter.home, dtype=float)
+    homed = np.ones(6, bool)
+    if k_home < n:
+        if not cfg["yaw"]["washout"]:
+            # yaw that follows the vehicle ends at the washout's yaw (the heading), not home
+            home = home.copy()
+            home[5] = desired.pose[k_home, 5]
+        T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"], rc["min_time"])
+        t0 = t[k_home]
+        vehicle, added = extend(vehicle, t0 + T)
+        tt = vehicle.t
+        # the end of the move: the first sample at or after t0 + T
+        k_end = min(int(np.searchsorted(tt, t0 + T - 1e-9)), tt.size - 1)
+        rest.update(home_start=float(t0), home_time=float(tt[k_end] - t0), extended=added)
+        k = k_home
+        for attempt in range(4):
+            for k in range(k, k_end):
+                P.append(limiter.pos)
+                V.append(limiter.vel)
+                a_ref = homing_accel(tt[k:k_end + 1], limiter.pos, limiter.vel, limiter.acc,
+                                     home, homed)
+                A.append(limiter.step(tt[k + 1] - tt[k], None, None, None, a_ref=a_ref))
+            k = k_end
+            off = np.abs(limiter.pos - home).max()
+            if (np.abs(limiter.vel).max() < 1e-9 and off < 1e-9) or attempt == 3:
+                break
+            # the limiter acted during the move: move home again from where it is
+            T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"],
+                            rc["min_time"])
+            vehicle, more = extend(vehicle, tt[k_end] + T)
+            added += more
+            tt = vehicle.t
+            k_end = min(int(np.searchsorted(tt, tt[k_end] + T - 1e-9)), tt.size - 1)
+        # rest samples after the move (the vehicle's tail beyond it)
+        for k in range(k_end, tt.size - 1):
+            P.append(limiter.pos)
+            V.append(limiter.vel)
+            A.append(limiter.step(tt[k + 1] - tt[k], None, None, None,
+                                  a_ref=-limiter.vel / (tt[k + 1] - tt[k])))
+        rest["extended"] = added
+        t = tt
+    P.append(limiter.pos)
+    V.append(limiter.vel)
+    A.append(np.zeros(6))
+    P, V, A = np.array(P), np.array(V), np.array(A)
+    if k_home < n:
+        # at rest at the end: exact zeros rather than round-off (homing lands to ~1e-15)
+        done = np.all(np.abs(V[-1]) < 1e-9) and np.all(np.abs(P[-1, homed] - home[homed])
+                                                       < 1e-9)
+        if done:
+            P[-1, homed] = home[homed]
+            V[-1] = 0.0
+    rest["end_offset"] = float(np.linalg.norm((P[-1] - home)[:3]))
+    rest["end_angle"] = float(np.abs((P[-1] - home)[3:5]).max())
+    rest["end_speed"] = float(np.abs(V[-1]).max())
+    motion = Motion(t, P, V, A, name=desired.name.replace("classical washout",
+                                                          "classical washout, limited"),
+                    source=desired.source)
+    return vehicle, motion, {"limiter": limiter.activity.summary(t), "rest": rest}
+
+
 def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None, log=None,
         limits_check=True):
     """Motion cueing of a vehicle motion for a robot.
@@ -182,8 +329,20 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         checks.append(("limits", limits))
     if check is not None:
         checks.append(("hook", check))
-    t = vehicle.t
     feas = {"checks": ["workspace"] + [name for name, _ in checks], "events": []}
+    use_limiter = mode == "classical" and cfg["limiter"]["enabled"]
+    limiter = None
+    ws_check = ws
+    if use_limiter:
+        limiter = make_limiter(robot, ws, cfg)
+        vehicle, home_at = _prepare_rest(vehicle, cfg)
+        if not limiter.use_ws:
+            # with actuator limits the limiter keeps them at the state it is in; the derived
+            # box (a sufficient condition over combined motions) is reported, not enforced
+            ws_check = None
+            feas["checks"] = feas["checks"][1:]
+    t = vehicle.t
+    vehicle_in = vehicle
 
     if mode == "classical":
         from .channels import influence, select
@@ -192,9 +351,21 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         nc = len(CHANNELS)
         gain = np.ones((t.size, nc))
         windows = []        # [failure time (None: everywhere), gain levels (6,), before]
+        prescale = None
+        if use_limiter and cfg["limiter"]["prescale"] > 0:
+            prescale = translational_prescale(vehicle_in, robot, cfg, ws)
+            gain[:, :3] = prescale
+            # the tilt of that axis' cue (f_x -> pitch, f_y -> roll) gets gain^prescale_tilt:
+            # 1 keeps the felt cue's shape, scaled; 0 keeps all the tilt's sustained cue
+            gain[:, 4] = prescale[0] ** cfg["limiter"]["prescale_tilt"]
+            gain[:, 3] = prescale[1] ** cfg["limiter"]["prescale_tilt"]
         for it in range(ac["max_iterations"] + 1):
-            motion, chan = classical(vehicle, robot, cfg, gain, workspace=ws)
-            fails = failures(motion, ws, checks)
+            motion, chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)
+            if use_limiter:
+                desired = motion
+                vehicle, motion, lim_info = limit_motion(vehicle_in, motion, limiter, cfg,
+                                                         home_at)
+            fails = failures(motion, ws_check, checks)
             if not fails:
                 break
             t_v, name, why, ratio, details = fails[0]
@@ -209,10 +380,22 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
             # channels' at first); if those are all down to it, every channel with an
             # influence, then every channel
             cut = np.zeros(nc, bool)
-            if ac["attribution"] == "translation-first":
+            infl = None
+            if use_limiter:
+                # the gains shape the washout's input: attribute on its (desired) motion
+                # where the failure lies within it, else cut every live channel
+                cut = np.zeros(nc, bool)
+                if t_v is not None and t_v <= desired.t[-1]:
+                    try:
+                        infl = influence(robot, ws, desired, chan,
+                                         (t_v, name, why, ratio, details))
+                        cut = select(infl) & live
+                    except Exception:           # noqa: BLE001 (attribution is a heuristic)
+                        infl = None
+            elif ac["attribution"] == "translation-first":
                 infl = influence(robot, ws, motion, chan, fails[0], tilt_moves_M=False)
                 cut = select(infl) & live
-            if not np.any(cut):
+            if not np.any(cut) and not use_limiter:
                 infl = influence(robot, ws, motion, chan, fails[0])
                 cut = select(infl) & live
             if not np.any(cut):
@@ -269,8 +452,19 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                 log(f"cue: {_at(t_v)} {name}: {why}; gain of "
                     f"{', '.join(feas['events'][-1]['channels'])} lowered to "
                     f"{now(gain)[cut].min():.3g}")
-        feas.update({"method": ("adaptive input scaling per channel" if feas["events"]
-                                else "none needed"),
+        if use_limiter:
+            method = "causal limiter" + (" + adaptive input scaling per channel"
+                                         if feas["events"] else "")
+            feas.update({"limiter": lim_info["limiter"], "rest": lim_info["rest"]})
+            if prescale is not None:
+                feas["limiter"]["prescale"] = {c: float(g) for c, g in zip("xyz", prescale)}
+            if lim_info["rest"]["extended"] and log:
+                log(f"cue: the input's tail is too short to stop at home: extended by "
+                    f"{lim_info['rest']['extended']} rest samples to t = {t_end_str(vehicle)} s")
+        else:
+            method = ("adaptive input scaling per channel" if feas["events"]
+                      else "none needed")
+        feas.update({"method": method,
                      "iterations": len(feas["events"]), "min_gain": float(gain.min()),
                      "reduced_intervals": _reduced_intervals(t, gain.min(axis=1)),
                      "gains": {c: {"min": float(gain[:, j].min()),
@@ -343,7 +537,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         }
     report = {
         "mode": mode, "robot": robot.params.source, "vehicle": vehicle.source or vehicle.name,
-        "samples": int(t.size), "duration": float(t[-1] - t[0]),
+        "samples": int(vehicle.t.size), "duration": float(vehicle.t[-1] - vehicle.t[0]),
         "felt": metrics["felt"], "perceived": metrics["perceived"], "summary": summary,
         "feasibility": feas, "utilisation": ws.utilisation(motion),
         "workspace": ws.to_dict(), **extra, "config": config_mod.as_json(cfg),
@@ -360,22 +554,41 @@ def format_table(metrics):
         return f"{x:{fmt}}" if x is not None else "-".rjust(len(f"{0:{fmt}}"))
     for a in AXES:
         f, p = metrics["felt"][a], metrics["perceived"][a]
+        dl = ("limit".rjust(8) if f["delay_at_limit"] else num(f["delay"], "8.3f"))
         lines.append(f"{a:8s} {f['rmse']:10.4g} {num(f['correlation'], '7.3f')} "
-                     f"{num(f['delay'], '8.3f')} {f['false_cues']['duration']:8.3g}   "
+                     f"{dl} {f['false_cues']['duration']:8.3g}   "
                      f"{p['rmse']:14.4g} {num(p['correlation'], '7.3f')} "
                      f"{p['false_cues']['duration']:8.3g}")
     fe = metrics["feasibility"]
     u = metrics["utilisation"]
     worst = max(((v, f"{d} {k}") for d, vals in u.items() if isinstance(vals, dict)
                  for k, v in vals.items() if v is not None), default=(0, ""))
+    box = ("closest to a bound" if "workspace" in fe["checks"] else
+           "the derived workspace box (reported, not enforced: the limits are)")
     lines.append(f"units: f [m/s^2], omega [rad/s]; mode {metrics['mode']}; feasibility: "
-                 f"{fe['method']} ({fe['iterations']} adjustment(s)); closest to a bound: "
+                 f"{fe['method']} ({fe['iterations']} adjustment(s)); {box}: "
                  f"{worst[1]} at {worst[0]:.3f} of it, tilt {u['tilt']:.3f}")
     if "gains" in fe and fe["min_gain"] < 1:
         g = fe["gains"]
         cut = ", ".join(f"{c} {v['min']:.3g}" for c, v in g.items() if v["min"] < 1)
         full = ", ".join(c for c, v in g.items() if v["min"] >= 1)
         lines.append(f"smallest input gain per channel: {cut}" + (f"; {full} 1" if full else ""))
+    if "limiter" in fe:
+        lm = fe["limiter"]
+        acted = ", ".join(f"{c} {v['fraction']:.0%} (|delta a| <= {v['max_delta']:.3g})"
+                          for c, v in lm["channels"].items() if v["fraction"] > 0)
+        bind = ", ".join(f"{k} {v}" for k, v in list(lm["binding"].items())[:4])
+        lines.append(f"limiter: acted on {acted or 'no channel'} of the samples"
+                     + (f"; binding: {bind}" if bind else "")
+                     + (f"; {lm['infeasible']} sample(s) with an empty admissible set"
+                        if lm["infeasible"] else ""))
+        r = fe.get("rest", {})
+        if r.get("home_start") is not None:
+            lines.append(f"rest: moved home from t = {r['home_start']:.4g} s in "
+                         f"{r['home_time']:.4g} s; ends {r['end_offset']:.3g} m from home at "
+                         f"|rate| {r['end_speed']:.3g}"
+                         + (f" (output extended by {r['extended']} rest samples)"
+                            if r["extended"] else ""))
     if "limits" in fe:
         close = ", ".join(f"{c['limit']} {c['item']} {c['used']:.3f}"
                           for c in fe["limits"]["closest"][:3])
