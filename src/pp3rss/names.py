@@ -4,7 +4,8 @@
   Euler angles, eq. 2), as a motion file's columns name them;
 - :data:`ACTUATORS`: the six joint coordinates (actuators) q_x, q_y, q_z [m], theta1..3 [rad];
 - :data:`FORCES`: the six generalized forces F_x, F_y, F_z [N], tau1..3 [N m], one per
-  actuator, in the same order, as an actuator file names them; the motor columns;
+  actuator, in the same order, as an actuator file names them;
+- :data:`MOTOR_SPEED_COLUMNS`, :data:`MOTOR_TORQUE_COLUMNS`: an actuator file's motor columns;
 - the items of the admissibility columns (:func:`constraint_names`, robot-model.md "Limits").
 
 This module imports nothing of pp3rss: it is the lowest floor.
