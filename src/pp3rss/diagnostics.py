@@ -41,14 +41,6 @@ LIMITS = {"tilt": np.pi / 2, "position": 10.0, "angular_rate": 20.0, "linear_rat
           "angular_accel": 1000.0, "linear_accel": 100.0, "time_step": 0.5}
 
 
-def _median(x):
-    """np.median of a 1-D array of finite values, the same number (the mean of the two middle
-    values of an even count), without np.median's NaN check, which imports numpy.ma (30 ms of
-    a command's start-up)."""
-    d = np.sort(x)
-    return float(0.5 * (d[(d.size - 1) // 2] + d[d.size // 2]))
-
-
 class MotionChecker:
     """Warn once per kind about implausible values of a motion read in pieces.
 
@@ -82,7 +74,7 @@ class MotionChecker:
             tt = t if self.t_prev is None else np.concatenate([[self.t_prev], t])
             if tt.size >= 2:
                 self.steps_checked = tt.size >= 11 or self.steps_checked
-                dt = _median(np.diff(tt))
+                dt = float(np.median(np.diff(tt)))
                 if dt >= LIMITS["time_step"]:
                     integral = bool(np.allclose(tt, np.round(tt), rtol=0,
                                                 atol=1e-9 * max(1.0, abs(float(tt[-1])))))
