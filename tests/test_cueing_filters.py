@@ -122,3 +122,21 @@ def test_outputs_are_the_derivatives_of_each_other():
     p, v, a = y.T
     res = p[1:] - p[:-1] - h * (v[1:] + v[:-1]) / 2 + h ** 2 * (a[1:] - a[:-1]) / 12
     assert np.abs(res).max() <= 1e-9 * np.abs(p).max()
+
+
+def test_compiled_foh_steps_equal_the_numpy_discretisation_on_jittered_steps():
+    """The compiled per-step FOH (direct series for small ||A h||, scaling and squaring of the
+    augmented matrix for large) equals lti.foh_matrices to round-off, so a jittered grid (one
+    discretisation per sample) gives the exact response."""
+    from pp3rss.cueing._loops import run_foh_steps
+    rng = np.random.default_rng(7)
+    steps = np.concatenate([rng.uniform(1e-4, 0.03, 30), [0.5, 3.0, 40.0]])
+    for sys in (lti.translational_highpass(W, Z, WB), lti.rotational_highpass(0.8, 0.9, 0.03),
+                lti.integrator_lowpass(0.3), lti.lowpass2(2.0, 0.7),
+                lti.otolith(1.0, 10.0, 5.0, 0.016)):
+        A, B = np.asarray(sys.A, float), np.asarray(sys.B, float)
+        Phi, G0, G1 = run_foh_steps(A, B, steps)
+        for k, h in enumerate(steps):
+            ref = lti.foh_matrices(A, B, h)
+            for got, want in zip((Phi[k], G0[k], G1[k]), ref):
+                assert np.abs(got - want).max() <= 1e-13 * (1.0 + np.abs(want).max())

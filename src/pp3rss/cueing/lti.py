@@ -178,14 +178,14 @@ def simulate(sys, t, u, x0=None, return_states=False):
     x = np.empty((t.size, n))
     x[0] = 0.0 if x0 is None else x0
     if t.size > 1:
-        from ._loops import run_recurrence
+        from ._loops import run_foh_steps, run_recurrence
         h = np.diff(t)
         steps, group = _step_groups(h)
-        mats = [foh_matrices(A, B, hk) for hk in steps]
-        G0 = np.stack([m[1] for m in mats])[group]
-        G1 = np.stack([m[2] for m in mats])[group]
-        w = np.einsum("kij,kj->ki", G0, u[:-1]) + np.einsum("kij,kj->ki", G1, u[1:])
-        run_recurrence(np.stack([m[0] for m in mats]), group, w, x)
+        # one discretisation per distinct step, compiled (a jittered drive has one per sample)
+        Phi, G0, G1 = run_foh_steps(A, B, steps)
+        w = np.einsum("kij,kj->ki", G0[group], u[:-1]) + np.einsum("kij,kj->ki", G1[group],
+                                                                   u[1:])
+        run_recurrence(Phi, group, w, x)
     y = x @ C.T + u @ D.T
     return (y, x) if return_states else y
 
