@@ -281,3 +281,27 @@ def test_spurious_cues_and_the_rmse_against_the_scaled_target():
     assert m["false_cues"]["episodes"] == 0
     assert m["rmse_target"] < m["rmse"]
     assert abs(m["rmse_target"] - np.sqrt(0.3 ** 2 * 1.0 / 10)) < 0.01
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_compiled_rows_equal_the_numpy_reference(rigs, seed):
+    """The compiled constraint rows (pp3rss.cueing._limiter_kernels) are the numpy reference's
+    (MotionLimiter.constraints_reference): same rows, names and levels, values to round-off,
+    at random states of random rigs with and without the workspace's own bounds."""
+    robot = rigs[seed]
+    rng = np.random.default_rng(seed)
+    home = np.asarray(robot.home, dtype=float)
+    for use_ws in (None, True):
+        lim = MotionLimiter(robot, Workspace.from_robot(robot), use_workspace=use_ws)
+        for _ in range(20):
+            p = home + rng.normal(0, 0.02, 6)
+            v = rng.normal(0, 0.3, 6)
+            lim.reset(p, v)
+            lin = lim.linearise(p, v)
+            dt = rng.uniform(0.002, 0.02)
+            G, c, names, lvl = lim.constraints(dt, lin)
+            G0, c0, names0, lvl0 = lim.constraints_reference(dt, lin)
+            assert list(names) == list(names0)
+            assert np.array_equal(lvl, lvl0)
+            assert np.allclose(G, G0, rtol=1e-14, atol=1e-14 * (1 + np.abs(G0).max()))
+            assert np.allclose(c, c0, rtol=1e-13, atol=1e-13 * (1 + np.abs(c0).max()))

@@ -257,9 +257,12 @@ class MotionLimiter:
         self.kp = track[0] ** 2
         self.kd = 2.0 * track[1] * track[0]
         self.fast = backend_module(robot.backend)
+        self._fast_kernels()
         self.use_ws = (not self.lim.any) if use_workspace is None else bool(use_workspace)
         home = np.asarray(robot.home, dtype=float)
         self.home = home
+        self._tilt_home = (None if workspace is None
+                           else float(workspace.tilt_of(home)))
         ev = evaluate(self.p, home, tol=robot.singularity_tol)
         self.adm_names = ev.names
         # the strokes are kept by the viability rows exactly; the others through the stop pose
@@ -298,7 +301,63 @@ class MotionLimiter:
                     cap = np.min(np.where(np.abs(C) > 1e-12, L.accel[:, None] / np.abs(C),
                                           np.inf), axis=0)
                 self._box_brake = self.brake * 0.5 * np.where(np.isfinite(cap), cap, 2.0)
+        self._pack()
         self.reset(home, np.zeros(6))
+
+    def _fast_kernels(self):
+        """The compiled kernels of linearise and _score with their constants and buffers
+        (None without the compiled backend)."""
+        self._fastk = self._admk = None
+        if self.fast is None:
+            return
+        from ..admissibility import _columns
+        from ..fast import admissibility_layout as adm, api
+        from ..fast.layout import constants
+        tol = float(self.robot.singularity_tol)
+        n = 8
+        # (kernel, constants, tol, Q, status, q, qd, qdd, meas, more) of task.batch_full
+        self._fastk = (api.kernels.batch_full, constants(self.p), tol, np.empty((n, 6)),
+                       np.empty(n, dtype=np.int8), np.empty((n, 6)), np.empty((n, 6)),
+                       np.empty((n, 6)), np.empty((n, 5)), np.empty((0, 4)))
+        cols = adm.columns(self.p)
+        self._admk = (api.kernels.admissibility, adm.constants(self.p), cols, tol,
+                      _columns(self.p)[1])
+
+    def _pack(self):
+        """The constant arguments of the compiled rows kernel
+        (:mod:`pp3rss.cueing._limiter_kernels`), and the table of the rows' names."""
+        from ._limiter_kernels import KINDS, MAX_ROWS
+        L = self.lim
+        K = max([1] + [len(cv) for cv in L.curves if cv is not None])
+        curves = np.zeros((6, K, 2))
+        ncurve = np.ones(6, dtype=np.int64)
+        for j, cv in enumerate(L.curves):
+            if cv is not None:
+                curves[j, :len(cv)] = cv
+                ncurve[j] = len(cv)
+        ws = self.ws
+        z6 = np.zeros(6)
+        f = (lambda x: np.ascontiguousarray(x, dtype=float)) if ws is not None else None
+        self._kargs = (
+            self.keep, self.brake, self.stroke_brake,
+            *(np.ascontiguousarray(x, dtype=float) for x in (L.accel, L.effort, L.power,
+                                                              L.stroke, L.drive, self._vmax)),
+            *(np.ascontiguousarray(x, dtype=np.int64) for x in (
+                self._i_accel, self._i_speed, self._i_motor, self._i_stroke)),
+            curves, ncurve, ws is not None, bool(self.use_ws),
+            *((f(ws.accel), f(ws.speed), f(ws.home), f(ws.upper), f(ws.lower)) if ws is not None
+              else (z6, z6, z6, z6, z6)),
+            np.asarray(self._i_box, dtype=np.int64),
+            np.ascontiguousarray(self._box_brake, dtype=float))
+        names = []
+        for kind in KINDS:
+            cols = POSE_COLUMNS if kind.startswith("workspace") else ACTUATORS
+            names += [f"{kind} {cols[j]}" for j in range(6)]
+        self._name_table = np.array(names, dtype=object)
+        self._G = np.empty((MAX_ROWS, 6))
+        self._c = np.empty(MAX_ROWS)
+        self._lvl = np.empty(MAX_ROWS, dtype=np.int64)
+        self._code = np.empty(MAX_ROWS, dtype=np.int64)
 
     # --- state ------------------------------------------------------------------------------
 
@@ -315,7 +374,16 @@ class MotionLimiter:
         P8, V8 = self._P8, self._V8
         P8[:] = p
         V8[6] = v
-        if self.fast is not None:
+        fk = getattr(self, "_fastk", None)
+        if fk is not None:
+            # the kernel of fast.evaluate called directly (its wrapper's checks and
+            # allocations cost more than the 8 states)
+            kern, cst, tol, Q, st, q, qd, qdd, meas, more = fk
+            kern(cst, P8, V8, self._A8, tol, False, Q, st, q, qd, qdd, meas, more)
+            if not np.any(st):
+                return (qdd[:6].T.copy(), qdd[6].copy(), qd[6].copy(), (Q[:6] - Q[7]).T,
+                        Q[6].copy(), Q[7].copy())
+        elif self.fast is not None:
             r = self.fast.evaluate(self.p, P8, V8, self._A8, tol=self.robot.singularity_tol,
                                    check=False)
             if not np.any(r["status"]):
@@ -336,7 +404,19 @@ class MotionLimiter:
     def constraints(self, dt, lin):
         """(G (m, 6), c (m,), names (m,), level (m,)) of the admissible accelerations at the
         current state; level 0 accel/effort, 1 speed, 2 viability (dropped first when the
-        set is empty)."""
+        set is empty).  Compiled (:mod:`pp3rss.cueing._limiter_kernels`); the same rows, in
+        the same order and arithmetic, as :meth:`constraints_reference`."""
+        from ._limiter_kernels import compiled
+        C, b, qd, D, h, g = lin
+        G, c, lvl, code = self._G, self._c, self._lvl, self._code
+        m = compiled()(np.ascontiguousarray(C), np.ascontiguousarray(b),
+                       np.ascontiguousarray(qd), np.ascontiguousarray(D),
+                       np.ascontiguousarray(h), self.pos, self.vel, float(dt), *self._kargs,
+                       G, c, lvl, code)
+        return G[:m].copy(), c[:m].copy(), self._name_table[code[:m]], lvl[:m].copy()
+
+    def constraints_reference(self, dt, lin):
+        """:meth:`constraints` in numpy: the reference of the compiled rows."""
         C, b, qd, D, h, g = lin
         L = self.lim
         keep = self.keep
@@ -501,12 +581,26 @@ class MotionLimiter:
         """(M, K) per constraint: the normalised admissibility margin (non-stroke columns)
         above its threshold, and last the workspace's tilt bound's, of poses P (M, 6): >= 0
         inside."""
-        ev = evaluate(self.p, P, tol=self.robot.singularity_tol)
-        sc = ev.normalised[:, self.adm_cols] - self.adm_thr
+        ak = self._admk
+        if ak is not None and np.isfinite(P).all():
+            # the kernel of admissibility.evaluate called directly, margins only
+            kern, cst, cols, tol, scale = ak
+            X = np.ascontiguousarray(P, dtype=float)
+            M, K = X.shape[0], cols.shape[0]
+            margin, value, limit = np.empty((M, K)), np.empty((M, K)), np.empty((M, K))
+            kern(cst, cols, tol, X, X, False, margin, value, limit,
+                 np.empty((M, 3), dtype=np.bool_), np.empty((M, 6)), np.empty((M, 3)),
+                 np.empty(M), np.empty(M))
+            normalised = margin / scale
+        else:
+            normalised = evaluate(self.p, P, tol=self.robot.singularity_tol).normalised
+        sc = normalised[:, self.adm_cols] - self.adm_thr
         if self.ws is not None and np.isfinite(self.ws.tilt):
-            th = self.ws.tilt_of(self.home)
+            th = self._tilt_home
             bound = self.ws.tilt * self.keep + (1 - self.keep) * th
-            tl = (bound - self.ws.tilt_of(P)) / max(bound - th, 1e-9)
+            # Workspace.tilt_of: arccos(R_33), R_33 = cos(pitch) cos(roll)
+            tl = (bound - np.arccos(np.clip(np.cos(P[:, 4]) * np.cos(P[:, 3]), -1.0, 1.0))
+                  ) / max(bound - th, 1e-9)
             sc = np.concatenate([sc, tl[:, None]], axis=1)
         return sc
 

@@ -1,0 +1,213 @@
+"""The per-sample rows of the causal limiter (:meth:`pp3rss.cueing.limiter.MotionLimiter.
+constraints`), compiled with numba through :func:`pp3rss.fast.jit.jit`: the same floating-point
+operations in the same order as the reference in Python
+(:meth:`~pp3rss.cueing.limiter.MotionLimiter.constraints_reference`), without numpy's per-call
+overhead on (6,)-sized arrays (the rows are ~40 small operations each sample).
+
+Each row carries a name code ``kind * 6 + index`` (kinds :data:`KINDS`; the actuator's index for
+the first six, the pose DOF's for the workspace ones) and its level (0 accel/effort, 1 speed,
+2 viability).  Imported on first use (it imports numba)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..fast.jit import jit
+
+#: the kinds of rows, in the order of their name codes
+KINDS = ("accel", "speed", "force", "torque", "motor_peak", "stroke",
+         "workspace accel", "workspace speed", "workspace")
+
+MAX_ROWS = 128
+
+
+@jit()
+def _max_speed_to_stop(q, qd, end, a_b, dt):
+    D0 = end - q - 0.5 * qd * dt
+    if D0 <= 0:
+        return 2.0 * D0 / dt if dt > 0 else 0.0
+    return -a_b * dt + math.sqrt(a_b * a_b * dt * dt + 2.0 * a_b * D0)
+
+
+@jit()
+def _interp(s, curve, n):
+    """np.interp(s, curve[:n, 0], curve[:n, 1]) for s >= 0 (numpy's formula)."""
+    if s <= curve[0, 0]:
+        return curve[0, 1]
+    if s >= curve[n - 1, 0]:
+        return curve[n - 1, 1]
+    j = 0
+    while curve[j + 1, 0] <= s:
+        j += 1
+    slope = (curve[j + 1, 1] - curve[j, 1]) / (curve[j + 1, 0] - curve[j, 0])
+    return slope * (s - curve[j, 0]) + curve[j, 1]
+
+
+@jit()
+def rows(C, b, qd, D, h, pos, vel, dt, keep, brake, stroke_brake, accel, effort, power,
+         stroke, drive, vmax, i_accel, i_speed, i_motor, i_stroke, curves, ncurve,
+         has_ws, use_ws, ws_accel, ws_speed, ws_home, ws_upper, ws_lower, i_box, box_brake,
+         G, c, lvl, code):
+    """Fill G (MAX_ROWS, 6), c, lvl, code with the rows of the admissible accelerations at
+    the state; returns their number m."""
+    m = 0
+    # acceleration |C a + b|_j <= keep accel_j
+    for sgn in (1.0, -1.0):
+        for j in i_accel:
+            for i in range(6):
+                G[m, i] = sgn * C[j, i]
+            c[m] = keep * accel[j] - sgn * b[j]
+            lvl[m] = 0
+            code[m] = 0 * 6 + j
+            m += 1
+    reach = np.empty(6)
+    for j in range(6):
+        if math.isfinite(accel[j]):
+            st = keep * accel[j]
+        else:
+            sa = 0.0
+            for i in range(6):
+                sa += abs(C[j, i])
+            st = abs(b[j]) + sa * 10.0
+        reach[j] = abs(qd[j]) + st * dt
+    for sgn in (1.0, -1.0):
+        for j in i_speed:
+            for i in range(6):
+                G[m, i] = sgn * (C[j, i] * dt)
+            c[m] = vmax[j] - sgn * qd[j]
+            lvl[m] = 1
+            code[m] = 1 * 6 + j
+            m += 1
+    F = np.empty(6)
+    for j in range(6):
+        pw = keep * power[j] / reach[j] if reach[j] > 0 else np.inf
+        F[j] = min(keep * effort[j], pw)
+    for kind in (2, 3):
+        for sgn in (1.0, -1.0):
+            for j in range(3 * (kind - 2), 3 * (kind - 1)):
+                if not math.isfinite(F[j]):
+                    continue
+                for i in range(6):
+                    G[m, i] = sgn * D[j, i]
+                c[m] = F[j] - sgn * h[j]
+                lvl[m] = 0
+                code[m] = kind * 6 + j
+                m += 1
+    nm = i_motor.shape[0]
+    if nm:
+        T = np.empty(nm)
+        fric = np.empty(nm)
+        for n in range(nm):
+            j = i_motor[n]
+            ratio = drive[0, j]
+            w = ratio * qd[j]
+            s = abs(ratio * min(reach[j], vmax[j]))
+            tp = 0.0 if s > curves[j, ncurve[j] - 1, 0] else _interp(s, curves[j], ncurve[j])
+            T[n] = keep * tp
+            sg = 1.0 if w > 0 else (-1.0 if w < 0 else 0.0)
+            fric[n] = drive[2, j] * w + drive[3, j] * sg
+        for inv in (False, True):
+            for sgn in (1.0, -1.0):
+                for n in range(nm):
+                    j = i_motor[n]
+                    ratio, Jr, e = drive[0, j], drive[1, j], drive[4, j]
+                    ee = 1.0 / e if inv else e
+                    for i in range(6):
+                        G[m, i] = sgn * ((Jr * ratio) * C[j, i] + D[j, i] / (ratio * ee))
+                    c0 = Jr * ratio * b[j] + fric[n] + h[j] / (ratio * ee)
+                    c[m] = T[n] - sgn * c0
+                    lvl[m] = 0
+                    code[m] = 4 * 6 + j
+                    m += 1
+    # what the level-0 rows so far leave each pose DOF alone for braking
+    up = np.full(6, np.inf)
+    down = np.full(6, np.inf)
+    for r in range(m):
+        if lvl[r] != 0:
+            continue
+        cr = max(c[r], 0.0)
+        for i in range(6):
+            g = G[r, i]
+            if g > 1e-12:
+                up[i] = min(up[i], cr / g)
+            elif g < -1e-12:
+                down[i] = min(down[i], cr / -g)
+    f = brake / keep
+    for i in range(6):
+        up[i] = max(f * up[i], 1e-3)
+        down[i] = max(f * down[i], 1e-3)
+    ns = i_stroke.shape[0]
+    if ns:
+        x_hi = np.empty(ns)
+        x_lo = np.empty(ns)
+        for n in range(ns):
+            j = i_stroke[n]
+            a = accel[j]
+            Djj = abs(D[j, j])
+            if math.isfinite(effort[j]) and Djj > 0:
+                a = min(a, max(effort[j] * keep - abs(h[j]), 0.05 * effort[j]) / Djj)
+            if not math.isfinite(a):
+                a = ws_accel[j] if has_ws else 2.0
+            cap = min(brake * a, stroke_brake)
+            abr, abr_lo = min(cap, down[j]), min(cap, up[j])
+            lo, hi = stroke[j, 0], stroke[j, 1]
+            span = keep * 0.5 * (hi - lo)
+            mid = 0.5 * (hi + lo)
+            q = pos[j]
+            x_hi[n] = _max_speed_to_stop(q, qd[j], mid + span, abr, dt)
+            x_lo[n] = _max_speed_to_stop(-q, -qd[j], -(mid - span), abr_lo, dt)
+        for sgn in (1.0, -1.0):
+            for n in range(ns):
+                j = i_stroke[n]
+                for i in range(6):
+                    G[m, i] = sgn * (C[j, i] * dt)
+                if sgn > 0:
+                    c[m] = x_hi[n] - qd[j] - b[j] * dt
+                else:
+                    c[m] = x_lo[n] + qd[j] + b[j] * dt
+                lvl[m] = 2
+                code[m] = 5 * 6 + j
+                m += 1
+    if has_ws:
+        if use_ws:
+            for sgn in (1.0, -1.0):
+                for k in range(6):
+                    for i in range(6):
+                        G[m, i] = sgn * (1.0 if i == k else 0.0)
+                    c[m] = keep * ws_accel[k]
+                    lvl[m] = 0
+                    code[m] = 6 * 6 + k
+                    m += 1
+            for sgn in (1.0, -1.0):
+                for k in range(6):
+                    for i in range(6):
+                        G[m, i] = sgn * ((1.0 if i == k else 0.0) * dt)
+                    c[m] = keep * ws_speed[k] - sgn * vel[k]
+                    lvl[m] = 1
+                    code[m] = 7 * 6 + k
+                    m += 1
+        for k in i_box:
+            abr = box_brake[k]
+            if k < 3:
+                abr = min(abr, stroke_brake)
+            d = pos[k] - ws_home[k]
+            xh = _max_speed_to_stop(d, vel[k], keep * ws_upper[k], min(abr, down[k]), dt)
+            xl = _max_speed_to_stop(-d, -vel[k], -keep * ws_lower[k], min(abr, up[k]), dt)
+            for i in range(6):
+                G[m, i] = dt if i == k else 0.0
+                G[m + 1, i] = -dt if i == k else 0.0
+            c[m] = xh - vel[k]
+            c[m + 1] = xl + vel[k]
+            lvl[m] = 2
+            lvl[m + 1] = 2
+            code[m] = 8 * 6 + k
+            code[m + 1] = 8 * 6 + k
+            m += 2
+    return m
+
+
+
+def compiled():
+    """The compiled rows kernel (the Python function without numba)."""
+    return rows
