@@ -755,6 +755,71 @@ def cueing_side_by_side(robot=None):
                   f"{'pass' if ok else 'FAIL':>6s} {wall:7.2f}")
 
 
+def long_drive(duration=600.0, rate=100.0, jitter=0.0, seed=0):
+    """A generated drive of ``duration`` s at ``rate`` Hz (issue 22 item 5): surge, sway and yaw
+    rate as sums of sines at driving frequencies (0.05-0.8 Hz, up to ~3 m/s^2 and 0.5 rad/s),
+    faded out over the last 10 s so that the vehicle ends at rest; with ``jitter`` (a fraction
+    of the period) every time stamp moved by a uniform random amount of up to that."""
+    from pp3rss.cueing.vehicle import VehicleMotion
+    rng = np.random.default_rng(seed)
+    n = int(round(duration * rate)) + 1
+    t = np.arange(n) / rate
+    if jitter:
+        t[1:-1] += rng.uniform(-jitter, jitter, n - 2) / rate
+    fade = np.clip((duration - 10.0 - t) / 5.0, 0.0, 1.0) * np.clip(t / 2.0, 0.0, 1.0)
+    f = np.zeros((n, 3))
+    omega = np.zeros((n, 3))
+    for col, amp, arr in ((0, 1.2, f), (1, 1.0, f), (2, 0.2, omega)):
+        for fr in (0.05, 0.13, 0.31, 0.8):
+            arr[:, col] += amp * np.sin(2 * np.pi * fr * t + rng.uniform(0, 2 * np.pi))
+        arr[:, col] *= fade
+    f[:, 2] = 9.81
+    return VehicleMotion(t, f, omega, name=f"generated {duration:g} s drive")
+
+
+class _OldStepLimiter:
+    """The limiter's Python step of before issue 22 item 5 (numpy constraint rows, the
+    wrappers of the fast kernels): the peer of the long-drive rows."""
+
+    @staticmethod
+    def make(limiter):
+        limiter.constraints = limiter.constraints_reference
+        limiter._fastk = limiter._admk = None
+        return limiter
+
+
+def cueing_long_drive(robot=None, duration=600.0, peer_duration=30.0):
+    """Long logs (issue 22 item 5): the whole classical ``cue`` (washout, the causal limiter,
+    the move home, the felt metrics and ``pp3rss check`` of the output) of a generated
+    ``duration`` s drive at 100 Hz on the new user's rig, with regular and with jittered time
+    stamps (+-30 % of the period): wall time, us per sample and the real-time factor (drive
+    seconds per wall second; target >= 200); the peer is the limiter's old Python step, on the
+    first ``peer_duration`` s (the same drive), per sample."""
+    from pathlib import Path
+
+    from pp3rss.cueing import cue, pipeline
+    data = Path(__file__).resolve().parent.parent / "tests" / "data"
+    rig = robot or Robot.from_toml(data / "new_user_rig.toml")
+    cue(long_drive(5.0), rig)                       # compile / load the kernels
+    print(f"cueing, long drive (classical cue with the limiter, new user's rig, 100 Hz): "
+          f"wall s, us per sample, real-time factor (target >= 200)")
+    make = pipeline.make_limiter
+    for label, jit_ in (("regular", 0.0), ("jittered", 0.3)):
+        for step, dur in (("compiled", duration), ("old step", peer_duration)):
+            v = long_drive(dur, jitter=jit_)
+            if step == "old step":
+                pipeline.make_limiter = lambda *a: _OldStepLimiter.make(make(*a))
+            try:
+                t0 = time.perf_counter()
+                res = cue(v, rig)
+                wall = time.perf_counter() - t0
+            finally:
+                pipeline.make_limiter = make
+            n = res.motion.t.size
+            print(f"  {dur:5.0f} s {label:9s} {step:9s} {wall:8.2f} s "
+                  f"{wall / n * 1e6:8.0f} us/sample {res.motion.t[-1] / wall:7.1f}x real time")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, 100 Hz simulation")
@@ -764,10 +829,16 @@ def main(argv=None):
     ap.add_argument("--end-to-end", action="store_true",
                     help="only the end-to-end row (pp3rss dynamics vs loadtxt + savetxt)")
     ap.add_argument("--cueing-only", action="store_true", help="only the motion-cueing rows")
+    ap.add_argument("--long-drive", type=float, default=None, metavar="S",
+                    help="only the long-drive cueing rows, for a drive of S s")
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
     args = ap.parse_args(argv)
     if args.cueing_only:
         cueing_side_by_side()
+        cueing_long_drive()
+        return
+    if args.long_drive:
+        cueing_long_drive(duration=args.long_drive)
         return
     if args.rig_only:
         rig_and_sweep(args.quick)
@@ -1080,6 +1151,7 @@ def main(argv=None):
     end_to_end(quick, cpu, all_cpus)
     print()
     cueing_side_by_side()
+    cueing_long_drive()
     rig_and_sweep(quick)
 
 

@@ -44,24 +44,25 @@ def rate_limiter_rk4(target, dt, r, c, out):
 
 def foh_steps(A, B, steps, Phi, G0, G1):
     """The FOH matrices of :func:`pp3rss.cueing.lti.foh_matrices` for every step h of ``steps``
-    (K,), into Phi (K, n, n), G0, G1 (K, n, m): expm of the augmented matrix by the same
-    scaling and squaring of its 14-term Taylor series as :func:`pp3rss.cueing.lti.expm_small`
-    (M / 2^s with ||M / 2^s||_1 <= 1/4, then s squarings), in plain loops: a jittered drive
-    needs one per sample.  Where ||A h||_1 <= 1/4 (every step of a drive at 100 Hz), the same
-    series' blocks are summed directly in n x n products without scaling (the identity block
-    of M makes its norm >= 1, hence >= 2 squarings of the (n + 2m)-square matrix): ~5x
-    fewer operations, equal to round-off."""
+    (K,), into Phi (K, n, n), G0, G1 (K, n, m): a jittered drive needs one per sample.
+
+    The same exponential of the augmented matrix M = [[A h, B h, 0], [0, 0, I], [0, 0, 0]], by
+    its blocks: with h' = h / 2^s (s the least with ||A h'||_1 <= 1/4) and c = 2^-s,
+    exp(M / 2^s) = [[P, a, b], [0, I, c I], [0, 0, I]] with P = sum (A h')^q / q!,
+    a = sum (A h')^q B h' / (q + 1)!, b = c sum (A h')^q B h' / (q + 2)! (the Taylor series to
+    below 2^-56 of the leading term's norm, at most 20 terms), then s squarings of that block
+    form: [[P^2, P a + a, P b + c a + b], [0, I, 2 c I], [0, 0, I]].  n x n products only (the
+    identity block of M would make its norm >= 1, and each squaring of the whole
+    (n + 2m)-square matrix cost more); equal to expm of M to round-off (tested)."""
     n = A.shape[0]
     m = B.shape[1]
-    N = n + 2 * m
-    M = np.zeros((N, N))
-    E = np.zeros((N, N))
-    T = np.zeros((N, N))
-    W = np.zeros((N, N))
     X = np.zeros((n, n))
     P = np.zeros((n, n))
     Q = np.zeros((n, n))
-    b1 = np.zeros((n, m))
+    R = np.zeros((n, n))
+    a = np.zeros((n, m))
+    b = np.zeros((n, m))
+    a2 = np.zeros((n, m))
     b2 = np.zeros((n, m))
     for k in range(steps.shape[0]):
         h = steps[k]
@@ -72,92 +73,81 @@ def foh_steps(A, B, steps, Phi, G0, G1):
                 col += abs(A[i, j] * h)
             if col > norm:
                 norm = col
-        if norm <= 0.25:
-            # the blocks of the augmented series directly, no squaring: Phi = sum (A h)^q / q!,
-            # G1 + G0 = sum (A h)^q B h / (q + 1)!, G1 = sum (A h)^q B h / (q + 2)!
+        s = 0
+        if norm > 0.25:
+            s = int(math.ceil(math.log2(norm / 0.25)))
+        cs = 2.0 ** -s
+        hs = h * cs
+        for i in range(n):
+            for j in range(n):
+                X[i, j] = A[i, j] * hs
+                Q[i, j] = 1.0 if i == j else 0.0
+                P[i, j] = Q[i, j]
+            for j in range(m):
+                a[i, j] = B[i, j] * hs
+                b[i, j] = 0.5 * B[i, j] * hs
+        for q in range(1, 21):
+            # Q = (A h')^q / q!; its B terms Q B h' / (q + 1) and that / (q + 2)
+            tn = 0.0
+            iq = 1.0 / q
+            f1 = hs / (q + 1)
+            f2 = 1.0 / (q + 2)
             for i in range(n):
                 for j in range(n):
-                    X[i, j] = A[i, j] * h
-                    P[i, j] = 1.0 if i == j else 0.0
-                    Phi[k, i, j] = P[i, j]
-                for j in range(m):
-                    b1[i, j] = B[i, j] * h
-                    b2[i, j] = 0.5 * B[i, j] * h
-            for q in range(1, 15):
-                # P = (A h)^q / q!; the B terms of the same power: P B h / (q+1), / ((q+1)(q+2))
+                    acc = 0.0
+                    for r in range(n):
+                        acc += Q[i, r] * X[r, j]
+                    R[i, j] = acc * iq
+            for j in range(n):
+                col = 0.0
                 for i in range(n):
-                    for j in range(n):
-                        acc = 0.0
-                        for r in range(n):
-                            acc += P[i, r] * X[r, j]
-                        Q[i, j] = acc / q
-                for i in range(n):
-                    for j in range(n):
-                        P[i, j] = Q[i, j]
-                        Phi[k, i, j] += Q[i, j]
-                    for j in range(m):
-                        acc = 0.0
-                        for r in range(n):
-                            acc += Q[i, r] * B[r, j]
-                        acc *= h / (q + 1)
-                        b1[i, j] += acc
-                        b2[i, j] += acc / (q + 2)
+                    Q[i, j] = R[i, j]
+                    P[i, j] += R[i, j]
+                    col += abs(R[i, j])
+                if col > tn:
+                    tn = col
             for i in range(n):
                 for j in range(m):
-                    G1[k, i, j] = b2[i, j]
-                    G0[k, i, j] = b1[i, j] - b2[i, j]
-            continue
-        M[:, :] = 0.0
-        for i in range(n):
-            for j in range(n):
-                M[i, j] = A[i, j] * h
-            for j in range(m):
-                M[i, n + j] = B[i, j] * h
-        for j in range(m):
-            M[n + j, n + m + j] = 1.0
-        norm = 0.0
-        for j in range(N):
-            col = 0.0
-            for i in range(N):
-                col += abs(M[i, j])
-            if col > norm:
-                norm = col
-        s = 0
-        if norm > 0:
-            s = max(0, int(math.ceil(math.log2(norm / 0.25))))
-        sc = 2.0 ** s
-        for i in range(N):
-            for j in range(N):
-                M[i, j] = M[i, j] / sc
-                E[i, j] = 1.0 if i == j else 0.0
-                T[i, j] = E[i, j]
-        for q in range(1, 15):
-            for i in range(N):
-                for j in range(N):
                     acc = 0.0
-                    for r in range(N):
-                        acc += T[i, r] * M[r, j]
-                    W[i, j] = acc / q
-            for i in range(N):
-                for j in range(N):
-                    T[i, j] = W[i, j]
-                    E[i, j] = E[i, j] + W[i, j]
+                    for r in range(n):
+                        acc += Q[i, r] * B[r, j]
+                    acc *= f1
+                    a[i, j] += acc
+                    b[i, j] += acc * f2
+            if tn <= 1.4e-17:
+                break
+        for i in range(n):
+            for j in range(m):
+                b[i, j] *= cs
+        c = cs
         for _ in range(s):
-            for i in range(N):
-                for j in range(N):
+            for i in range(n):
+                for j in range(m):
+                    sa = a[i, j]
+                    sb = b[i, j] + c * a[i, j]
+                    for r in range(n):
+                        sa += P[i, r] * a[r, j]
+                        sb += P[i, r] * b[r, j]
+                    a2[i, j] = sa
+                    b2[i, j] = sb
+                for j in range(n):
                     acc = 0.0
-                    for r in range(N):
-                        acc += E[i, r] * E[r, j]
-                    W[i, j] = acc
-            for i in range(N):
-                for j in range(N):
-                    E[i, j] = W[i, j]
+                    for r in range(n):
+                        acc += P[i, r] * P[r, j]
+                    R[i, j] = acc
+            for i in range(n):
+                for j in range(n):
+                    P[i, j] = R[i, j]
+                for j in range(m):
+                    a[i, j] = a2[i, j]
+                    b[i, j] = b2[i, j]
+            c = 2.0 * c
         for i in range(n):
             for j in range(n):
-                Phi[k, i, j] = E[i, j]
+                Phi[k, i, j] = P[i, j]
             for j in range(m):
-                G1[k, i, j] = E[i, n + m + j]
-                G0[k, i, j] = E[i, n + j] - E[i, n + m + j]
+                G1[k, i, j] = b[i, j]
+                G0[k, i, j] = a[i, j] - b[i, j]
     return Phi
 
 
