@@ -211,3 +211,93 @@ def rows(C, b, qd, D, h, pos, vel, dt, keep, brake, stroke_brake, accel, effort,
 def compiled():
     """The compiled rows kernel (the Python function without numba)."""
     return rows
+
+
+# --- one sample's fixed work, fused (the Python step only projects when the rows bind) ---------
+
+from ..fast.admissibility import evaluate as _adm_evaluate   # noqa: E402
+from ..fast.task import batch_full as _batch_full           # noqa: E402
+
+
+@jit()
+def linearise(cst, tol, P8, V8, A8, Q, st, q, qd, qdd, meas, more, pos, vel, C, b, qdv, D, h):
+    """MotionLimiter.linearise at (pos, vel) through task.batch_full at 8 states: C, b, qdv,
+    D, h written; False if a state is flagged (the caller takes the reference path)."""
+    for k in range(8):
+        for i in range(6):
+            P8[k, i] = pos[i]
+    for i in range(6):
+        V8[6, i] = vel[i]
+    _batch_full(cst, P8, V8, A8, tol, False, Q, st, q, qd, qdd, meas, more)
+    for k in range(8):
+        if st[k] != 0:
+            return False
+    for i in range(6):
+        for j in range(6):
+            C[i, j] = qdd[j, i]
+            D[i, j] = Q[j, i] - Q[7, i]
+        b[i] = qdd[6, i]
+        qdv[i] = qd[6, i]
+        h[i] = Q[6, i]
+    return True
+
+
+@jit()
+def passes(G, c, m, a):
+    """MotionLimiter._project's test: every row G a - c <= 1e-12 (1 + |c|)."""
+    for r in range(m):
+        s = 0.0
+        for i in range(6):
+            s += G[r, i] * a[i]
+        if s - c[r] > 1e-12 * (1.0 + abs(c[r])):
+            return False
+    return True
+
+
+@jit()
+def stop_time(G, c, lvl, m, v, f):
+    """MotionLimiter._stop_time over the first m rows, f = brake / (1 - margin)."""
+    T = 0.0
+    for r in range(m):
+        if lvl[r] != 0:
+            continue
+        gv = 0.0
+        for i in range(6):
+            gv += G[r, i] * v[i]
+        need = -gv / (max(c[r], 1e-9) * f)
+        if need > T:
+            T = need
+    return T
+
+
+@jit()
+def stop_ok(cst, cols, tol, scale, adm_cols, adm_thr, has_tilt, tilt, keep, th, X, margin,
+            value, limit, reachable, qout, type1, type2, euler, pos, p1, v1, T, now, sc):
+    """MotionLimiter._stop_ok with ``now`` None: scores (normalised margins above their
+    thresholds, and the tilt's) of the present pose, the next and the stop pose p1 + T v1 / 2;
+    ``now`` (K',) written with the present pose's; True if the next and the stop pose keep every
+    score >= min(now, 0) - 1e-12."""
+    for i in range(6):
+        X[0, i] = pos[i]
+        X[1, i] = p1[i]
+        X[2, i] = p1[i] + 0.5 * T * v1[i]
+    _adm_evaluate(cst, cols, tol, X, X, False, margin, value, limit, reachable, qout, type1,
+                  type2, euler)
+    K = adm_cols.shape[0]
+    bound = tilt * keep + (1 - keep) * th
+    den = max(bound - th, 1e-9)
+    for r in range(3):
+        for k in range(K):
+            sc[r, k] = margin[r, adm_cols[k]] / scale[adm_cols[k]] - adm_thr[k]
+        if has_tilt:
+            cc = math.cos(X[r, 4]) * math.cos(X[r, 3])
+            cc = min(max(cc, -1.0), 1.0)
+            sc[r, K] = (bound - math.acos(cc)) / den
+    KK = K + 1 if has_tilt else K
+    ok = True
+    for k in range(KK):
+        now[k] = sc[0, k]
+        thr = min(now[k], 0.0) - 1e-12
+        if not (sc[1, k] >= thr and sc[2, k] >= thr):      # (a NaN score fails)
+            ok = False
+    return ok

@@ -271,6 +271,14 @@ class MotionLimiter:
         thr = np.full(len(ev.names), float(margin) if adm_margin is None else adm_margin)
         thr = np.minimum(thr, 0.5 * ev.normalised)
         self.adm_thr = thr[self.adm_cols]
+        self.adm_cols = np.ascontiguousarray(self.adm_cols, dtype=np.int64)
+        self.adm_thr = np.ascontiguousarray(self.adm_thr, dtype=float)
+        has_tilt = workspace is not None and bool(np.isfinite(workspace.tilt))
+        self._tiltk = (has_tilt, float(workspace.tilt) if has_tilt else 0.0, self.keep,
+                       float(workspace.tilt_of(home)) if has_tilt else 0.0)
+        self._nk = self.adm_cols.size + int(has_tilt)
+        self._now = np.empty(self.adm_cols.size + 1)
+        self._sc = np.empty((3, self.adm_cols.size + 1))
         eye = np.eye(6)
         self._A8 = np.zeros((8, 6))
         self._A8[:6] = eye
@@ -321,7 +329,13 @@ class MotionLimiter:
                        np.empty((n, 6)), np.empty((n, 5)), np.empty((0, 4)))
         cols = adm.columns(self.p)
         self._admk = (api.kernels.admissibility, adm.constants(self.p), cols, tol,
-                      _columns(self.p)[1])
+                      np.ascontiguousarray(_columns(self.p)[1]))
+        # buffers of the fused step (_fused_step)
+        self._lin = (np.empty((6, 6)), np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6))
+        K = cols.shape[0]
+        self._admbuf = (np.empty((3, 6)), np.empty((3, K)), np.empty((3, K)), np.empty((3, K)),
+                        np.empty((3, 3), dtype=np.bool_), np.empty((3, 6)), np.empty((3, 3)),
+                        np.empty(3), np.empty(3))
 
     def _pack(self):
         """The constant arguments of the compiled rows kernel
@@ -618,6 +632,42 @@ class MotionLimiter:
             sc = self._score(np.stack([p1, ps])).min(axis=0)
         return bool(np.all(sc >= np.minimum(now, 0.0) - 1e-12)), now
 
+    def _fused_step(self, dt, a_ref):
+        """Steps 1-4 up to the braking branch through the compiled kernels
+        (:mod:`pp3rss.cueing._limiter_kernels`: linearise, rows, the pass test, the stop time
+        and the stop pose's scores; the projection, only where the rows bind, in Python):
+        (a, binding, infeasible, p1, v1, T, ok, now, G, c, names, lvl), names None unless the
+        projection needed them; None where a kernel is missing or a state is flagged (the
+        caller takes the reference path)."""
+        fk, ak = self._fastk, self._admk
+        if fk is None or ak is None or not np.isfinite(self.pos).all():
+            return None
+        from . import _limiter_kernels as lk
+        p, v = self.pos, self.vel
+        _, cst, tol, Q, st, q, qd, qdd, meas, more = fk
+        C, b, qdv, D, h = self._lin
+        if not lk.linearise(cst, tol, self._P8, self._V8, self._A8, Q, st, q, qd, qdd, meas,
+                            more, p, v, C, b, qdv, D, h):
+            return None
+        dt = float(dt)
+        G, c, lvl, code = self._G, self._c, self._lvl, self._code
+        m = lk.rows(C, b, qdv, D, h, p, v, dt, *self._kargs, G, c, lvl, code)
+        G, c, lvl = G[:m], c[:m], lvl[:m]
+        names = None
+        if lk.passes(G, c, m, a_ref):
+            a, binding, infeasible = a_ref, "", False
+        else:
+            names = self._name_table[code[:m]]
+            a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
+        p1 = p + v * dt + 0.5 * dt * dt * a
+        v1 = v + a * dt
+        T = lk.stop_time(G, c, lvl, m, v1, self.brake / self.keep)
+        kern, acst, cols, atol, scale = ak
+        ok = lk.stop_ok(acst, cols, atol, scale, self.adm_cols, self.adm_thr, *self._tiltk,
+                        *self._admbuf, p, p1, v1, T, self._now, self._sc)
+        return (a, binding, infeasible, p1, v1, T, ok, self._now[:self._nk].copy(), G, c, names,
+                lvl)
+
     def step(self, dt, p_des, v_des, a_des, a_ref=None):
         """Advance one sample of length dt [s] towards the desired state (p_des, v_des, a_des)
         (6,) each; a_ref overrides the reference acceleration.  Returns the acceleration a (6,)
@@ -626,15 +676,22 @@ class MotionLimiter:
         if a_ref is None:
             a_ref = (np.asarray(a_des, dtype=float) + self.kp * (np.asarray(p_des) - p)
                      + self.kd * (np.asarray(v_des) - v))
-        lin = self.linearise(p, v)
-        G, c, names, lvl = self.constraints(dt, lin)
-        a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
+        fused = self._fused_step(dt, np.ascontiguousarray(a_ref, dtype=float))
+        if fused is not None:
+            a, binding, infeasible, p1, v1, T, ok, now, G, c, names, lvl = fused
+        else:
+            lin = self.linearise(p, v)
+            G, c, names, lvl = self.constraints(dt, lin)
+            a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
+            p1 = p + v * dt + 0.5 * dt * dt * a
+            v1 = v + a * dt
+            T = self._stop_time(G, c, lvl, v1)
+            ok, now = self._stop_ok(p1, v1, T)
         braking = False
-        p1 = p + v * dt + 0.5 * dt * dt * a
-        v1 = v + a * dt
-        T = self._stop_time(G, c, lvl, v1)
-        ok, now = self._stop_ok(p1, v1, T)
         if not ok:
+            if names is None:
+                names = self._name_table[self._code[:G.shape[0]]]
+            G, c, lvl = G.copy(), c.copy(), lvl.copy()
             braking = True
             binding = binding or "admissibility (stop pose)"
             a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl)
