@@ -199,7 +199,11 @@ def simulate_fine(sys, t, u, parts):
     parts = np.asarray(parts, dtype=int)
     index = np.concatenate([[0], np.cumsum(parts)])
     base = np.concatenate([np.repeat(np.arange(t.size - 1), parts), [t.size - 1]])
-    frac = np.concatenate([np.arange(k) / k for k in parts] + [np.zeros(1)])
+    # j / parts[k] for j = 0..parts[k]-1 on every interval (one Python step per sample was
+    # a tenth of a long drive's cue)
+    start = np.repeat(index[:-1], parts)
+    frac = np.concatenate([(np.arange(index[-1]) - start) / np.repeat(parts, parts),
+                           np.zeros(1)])
     tf = t[base] + frac * np.concatenate([h, [0.0]])[base]
     tf[index] = t                                   # the original samples exactly
     u = np.asarray(u, dtype=float)
