@@ -305,3 +305,28 @@ def test_compiled_rows_equal_the_numpy_reference(rigs, seed):
             assert np.array_equal(lvl, lvl0)
             assert np.allclose(G, G0, rtol=1e-14, atol=1e-14 * (1 + np.abs(G0).max()))
             assert np.allclose(c, c0, rtol=1e-13, atol=1e-13 * (1 + np.abs(c0).max()))
+
+
+@pytest.mark.parametrize("kind", ["steps", "sines"])
+def test_compiled_step_equals_the_numpy_step(rigs, kind):
+    """The fused compiled step (MotionLimiter._fused_step) gives the numpy step's motion and
+    activity to round-off on violent desired trajectories (the projection, the braking branch
+    and the stop-pose scores all exercised)."""
+    robot = rigs[SEEDS[0]]
+    rng = np.random.default_rng(3)
+    home = np.asarray(robot.home, float)
+    t, pose, rate, acc = violent(kind, 200, 0.01, home, rng)
+    ws = Workspace.from_robot(robot)
+    fast = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
+    ref = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
+    ref.constraints = ref.constraints_reference
+    ref._fastk = ref._admk = None
+    out_fast = fast.run(t, pose, rate, acc, start=(home, np.zeros(6)))
+    out_ref = ref.run(t, pose, rate, acc, start=(home, np.zeros(6)))
+    # the rows' sums in another order (BLAS against loops) differ by round-off, which the
+    # violent sines' braking bisection amplifies over 200 samples to ~1e-8 of the scale
+    for x, y in zip(out_fast, out_ref):
+        assert np.abs(x - y).max() <= 1e-7 * (1.0 + np.abs(y).max())
+    assert fast.activity.binding == ref.activity.binding
+    assert fast.activity.braking == ref.activity.braking
+    assert any(fast.activity.binding)
