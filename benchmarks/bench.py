@@ -784,7 +784,7 @@ class _OldStepLimiter:
     @staticmethod
     def make(limiter):
         limiter.constraints = limiter.constraints_reference
-        limiter._fastk = limiter._admk = None
+        limiter._fastk = limiter._admk = limiter._fusedargs = None
         return limiter
 
 

@@ -301,3 +301,39 @@ def stop_ok(cst, cols, tol, scale, adm_cols, adm_thr, has_tilt, tilt, keep, th, 
         if not (sc[1, k] >= thr and sc[2, k] >= thr):      # (a NaN score fails)
             ok = False
     return ok
+
+
+@jit()
+def fused(cst, tol, P8, V8, A8, Q, st, q, qd, qdd, meas, more, pos, vel, C, b, qdv, D, h, dt,
+          keep, brake, stroke_brake, accel, effort, power, stroke, drive, vmax, i_accel,
+          i_speed, i_motor, i_stroke, curves, ncurve, has_ws, use_ws, ws_accel, ws_speed,
+          ws_home, ws_upper, ws_lower, i_box, box_brake, G, c, lvl, code, a_ref,
+          acst, cols, atol, scale, adm_cols, adm_thr, has_tilt, tilt, keep_t, th, X, margin,
+          value, limit, reachable, qout, type1, type2, euler, now, sc, p1, v1, out):
+    """One sample in one call: linearise, rows and, where a_ref passes them, the next state
+    (p1, v1), the stop time and the stop pose's scores.  out[0] = m (the rows), out[1] = T.
+    Returns -1 (a state is flagged or not finite: the caller takes the reference path), 2
+    (a_ref violates a row: the caller projects), 0 (passed, the stop is admissible) or 1
+    (passed, the stop is not: the braking branch)."""
+    for i in range(6):
+        if not (math.isfinite(pos[i]) and math.isfinite(vel[i])):
+            return -1
+    if not linearise(cst, tol, P8, V8, A8, Q, st, q, qd, qdd, meas, more, pos, vel, C, b, qdv,
+                     D, h):
+        return -1
+    m = rows(C, b, qdv, D, h, pos, vel, dt, keep, brake, stroke_brake, accel, effort, power,
+             stroke, drive, vmax, i_accel, i_speed, i_motor, i_stroke, curves, ncurve,
+             has_ws, use_ws, ws_accel, ws_speed, ws_home, ws_upper, ws_lower, i_box, box_brake,
+             G, c, lvl, code)
+    out[0] = m
+    if not passes(G, c, m, a_ref):
+        return 2
+    for i in range(6):
+        p1[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * a_ref[i]
+        v1[i] = vel[i] + a_ref[i] * dt
+    T = stop_time(G, c, lvl, m, v1, brake / keep)
+    out[1] = T
+    ok = stop_ok(acst, cols, atol, scale, adm_cols, adm_thr, has_tilt, tilt, keep_t, th, X,
+                 margin, value, limit, reachable, qout, type1, type2, euler, pos, p1, v1, T,
+                 now, sc)
+    return 0 if ok else 1

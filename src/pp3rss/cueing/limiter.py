@@ -310,6 +310,16 @@ class MotionLimiter:
                                           np.inf), axis=0)
                 self._box_brake = self.brake * 0.5 * np.where(np.isfinite(cap), cap, 2.0)
         self._pack()
+        self._fusedargs = None
+        if self._fastk is not None:
+            _, cst, tol, Q, st, q, qd, qdd, meas, more = self._fastk
+            _, acst, cols, atol, scale = self._admk
+            self._fusedargs = (
+                (cst, tol, self._P8, self._V8, self._A8, Q, st, q, qd, qdd, meas, more),
+                self._lin,
+                (acst, cols, atol, scale, self.adm_cols, self.adm_thr, *self._tiltk,
+                 *self._admbuf, self._now, self._sc))
+            self._out = np.zeros(2)
         self.reset(home, np.zeros(6))
 
     def _fast_kernels(self):
@@ -639,32 +649,32 @@ class MotionLimiter:
         (a, binding, infeasible, p1, v1, T, ok, now, G, c, names, lvl), names None unless the
         projection needed them; None where a kernel is missing or a state is flagged (the
         caller takes the reference path)."""
-        fk, ak = self._fastk, self._admk
-        if fk is None or ak is None or not np.isfinite(self.pos).all():
+        args = self._fusedargs
+        if args is None:
             return None
         from . import _limiter_kernels as lk
         p, v = self.pos, self.vel
-        _, cst, tol, Q, st, q, qd, qdd, meas, more = fk
-        C, b, qdv, D, h = self._lin
-        if not lk.linearise(cst, tol, self._P8, self._V8, self._A8, Q, st, q, qd, qdd, meas,
-                            more, p, v, C, b, qdv, D, h):
-            return None
         dt = float(dt)
-        G, c, lvl, code = self._G, self._c, self._lvl, self._code
-        m = lk.rows(C, b, qdv, D, h, p, v, dt, *self._kargs, G, c, lvl, code)
-        G, c, lvl = G[:m], c[:m], lvl[:m]
+        out = self._out
+        p1, v1 = np.empty(6), np.empty(6)
+        head, mid, tail = args
+        r = lk.fused(*head, p, v, *mid, dt, *self._kargs, self._G, self._c, self._lvl,
+                     self._code, a_ref, *tail, p1, v1, out)
+        if r < 0:
+            return None
+        m = int(out[0])
+        G, c, lvl = self._G[:m], self._c[:m], self._lvl[:m]
         names = None
-        if lk.passes(G, c, m, a_ref):
-            a, binding, infeasible = a_ref, "", False
-        else:
-            names = self._name_table[code[:m]]
+        if r == 2:
+            names = self._name_table[self._code[:m]]
             a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
-        p1 = p + v * dt + 0.5 * dt * dt * a
-        v1 = v + a * dt
-        T = lk.stop_time(G, c, lvl, m, v1, self.brake / self.keep)
-        kern, acst, cols, atol, scale = ak
-        ok = lk.stop_ok(acst, cols, atol, scale, self.adm_cols, self.adm_thr, *self._tiltk,
-                        *self._admbuf, p, p1, v1, T, self._now, self._sc)
+            p1 = p + v * dt + 0.5 * dt * dt * a
+            v1 = v + a * dt
+            T = lk.stop_time(G, c, lvl, m, v1, self.brake / self.keep)
+            ok = lk.stop_ok(*tail[:-2], p, p1, v1, T, *tail[-2:])
+        else:
+            a, binding, infeasible = a_ref, "", False
+            T, ok = out[1], r == 0
         return (a, binding, infeasible, p1, v1, T, ok, self._now[:self._nk].copy(), G, c, names,
                 lvl)
 
