@@ -55,6 +55,14 @@ the one it holds after).  Each sample:
 
 What the limiter changed is recorded per sample and channel: ``delta`` = a - a_ref (N, 6), the
 binding constraint's name, and the samples where step 3 found the set empty.
+
+Speed.  With the compiled backend a sample whose reference passes every row is one call of
+:func:`pp3rss.cueing._limiter_kernels.fused` (the linearisation through the fused inverse
+dynamics kernel at the 8 states, the rows, the pass test, the next state, the stop time and the
+stop pose's admissibility scores); where a row binds, the projection (scipy's NNLS) and the
+braking branch run in Python around the same kernels.  The numpy methods
+(:meth:`MotionLimiter.constraints_reference`, :meth:`MotionLimiter._score`) are the reference
+and the fallback (no numba, a flagged state), equal to round-off (tested).
 """
 from __future__ import annotations
 
