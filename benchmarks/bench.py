@@ -801,8 +801,8 @@ def cueing_long_drive(robot=None, duration=600.0, peer_duration=30.0):
     data = Path(__file__).resolve().parent.parent / "tests" / "data"
     rig = robot or Robot.from_toml(data / "new_user_rig.toml")
     cue(long_drive(5.0), rig)                       # compile / load the kernels
-    print(f"cueing, long drive (classical cue with the limiter, new user's rig, 100 Hz): "
-          f"wall s, us per sample, real-time factor (target >= 200)")
+    print("cueing, long drive (classical cue with the limiter, new user's rig, 100 Hz): "
+          "wall s, us per sample, real-time factor (target >= 200)")
     make = pipeline.make_limiter
     for label, jit_ in (("regular", 0.0), ("jittered", 0.3)):
         for step, dur in (("compiled", duration), ("old step", peer_duration)):

@@ -13,7 +13,9 @@ import math
 
 import numpy as np
 
+from ..fast.admissibility import evaluate as _adm_evaluate
 from ..fast.jit import jit
+from ..fast.task import batch_full as _batch_full
 
 #: the kinds of rows, in the order of their name codes
 KINDS = ("accel", "speed", "force", "torque", "motor_peak", "stroke",
@@ -215,9 +217,6 @@ def compiled():
 
 # --- one sample's fixed work, fused (the Python step only projects when the rows bind) ---------
 
-from ..fast.admissibility import evaluate as _adm_evaluate   # noqa: E402
-from ..fast.task import batch_full as _batch_full           # noqa: E402
-
 
 @jit()
 def linearise(cst, tol, P8, V8, A8, Q, st, q, qd, qdd, meas, more, pos, vel, C, b, qdv, D, h):
@@ -265,8 +264,7 @@ def stop_time(G, c, lvl, m, v, f):
         for i in range(6):
             gv += G[r, i] * v[i]
         need = -gv / (max(c[r], 1e-9) * f)
-        if need > T:
-            T = need
+        T = max(T, need)
     return T
 
 

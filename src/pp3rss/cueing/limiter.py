@@ -337,7 +337,8 @@ class MotionLimiter:
         if self.fast is None:
             return
         from ..admissibility import _columns
-        from ..fast import admissibility_layout as adm, api
+        from ..fast import admissibility_layout as adm
+        from ..fast import api
         from ..fast.layout import constants
         tol = float(self.robot.singularity_tol)
         n = 8
@@ -439,7 +440,7 @@ class MotionLimiter:
         set is empty).  Compiled (:mod:`pp3rss.cueing._limiter_kernels`); the same rows, in
         the same order and arithmetic, as :meth:`constraints_reference`."""
         from ._limiter_kernels import compiled
-        C, b, qd, D, h, g = lin
+        C, b, qd, D, h, _ = lin
         G, c, lvl, code = self._G, self._c, self._lvl, self._code
         m = compiled()(np.ascontiguousarray(C), np.ascontiguousarray(b),
                        np.ascontiguousarray(qd), np.ascontiguousarray(D),
