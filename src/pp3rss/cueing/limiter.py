@@ -336,7 +336,6 @@ class MotionLimiter:
         self._fastk = self._admk = None
         if self.fast is None:
             return
-        from ..admissibility import _columns
         from ..fast import admissibility_layout as adm
         from ..fast import api
         from ..fast.layout import constants
@@ -348,7 +347,9 @@ class MotionLimiter:
                        np.empty((n, 6)), np.empty((n, 5)), np.empty((0, 4)))
         cols = adm.columns(self.p)
         self._admk = (api.kernels.admissibility, adm.constants(self.p), cols, tol,
-                      np.ascontiguousarray(_columns(self.p)[1]))
+                      np.ascontiguousarray(evaluate(self.p, np.asarray(self.robot.home,
+                                                                   dtype=float),
+                                                    tol=tol).scale))
         # buffers of the fused step (_fused_step)
         self._lin = (np.empty((6, 6)), np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6))
         K = cols.shape[0]
@@ -661,13 +662,13 @@ class MotionLimiter:
         args = self._fusedargs
         if args is None:
             return None
-        from . import _limiter_kernels as lk
+        from ._limiter_kernels import fused, stop_ok, stop_time
         p, v = self.pos, self.vel
         dt = float(dt)
         out = self._out
         p1, v1 = np.empty(6), np.empty(6)
         head, mid, tail = args
-        r = lk.fused(*head, p, v, *mid, dt, *self._kargs, self._G, self._c, self._lvl,
+        r = fused(*head, p, v, *mid, dt, *self._kargs, self._G, self._c, self._lvl,
                      self._code, a_ref, *tail, p1, v1, out)
         if r < 0:
             return None
@@ -679,8 +680,8 @@ class MotionLimiter:
             a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
             p1 = p + v * dt + 0.5 * dt * dt * a
             v1 = v + a * dt
-            T = lk.stop_time(G, c, lvl, m, v1, self.brake / self.keep)
-            ok = lk.stop_ok(*tail[:-2], p, p1, v1, T, *tail[-2:])
+            T = stop_time(G, c, lvl, m, v1, self.brake / self.keep)
+            ok = stop_ok(*tail[:-2], p, p1, v1, T, *tail[-2:])
         else:
             a, binding, infeasible = a_ref, "", False
             T, ok = out[1], r == 0
