@@ -281,3 +281,52 @@ def test_spurious_cues_and_the_rmse_against_the_scaled_target():
     assert m["false_cues"]["episodes"] == 0
     assert m["rmse_target"] < m["rmse"]
     assert abs(m["rmse_target"] - np.sqrt(0.3 ** 2 * 1.0 / 10)) < 0.01
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_compiled_rows_equal_the_numpy_reference(rigs, seed):
+    """The compiled constraint rows (pp3rss.cueing._limiter_kernels) are the numpy reference's
+    (MotionLimiter.constraints_reference): same rows, names and levels, values to round-off,
+    at random states of random rigs with and without the workspace's own bounds."""
+    robot = rigs[seed]
+    rng = np.random.default_rng(seed)
+    home = np.asarray(robot.home, dtype=float)
+    for use_ws in (None, True):
+        lim = MotionLimiter(robot, Workspace.from_robot(robot), use_workspace=use_ws)
+        for _ in range(20):
+            p = home + rng.normal(0, 0.02, 6)
+            v = rng.normal(0, 0.3, 6)
+            lim.reset(p, v)
+            lin = lim.linearise(p, v)
+            dt = rng.uniform(0.002, 0.02)
+            G, c, names, lvl = lim.constraints(dt, lin)
+            G0, c0, names0, lvl0 = lim.constraints_reference(dt, lin)
+            assert list(names) == list(names0)
+            assert np.array_equal(lvl, lvl0)
+            assert np.allclose(G, G0, rtol=1e-14, atol=1e-14 * (1 + np.abs(G0).max()))
+            assert np.allclose(c, c0, rtol=1e-13, atol=1e-13 * (1 + np.abs(c0).max()))
+
+
+@pytest.mark.parametrize("kind", ["steps", "sines"])
+def test_compiled_step_equals_the_numpy_step(rigs, kind):
+    """The fused compiled step (MotionLimiter._fused_step) gives the numpy step's motion and
+    activity to round-off on violent desired trajectories (the projection, the braking branch
+    and the stop-pose scores all exercised)."""
+    robot = rigs[SEEDS[0]]
+    rng = np.random.default_rng(3)
+    home = np.asarray(robot.home, float)
+    t, pose, rate, acc = violent(kind, 200, 0.01, home, rng)
+    ws = Workspace.from_robot(robot)
+    fast = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
+    ref = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
+    ref.constraints = ref.constraints_reference
+    ref._fastk = ref._admk = ref._fusedargs = None
+    out_fast = fast.run(t, pose, rate, acc, start=(home, np.zeros(6)))
+    out_ref = ref.run(t, pose, rate, acc, start=(home, np.zeros(6)))
+    # the rows' sums in another order (BLAS against loops) differ by round-off, which the
+    # violent sines' braking bisection amplifies over 200 samples to ~1e-8 of the scale
+    for x, y in zip(out_fast, out_ref):
+        assert np.abs(x - y).max() <= 1e-7 * (1.0 + np.abs(y).max())
+    assert fast.activity.binding == ref.activity.binding
+    assert fast.activity.braking == ref.activity.braking
+    assert any(fast.activity.binding)

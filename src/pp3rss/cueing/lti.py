@@ -178,14 +178,14 @@ def simulate(sys, t, u, x0=None, return_states=False):
     x = np.empty((t.size, n))
     x[0] = 0.0 if x0 is None else x0
     if t.size > 1:
-        from ._loops import run_recurrence
+        from ._loops import run_foh_steps, run_recurrence
         h = np.diff(t)
         steps, group = _step_groups(h)
-        mats = [foh_matrices(A, B, hk) for hk in steps]
-        G0 = np.stack([m[1] for m in mats])[group]
-        G1 = np.stack([m[2] for m in mats])[group]
-        w = np.einsum("kij,kj->ki", G0, u[:-1]) + np.einsum("kij,kj->ki", G1, u[1:])
-        run_recurrence(np.stack([m[0] for m in mats]), group, w, x)
+        # one discretisation per distinct step, compiled (a jittered drive has one per sample)
+        Phi, G0, G1 = run_foh_steps(A, B, steps)
+        w = np.einsum("kij,kj->ki", G0[group], u[:-1]) + np.einsum("kij,kj->ki", G1[group],
+                                                                   u[1:])
+        run_recurrence(Phi, group, w, x)
     y = x @ C.T + u @ D.T
     return (y, x) if return_states else y
 
@@ -199,7 +199,11 @@ def simulate_fine(sys, t, u, parts):
     parts = np.asarray(parts, dtype=int)
     index = np.concatenate([[0], np.cumsum(parts)])
     base = np.concatenate([np.repeat(np.arange(t.size - 1), parts), [t.size - 1]])
-    frac = np.concatenate([np.arange(k) / k for k in parts] + [np.zeros(1)])
+    # j / parts[k] for j = 0..parts[k]-1 on every interval (one Python step per sample was
+    # a tenth of a long drive's cue)
+    start = np.repeat(index[:-1], parts)
+    frac = np.concatenate([(np.arange(index[-1]) - start) / np.repeat(parts, parts),
+                           np.zeros(1)])
     tf = t[base] + frac * np.concatenate([h, [0.0]])[base]
     tf[index] = t                                   # the original samples exactly
     u = np.asarray(u, dtype=float)
