@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MissingExtraError, Pp3rssError
+from ..errors import MissingExtraError, Pp3rssError, Pp3rssWarning
 from ..trajectory import Motion
 from ..trapezoid import trapezoid_weights
 from . import washout
@@ -119,12 +119,45 @@ def _felt_jacobian(pose, pd, pdd, head, gravity):
 _COLUMNS = [(0, 2), (1, 2), (2, 2), (3, 0), (4, 0), (3, 1), (4, 1), (3, 2), (4, 2)]
 
 
-def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
+class SolverStatusWarning(Pp3rssWarning):
+    """A QP of the optimal cueing's Gauss-Newton iterations ended with a status other than
+    Solved (its answer was used only as a search direction, kept if it lowers the cost)."""
+
+
+def yaw_home(t, yaw, t_home, target):
+    """Yaw (N, 3) [angle, rate, acceleration] blended from the yaw channel to ``target`` at
+    rest over [t_home, t_N]: psi = (1 - s) psi_c + s target with s the quintic smooth step,
+    its rate and acceleration by the product rule, so it ends at ``target`` with zero rate and
+    acceleration exactly (s' = s'' = 0 at s = 1)."""
+    T = t[-1] - t_home
+    if T <= 0:
+        return yaw
+    u = np.clip((t - t_home) / T, 0.0, 1.0)
+    s = u ** 3 * (10 - 15 * u + 6 * u ** 2)
+    s1 = 30 * u ** 2 * (1 - u) ** 2 / T
+    s2 = 60 * u * (1 - u) * (1 - 2 * u) / T ** 2
+    d = target - yaw[:, 0]
+    out = np.empty_like(yaw)
+    out[:, 0] = yaw[:, 0] + s * d
+    out[:, 1] = (1 - s) * yaw[:, 1] + s1 * d
+    out[:, 2] = (1 - s) * yaw[:, 2] - 2 * s1 * yaw[:, 1] + s2 * d
+    out[-1] = (target, 0.0, 0.0)
+    return out
+
+
+def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None, t_home=None):
     """Offline optimal cueing of ``vehicle`` for ``robot`` inside ``workspace`` (module doc).
 
+    t_home : None, or the time [s] from which the platform moves home: the trajectory then ends
+    at home at rest (its last three spline coefficients fixed to 0: pose, rate and
+    acceleration at t_N exactly home, 0, 0) and yaw is blended from t_home to the end to rest
+    (:func:`yaw_home`) at home with ``yaw.washout``, else at the heading it has reached.
+
     Returns (Motion at the vehicle's sample times, info dict: iterations, cost history,
-    solver status).
+    solver status, the QPs not solved as [{"iteration", "status"}]); a QP not solved is also
+    warned (:class:`SolverStatusWarning`).
     """
+    import warnings
     from scipy import sparse
     clarabel = _clarabel()
     oc = cfg["optimal"]
@@ -139,10 +172,25 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
     # yaw from the classical yaw channel (optionally scaled down by the feasibility loop)
     _, w_cue = washout.scaled_cues(vehicle, cfg)
     yaw = washout.yaw_channel(t, yaw_gain * w_cue[:, 2], cfg)
+    if t_home is not None:
+        if cfg["yaw"]["washout"]:
+            yaw_end = 0.0
+        elif not (np.isfinite(ws.lower[5]) or np.isfinite(ws.upper[5])) and yaw_gain > 0:
+            # unlimited yaw ends at the vehicle's heading even where the yaw channel's gain
+            # was lowered (its rate or acceleration bound): the channel is linear in its
+            # gain, and the rest is made up during the move home, at rest
+            yaw_end = yaw[-1, 0] / yaw_gain
+        else:
+            yaw_end = yaw[-1, 0]
+        yaw = yaw_home(t, yaw, t_home, yaw_end)
 
     knots, B0, B1, B2, B3, D1, D2 = spline_basis(t, oc["knot_interval"])
     n = B0.shape[1]
-    free = np.arange(3, n)                      # c_0 = c_1 = c_2 = 0: home, at rest
+    # c_0 = c_1 = c_2 = 0: starts at home, at rest; with t_home also the last three: the
+    # spline's value, rate and acceleration at t_N depend on them alone
+    free = np.arange(3, n - 3 if t_home is not None else n)
+    if free.size == 0:
+        raise Pp3rssError("optimal cueing: the drive is too short for its knot interval")
     nf = free.size
     Bd = [B0[:, free], B1[:, free], B2[:, free]]
 
@@ -219,7 +267,16 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
 
     S = np.repeat(half[list(CHANNELS)], nf)
     Sd = sparse.diags(S)
-    GS = (G @ Sd).tocsc()
+    # the QP's scaling: the variables in units of their half range (y = x / S), each
+    # constraint row of (G S) y <= h divided by its largest entry (the rows mix coefficient
+    # bounds ~1 with rate and acceleration hulls ~1/dt^2), and the objective by its largest
+    # diagonal entry (the felt error in threshold units spans decades): Clarabel's own
+    # equilibration alone stops short (InsufficientProgress / AlmostSolved)
+    GS = (G @ Sd).tocsr()
+    row = np.asarray(abs(GS).max(axis=1).todense()).ravel()
+    row = np.where(row > 0, row, 1.0)
+    GS = (sparse.diags(1.0 / row) @ GS).tocsc()
+    hS = h / row
 
     def trajectory(x):
         C = x.reshape(len(CHANNELS), nf)
@@ -242,6 +299,7 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
     x = np.zeros(len(CHANNELS) * nf)
     J_cost = [cost(x)]
     status = []
+    unsolved = []
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.max_iter = 100
@@ -267,10 +325,19 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
         # in scaled variables y = x / S (each channel by its half range): better conditioned
         P = sparse.triu(Sd @ ((Jl.T @ Jl).tocsc() + LtL) @ Sd, format="csc")
         qv = Sd @ -(Jl.T @ b)
-        solver = clarabel.DefaultSolver(P, qv, GS, h, [clarabel.NonnegativeConeT(h.size)],
-                                        settings)
+        obj = float(np.abs(P.diagonal()).max()) or 1.0
+        solver = clarabel.DefaultSolver(P / obj, qv / obj, GS, hS,
+                                        [clarabel.NonnegativeConeT(h.size)], settings)
         sol = solver.solve()
         status.append(str(sol.status))
+        if status[-1] != "Solved":
+            note = (f"optimal cueing: Gauss-Newton iteration {it + 1}: the QP solver "
+                    f"(Clarabel) stopped with status {status[-1]} after {sol.iterations} "
+                    f"iterations; its answer is used as a search direction only")
+            unsolved.append({"iteration": it + 1, "status": status[-1]})
+            warnings.warn(note, SolverStatusWarning, stacklevel=3)
+            if log:
+                log(note)
         x_new = S * np.asarray(sol.x, dtype=float)
         # an inexact answer (AlmostSolved, InsufficientProgress, MaxIterations) is still used
         # as a search direction: it is pulled into the feasible set and kept only if it lowers
@@ -305,6 +372,7 @@ def optimal(vehicle, robot, cfg, workspace, yaw_gain=1.0, log=None):
                           f"pose (status {', '.join(status)}); try a larger "
                           f"optimal.knot_interval or the classical mode")
     info = {"iterations": len(J_cost) - 1, "cost": J_cost, "solver_status": status,
+            "solver_unsolved": unsolved, "ends_at_home": t_home is not None,
             "variables": int(x.size), "constraints": int(h.size), "knots": int(n - 3),
             "knot_interval": float(knots[4] - knots[3])}
     return motion, info

@@ -217,6 +217,39 @@ def _prepare_rest(vehicle, cfg):
     return vehicle, t_home
 
 
+def _prepare_rest_optimal(vehicle, cfg):
+    """(vehicle, rest info) for the optimal mode: the move home starts ``rest.hold`` s after
+    the vehicle came to rest (as in :func:`_prepare_rest`) and ends with the drive, at home at
+    rest (terminal conditions of :func:`pp3rss.cueing.optimal.optimal`); the vehicle is
+    extended so that the move may last ``rest.min_time`` at least (:func:`_rest_long_enough`
+    extends it further where the optimum needs it).  info: {"home_start" (None with
+    ``rest.home`` false), "home_time", "extended"}."""
+    rc = cfg["rest"]
+    if not rc["home"]:
+        return vehicle, {"home_start": None, "home_time": None, "extended": 0}
+    n0 = vehicle.t.size
+    vehicle, t_home = _prepare_rest(vehicle, cfg)
+    vehicle, _ = extend(vehicle, t_home + rc["min_time"])
+    return vehicle, {"home_start": float(t_home), "home_time": float(vehicle.t[-1] - t_home),
+                     "extended": int(vehicle.t.size - n0)}
+
+
+def _rest_long_enough(vehicle, motion, rest, cfg):
+    """(vehicle, samples added): the optimal motion's move home, from its state at
+    ``rest["home_start"]``, should take the :func:`~pp3rss.cueing.rest.homing_time` (moves of
+    the order of ``rest.accel``, below the perception thresholds by default, as in the
+    classical mode); where the drive's tail is shorter, the vehicle is extended with rest
+    samples to that length (the caller solves again; ``rest`` is updated)."""
+    k = min(int(np.searchsorted(motion.t, rest["home_start"] - 1e-9)), motion.t.size - 1)
+    target = motion.pose[-1]          # home, and yaw at the heading it ends at
+    T = homing_time(motion.pose[k], motion.pose_dot[k], target, np.ones(6, bool),
+                    np.asarray(cfg["rest"]["accel"], float), cfg["rest"]["min_time"])
+    vehicle, added = extend(vehicle, rest["home_start"] + T)
+    rest["extended"] += added
+    rest["home_time"] = float(vehicle.t[-1] - rest["home_start"])
+    return vehicle, added
+
+
 def limit_motion(vehicle, desired, limiter, cfg, t_home):
     """(vehicle, motion, info): the desired motion through the limiter, from its first state;
     from ``t_home`` on (None: never) the reference is the move home
@@ -341,6 +374,9 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
             # box (a sufficient condition over combined motions) is reported, not enforced
             ws_check = None
             feas["checks"] = feas["checks"][1:]
+    opt_rest = None
+    if mode == "optimal":
+        vehicle, opt_rest = _prepare_rest_optimal(vehicle, cfg)
     t = vehicle.t
     vehicle_in = vehicle
 
@@ -478,7 +514,14 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         yaw_gain = 1.0
         for it in range(oc["max_retries"] + 1):
             ws_k = ws.shrunk(fx, fs, fa, ft) if it else ws
-            motion, info = optimal(vehicle, robot, cfg, ws_k, yaw_gain=yaw_gain, log=log)
+            motion, info = optimal(vehicle, robot, cfg, ws_k, yaw_gain=yaw_gain, log=log,
+                                   t_home=opt_rest["home_start"])
+            if opt_rest["home_start"] is not None:
+                vehicle, added = _rest_long_enough(vehicle, motion, opt_rest, cfg)
+                if added:
+                    t = vehicle.t
+                    motion, info = optimal(vehicle, robot, cfg, ws_k, yaw_gain=yaw_gain,
+                                           log=log, t_home=opt_rest["home_start"])
             fails = failures(motion, ws, checks)
             if not fails:
                 break
@@ -516,6 +559,15 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                      "workspace_factors": {"excursion": fx.tolist(), "speed": fs.tolist(),
                                            "accel": fa.tolist(), "tilt": ft},
                      "yaw_gain": yaw_gain})
+        if opt_rest["home_start"] is not None:
+            if opt_rest["extended"] and log:
+                log(f"cue: the input's tail is too short to stop at home: extended by "
+                    f"{opt_rest['extended']} rest samples to t = {t_end_str(vehicle)} s")
+            d = motion.pose[-1] - np.asarray(robot.home, dtype=float)
+            feas["rest"] = {**opt_rest,
+                            "end_offset": float(np.linalg.norm(d[:3])),
+                            "end_angle": float(np.abs(d[3:5]).max()),
+                            "end_speed": float(np.abs(motion.pose_dot[-1]).max())}
         extra = {"optimal": info}
     feas["feasible"] = True
     if limits is not None and limits.last is not None:
@@ -582,13 +634,13 @@ def format_table(metrics):
                      + (f"; binding: {bind}" if bind else "")
                      + (f"; {lm['infeasible']} sample(s) with an empty admissible set"
                         if lm["infeasible"] else ""))
-        r = fe.get("rest", {})
-        if r.get("home_start") is not None:
-            lines.append(f"rest: moved home from t = {r['home_start']:.4g} s in "
-                         f"{r['home_time']:.4g} s; ends {r['end_offset']:.3g} m from home at "
-                         f"|rate| {r['end_speed']:.3g}"
-                         + (f" (output extended by {r['extended']} rest samples)"
-                            if r["extended"] else ""))
+    r = fe.get("rest", {})
+    if r.get("home_start") is not None:
+        lines.append(f"rest: moved home from t = {r['home_start']:.4g} s in "
+                     f"{r['home_time']:.4g} s; ends {r['end_offset']:.3g} m from home at "
+                     f"|rate| {r['end_speed']:.3g}"
+                     + (f" (output extended by {r['extended']} rest samples)"
+                        if r["extended"] else ""))
     if "limits" in fe:
         close = ", ".join(f"{c['limit']} {c['item']} {c['used']:.3f}"
                           for c in fe["limits"]["closest"][:3])
