@@ -10,8 +10,13 @@ Trajectory: x, y, z, roll and pitch of M are cubic B-splines on uniform knots (s
 acceleration at any time are exact linear functions of c (``p = B0 c``, ``p' = B1 c``,
 ``p'' = B2 c``), so the output's rates and accelerations are the exact derivatives of its poses
 whatever the solver's accuracy.  The first three coefficients are fixed to 0: the platform
-starts at home, at rest, with zero acceleration.  Yaw is the yaw channel of the classical
-washout (it follows the vehicle: unlimited yaw) and is not optimised.
+starts at home, at rest, with zero acceleration.  With a move home (``t_home``: the vehicle has
+come to rest, ``[rest]``) the last three are fixed to 0 too: the spline's value, rate and
+acceleration at t_N depend on them alone, so the trajectory ends exactly at home at rest, and
+the move home is optimised with the rest (the felt error of the vehicle at rest, weighted as
+spurious, keeps it gentle).  Yaw is the yaw channel of the classical washout (it follows the
+vehicle: unlimited yaw), not optimised, and blended to rest over the move home
+(:func:`yaw_home`).
 
 Problem (a sequence of convex QPs, Gauss-Newton on the felt map F):
 
@@ -29,7 +34,10 @@ pre-positioning too fast), thr the perception thresholds ([perception]),
 workspace's excursions, speeds and accelerations (:class:`~pp3rss.cueing.workspace.Workspace`:
 the one object through which the platform's constraints enter).  Each iteration linearises F
 about the current trajectory (exact in the accelerations, central differences in the angles),
-solves the QP with Clarabel (an interior-point solver, Goulart & Chen 2024), and takes the
+solves the QP with Clarabel (an interior-point solver, Goulart & Chen 2024; in variables
+scaled by their half range, each constraint row by its largest entry and the objective by its
+largest diagonal entry, without which Clarabel stops short with AlmostSolved or
+InsufficientProgress; a status other than Solved is warned and recorded), and takes the
 longest step of 1, 1/2, 1/4, ... that lowers the exact nonlinear cost; every iterate is
 feasible (the constraint set is convex and fixed).  Because the cost sees the whole drive, the
 platform may pre-position before a cue (an offline, non-causal optimum).

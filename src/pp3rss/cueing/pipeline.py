@@ -54,7 +54,13 @@ and the output is made to pass them:
   fails, the bounds the motion presses against in the second before the failure (the whole
   drive for a failure without a time; those used to at least 0.9 of the most used one) are
   multiplied by ``optimal.shrink`` (for a yaw bound, the yaw channel's gain instead: yaw is not
-  optimised) and it is solved again, at most ``optimal.max_retries`` times.
+  optimised) and it is solved again, at most ``optimal.max_retries`` times.  It, too, ends at
+  rest at home (``[rest]``): the move home from ``rest.hold`` s after the vehicle came to rest
+  to the end is part of the optimisation (terminal conditions, :func:`pp3rss.cueing.optimal.
+  optimal`), the output extended with rest samples at the input's rate where the tail is
+  shorter than the :func:`~pp3rss.cueing.rest.homing_time` from the optimum's state there
+  (``feasibility.rest``); a QP not solved is warned and listed
+  (``optimal.solver_unsolved``).
 
 What was done is reported in ``metrics["feasibility"]``: the limiter's activity per channel and
 time (``limiter``: intervals, largest change of the acceleration, binding constraints, the
