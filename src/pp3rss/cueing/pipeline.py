@@ -75,7 +75,7 @@ and the limit.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -518,6 +518,14 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         oc = cfg["optimal"]
         fx, fs, fa, ft = np.ones(6), np.ones(6), np.ones(6), 1.0
         yaw_gain = 1.0
+        ws_opt = ws
+        if limits is not None:
+            # yaw is not optimised: its rate and acceleration are held to the robot's limits
+            # by the limits check (pp3rss.rig.check) rather than to the derived box, a
+            # sufficient condition over combined motions that would cut the yaw gain (and
+            # the heading) where the rig does not need it
+            ws_opt = replace(ws, speed=np.where(np.arange(6) == 5, np.inf, ws.speed),
+                             accel=np.where(np.arange(6) == 5, np.inf, ws.accel))
         for it in range(oc["max_retries"] + 1):
             ws_k = ws.shrunk(fx, fs, fa, ft) if it else ws
             motion, info = optimal(vehicle, robot, cfg, ws_k, yaw_gain=yaw_gain, log=log,
@@ -528,7 +536,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                     t = vehicle.t
                     motion, info = optimal(vehicle, robot, cfg, ws_k, yaw_gain=yaw_gain,
                                            log=log, t_home=opt_rest["home_start"])
-            fails = failures(motion, ws, checks)
+            fails = failures(motion, ws_opt, checks)
             if not fails:
                 break
             t_v, name, why, _, details = fails[0]
