@@ -74,9 +74,8 @@ from scipy.optimize import nnls
 
 from ..admissibility import evaluate
 from ..errors import Pp3rssError
-from ..io import POSE_COLUMNS
-from ..params import ACTUATORS
-from ..robot import backend_module
+from ..backend import backend_module
+from ..names import ACTUATORS, DOF_NAMES
 from ..rotation import euler_rate_matrix, rotation_matrix
 
 #: default channel weights of the projection, x y z roll pitch yaw (yaw last to give)
@@ -184,6 +183,14 @@ def ldp(G, c, w):
     return Si @ (-r[:n] / r[n])
 
 
+def runs(mask):
+    """[(start, end)] index pairs (end included) of the runs of True in ``mask`` (N,) bool,
+    in order."""
+    edges = np.diff(np.concatenate([[0], np.asarray(mask, dtype=np.int8), [0]]))
+    return [(int(a), int(b)) for a, b in zip(np.flatnonzero(edges == 1),
+                                             np.flatnonzero(edges == -1) - 1)]
+
+
 @dataclass
 class Activity:
     """What the limiter did, per sample: delta (N, 6) = a - a_ref; binding (N,) the binding
@@ -202,20 +209,10 @@ class Activity:
         d = np.asarray(self.delta, dtype=float).reshape(-1, 6)
         t = np.asarray(t, dtype=float)[:d.shape[0]]
         out = {"samples": int(d.shape[0]), "channels": {}}
-        for j, name in enumerate(POSE_COLUMNS):
+        for j, name in enumerate(DOF_NAMES):
             col = np.abs(d[:, j])
             on = col > 1e-9 * (1.0 + np.abs(col).max())
-            iv = []
-            k = 0
-            while k < on.size:
-                if on[k]:
-                    m = k
-                    while m + 1 < on.size and on[m + 1]:
-                        m += 1
-                    iv.append([float(t[k]), float(t[m]), float(col[k:m + 1].max())])
-                    k = m + 1
-                else:
-                    k += 1
+            iv = [[float(t[a]), float(t[b]), float(col[a:b + 1].max())] for a, b in runs(on)]
             out["channels"][name] = {"fraction": float(on.mean()) if on.size else 0.0,
                                      "max_delta": float(col.max()) if col.size else 0.0,
                                      "intervals": iv[:50], "n_intervals": len(iv)}
@@ -385,7 +382,7 @@ class MotionLimiter:
             np.ascontiguousarray(self._box_brake, dtype=float))
         names = []
         for kind in KINDS:
-            cols = POSE_COLUMNS if kind.startswith("workspace") else ACTUATORS
+            cols = DOF_NAMES if kind.startswith("workspace") else ACTUATORS
             names += [f"{kind} {cols[j]}" for j in range(6)]
         self._name_table = np.array(names, dtype=object)
         self._G = np.empty((MAX_ROWS, 6))
@@ -510,9 +507,9 @@ class MotionLimiter:
             e6 = np.eye(6)
             if self.use_ws:
                 ac, sp = keep * ws.accel, keep * ws.speed
-                names = [f"workspace accel {d}" for d in POSE_COLUMNS] * 2
+                names = [f"workspace accel {d}" for d in DOF_NAMES] * 2
                 blocks.append((np.concatenate([e6, -e6]), np.concatenate([ac, ac]), names, 0))
-                names = [f"workspace speed {d}" for d in POSE_COLUMNS] * 2
+                names = [f"workspace speed {d}" for d in DOF_NAMES] * 2
                 blocks.append((np.concatenate([e6, -e6]) * dt,
                                np.concatenate([sp - self.vel, sp + self.vel]), names, 1))
             # the excursion box (admissible by construction, convex, home inside): viable
@@ -527,7 +524,7 @@ class MotionLimiter:
                                           min(abr, up[k]), dt)
                 blocks.append((np.stack([e6[k] * dt, -e6[k] * dt]),
                                np.array([x_hi - self.vel[k], x_lo + self.vel[k]]),
-                               [f"workspace {POSE_COLUMNS[k]}"] * 2, 2))
+                               [f"workspace {DOF_NAMES[k]}"] * 2, 2))
         if not blocks:
             return np.zeros((0, 6)), np.zeros(0), [], np.zeros(0, int)
         G = np.concatenate([bl[0] for bl in blocks])

@@ -82,7 +82,7 @@ import numpy as np
 from ..errors import Pp3rssError
 from ..trajectory import Motion
 from . import config as config_mod
-from .limiter import MotionLimiter
+from .limiter import MotionLimiter, runs
 from .perception import AXES, evaluate
 from .rest import extend, homing_accel, homing_time, rest_start
 from .workspace import DOF, Workspace, robot_check
@@ -148,19 +148,8 @@ def window(t, t_v, before, after, taper):
 
 def _reduced_intervals(t, gain):
     """[(t_start, t_end, min gain)] where the gain is below 1."""
-    below = gain < 1.0
-    out = []
-    k = 0
-    while k < t.size:
-        if below[k]:
-            j = k
-            while j + 1 < t.size and below[j + 1]:
-                j += 1
-            out.append([float(t[k]), float(t[j]), float(gain[k:j + 1].min())])
-            k = j + 1
-        else:
-            k += 1
-    return out
+    return [[float(t[a]), float(t[b]), float(gain[a:b + 1].min())]
+            for a, b in runs(gain < 1.0)]
 
 
 def _at(t_v):
