@@ -155,6 +155,18 @@ def test_a_stroke_never_cuts_yaw():
     assert lim.activity.summary(t)["channels"]["x"]["fraction"] > 0.5
 
 
+def test_ldp_at_the_nnls_iteration_limit_is_an_empty_set(monkeypatch):
+    """scipy's nnls raises RuntimeError at its iteration limit: ldp answers None (no
+    acceleration found at this level), which the limiter treats as an empty set, instead of
+    letting the error end cue with a traceback."""
+    import pp3rss.cueing.limiter as lim
+
+    def stuck(*args, **kw):
+        raise RuntimeError("Maximum number of iterations reached.")
+    monkeypatch.setattr(lim, "nnls", stuck)
+    assert ldp(np.eye(2), np.ones(2), np.ones(2)) is None
+
+
 def test_ldp_against_a_brute_force_projection():
     rng = np.random.default_rng(3)
     for _ in range(20):

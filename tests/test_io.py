@@ -291,3 +291,20 @@ def test_standard_input_is_spooled_and_the_spool_removed(tmp_path, monkeypatch):
             got = list(table.chunks(1000))
         assert not pio.Path(spool).exists()
         np.testing.assert_array_equal(_rows(got).view(np.int64), a.view(np.int64))
+
+
+def test_standard_input_that_cannot_be_spooled_names_stdin(tmp_path, monkeypatch):
+    """A full temporary folder while standard input is spooled is a DataFileError naming
+    <stdin> (the bare OSError was reported by the CLI as an error of standard output), and no
+    spool is left behind."""
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(b"t,a\n0,1\n1,2\n")))
+    monkeypatch.setattr(pio.tempfile, "tempdir", str(tmp_path))
+
+    class Full(io.BufferedRandom):
+        def write(self, b):
+            raise OSError(28, "No space left on device")
+    monkeypatch.setattr(pio.os, "fdopen", lambda fd, mode: Full(io.FileIO(fd, "r+")))
+    with pytest.raises(pio.DataFileError, match=r"<stdin>: cannot spool standard input .*"
+                                                r"No space left on device"):
+        pio.DataTable("-", [["t", "a"]])
+    assert list(tmp_path.iterdir()) == []

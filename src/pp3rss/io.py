@@ -282,17 +282,21 @@ class DataTable:
     def _open(self):
         if str(self.path) == "-":
             # a named file, so that pyarrow's reader opens a handle of its own
-            fd, self._spool = tempfile.mkstemp(prefix="pp3rss-stdin-", suffix=".csv")
-            self._data_path = self._spool
-            self._fh = os.fdopen(fd, "w+b")
-            src = sys.stdin.buffer
-            while True:
-                block = src.read(1 << 20)
-                if not block:
-                    break
-                self._fh.write(block)
-            self._fh.flush()
-            self._fh.seek(0)
+            try:
+                fd, self._spool = tempfile.mkstemp(prefix="pp3rss-stdin-", suffix=".csv")
+                self._data_path = self._spool
+                self._fh = os.fdopen(fd, "w+b")
+                src = sys.stdin.buffer
+                while True:
+                    block = src.read(1 << 20)
+                    if not block:
+                        break
+                    self._fh.write(block)
+                self._fh.flush()
+                self._fh.seek(0)
+            except OSError as exc:      # e.g. no space left in the temporary folder
+                raise DataFileError(f"<stdin>: cannot spool standard input to a temporary file "
+                                    f"in {tempfile.gettempdir()} ({exc.strerror or exc})") from exc
             return
         self._data_path = os.path.abspath(self.path)
         try:

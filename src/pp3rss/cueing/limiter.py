@@ -157,7 +157,8 @@ def _max_speed_to_stop(q, qd, end, a_b, dt):
     D0 = end - q - qd dt / 2.  Returns x (may be negative: must move away)."""
     D0 = end - q - 0.5 * qd * dt
     if D0 <= 0:
-        # beyond the viable set already: move back at least so fast that q stays put
+        # beyond the viable set already: move back so that the next position is the end
+        # (q1 = q + dt (qd + x) / 2 = end)
         return 2.0 * D0 / dt if dt > 0 else 0.0
     return -a_b * dt + math.sqrt(a_b * a_b * dt * dt + 2.0 * a_b * D0)
 
@@ -166,7 +167,8 @@ def ldp(G, c, w):
     """argmin |S a|^2 subject to G a <= c (m, n), S = diag(sqrt(w)) for w (n,) or S itself
     (n, n) invertible: least-distance programming through the dual NNLS (Lawson & Hanson):
     with b = S a, G' = G S^-1, E = [-G'^T; -c^T], min |E u - e_n+1|, u >= 0; b = -r[:n] / r[n]
-    with r the residual.  Returns a (n,) or None if the set is empty."""
+    with r the residual.  Returns a (n,), or None if the set is empty (or NNLS stops at its
+    iteration limit)."""
     w = np.asarray(w, dtype=float)
     Si = np.diag(1.0 / np.sqrt(w)) if w.ndim == 1 else np.linalg.inv(w)
     Gs = G @ Si                                      # rows of G in the b coordinates
@@ -176,7 +178,10 @@ def ldp(G, c, w):
     E[n] = -c
     f = np.zeros(n + 1)
     f[n] = 1.0
-    u, _ = nnls(E, f, maxiter=50 * (n + 1 + Gs.shape[0]))
+    try:
+        u, _ = nnls(E, f, maxiter=50 * (n + 1 + Gs.shape[0]))
+    except RuntimeError:            # scipy's nnls at its iteration limit: no answer, as empty
+        return None
     r = E @ u - f
     if abs(r[n]) < 1e-12:
         return None

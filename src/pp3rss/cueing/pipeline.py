@@ -303,6 +303,7 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
             A.append(limiter.step(tt[k + 1] - tt[k], None, None, None,
                                   a_ref=-limiter.vel / (tt[k + 1] - tt[k])))
         rest["extended"] = added
+        rest["home_time"] = float(tt[k_end] - t0)      # with the re-planned moves, if any
         t = tt
     P.append(limiter.pos)
     V.append(limiter.vel)

@@ -11,7 +11,8 @@ function is decorated; :func:`jit` then compiles it without a cache (:data:`cach
 
 Stale code: numba checks a cached kernel against its own source file only, but the kernels
 inline functions of the other modules of this package (legs, trig, layout, ...; so do the
-kernels of :mod:`pp3rss.control.laws`, which :func:`jit` compiles too).  So in each process
+kernels of :mod:`pp3rss.control.laws`, :mod:`pp3rss.cueing._limiter_kernels` and
+:mod:`pp3rss.cueing._loops`, which :func:`jit` compiles too).  So in each process
 the first kernel decorated per cache directory (the dispatcher's ``stats.cache_path``: one per
 source folder) compares the hash of every module of :mod:`pp3rss.fast` (:func:`package_stamp`)
 with the one kept there (:data:`STAMP_FILE`); if they differ, it removes numba's cache files
