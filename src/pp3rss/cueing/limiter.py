@@ -75,6 +75,7 @@ from scipy.optimize import nnls
 from ..admissibility import evaluate
 from ..errors import Pp3rssError
 from ..backend import backend_module
+from ..drives import available_torque
 from ..names import ACTUATORS, DOF_NAMES
 from ..rotation import euler_rate_matrix, rotation_matrix
 
@@ -141,14 +142,6 @@ class RigLimits:
         return bool(np.isfinite(np.concatenate([self.speed, self.accel, self.effort,
                                                 self.power])).any()
                     or np.isfinite(self.stroke).any() or any(c is not None for c in self.curves))
-
-
-def _peak_torque(curve, w):
-    """T_peak(|w|) of a curve [[w, tau], ...], 0 beyond its last speed."""
-    s = abs(w)
-    if s > curve[-1, 0]:
-        return 0.0
-    return float(np.interp(s, curve[:, 0], curve[:, 1]))
 
 
 def _max_speed_to_stop(q, qd, end, a_b, dt):
@@ -483,7 +476,8 @@ class MotionLimiter:
         if im.size:
             ratio, Jr, visc, coul, e = (L.drive[k, im] for k in range(5))
             w = ratio * qd[im]
-            T = keep * np.array([_peak_torque(L.curves[j], ratio[n] * min(reach[j], vmax[j]))
+            T = keep * np.array([float(available_torque(L.curves[j],
+                                                        ratio[n] * min(reach[j], vmax[j])))
                                  for n, j in enumerate(im)])
             fric = visc * w + coul * np.sign(w)
             for ee in (e, 1.0 / e):
