@@ -19,6 +19,8 @@ Layout (each module holds one kind of thing):
   clearances);
 - :mod:`~pp3rss.fast.admissibility`: the admissibility predicate (every margin of
   :func:`pp3rss.admissibility.evaluate`, one pose per loop iteration) and its constants vector;
+- :mod:`~pp3rss.fast.loads`: the joint loads of :mod:`pp3rss.loads` (Newton-Euler reactions
+  of every body, one sample per iteration);
 - :mod:`~pp3rss.fast.reduce`: the reductions of ``pp3rss check`` over a piece of a motion
   (first, worst sample and used fraction of every limit);
 - :mod:`~pp3rss.fast.integrate`: the compiled time integration (scipy's RK45, Dormand-Prince
