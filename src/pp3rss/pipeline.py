@@ -532,3 +532,52 @@ def sizing_table(name, s):
         from .drives import sizing_table as motor_table
         lines.append(motor_table(s["motor"]))
     return "\n".join(lines)
+
+
+# --- joint loads -----------------------------------------------------------------------------------
+
+def loads_file(robot, motion, out=None, rows=CHUNK_ROWS):
+    """Joint loads (:mod:`pp3rss.loads`) of a motion file (path, ``-``) or Motion, chunk by
+    chunk: written to ``out`` (a joint-loads file, columns :data:`pp3rss.loads.COLUMNS`; ``-``
+    standard output, ``.parquet`` Parquet; atomic) when given, and summed into the peaks and
+    RMS per item.  The pieces are computed :func:`workers` at a time (the kernel releases the
+    GIL); errors name the sample by its index in the whole motion and its time.  Returns the
+    summary (:meth:`pp3rss.loads.LoadsAccumulator.result`) with ``wall`` [s] and ``duration``
+    [s]."""
+    from . import loads
+    wall = _time.perf_counter()
+
+    def kernels():                      # the loads kernel, on two samples at home
+        h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
+        loads.joint_loads(robot, Motion(np.array([0.0, 1.0]), h, np.zeros((2, 6)),
+                                        np.zeros((2, 6))))
+    _warm_up(robot, kernels)
+    acc = loads.LoadsAccumulator()
+    span = [None, None]
+
+    def blocks():
+        offset = 0
+        pulled = _Pulled(_prefetch(pieces_of(motion, rows)))
+        for m, result in ahead(pulled, lambda m: loads.joint_loads(robot, m)):
+            pulled.passed(offset)
+            try:
+                values, _ = result()
+            except Pp3rssError as exc:
+                raise _relocate(exc, offset, m.t.size, pulled, robot.params) from None
+            offset += m.t.size
+            acc.update(m.t, values)
+            span[0] = m.t[0] if span[0] is None else span[0]
+            span[1] = m.t[-1]
+            yield np.concatenate([m.t[:, None], values], axis=1)
+
+    if out is None:
+        for _ in blocks():
+            pass
+    else:
+        _stream(out, loads.COLUMNS, blocks())
+    if acc.n == 0:
+        raise Pp3rssError("joint loads of an empty motion")
+    res = acc.result()
+    res["duration"] = float(span[1] - span[0])
+    res["wall"] = _time.perf_counter() - wall
+    return res
