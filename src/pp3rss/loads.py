@@ -322,3 +322,18 @@ def usage_table(rows):
                      f"{r['rating']:.5g} N ({100 * r['used']:.1f} %) at t = {r['t']:.6g} s"
                      f"{mark}")
     return "\n".join(lines)
+
+
+def violations(rows):
+    """The :func:`usage` rows whose rating is exceeded (used > 1), each as one line naming the
+    limit, the joint, the peak value and its time."""
+    return [f"{r['limit']} {r['item']}: peak |F| {r['value']:.5g} N at t = {r['t']:.6g} s "
+            f"exceeds the rating {r['rating']:.5g} N ({100 * r['used']:.1f} %)"
+            for r in rows if r["used"] > 1.0]
+
+
+def rated_summary(robot, summary):
+    """{"usage": :func:`usage` rows, "violations": :func:`violations`} of a summary against
+    the robot's ratings (:func:`ratings`; empty lists when it gives none)."""
+    rows = usage(summary, ratings(robot.params))
+    return {"usage": rows, "violations": violations(rows)}

@@ -4,6 +4,7 @@ from __future__ import annotations
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable, one_stdout,
                      table_stream, write_json)
 from .common import HelpFormatter
+from ..errors import Pp3rssError
 
 #: exit status of ``pp3rss check`` when a limit is violated (errors exit 1, feasible 0)
 INFEASIBLE = 3
@@ -16,14 +17,47 @@ def cmd_check(args):
     if not robot.params.has_limits:
         _info(f"pp3rss: note: {robot.params.source} gives no limits: only reach and "
               "singularity are checked")
+    if args.loads and str(args.motion) == "-":
+        raise Pp3rssError("--loads reads the motion twice: give a file, not standard input")
     with _about(args.motion):
         res = check_file(robot, args.motion)      # in chunks: bounded memory
-    print(res.table(), file=table_stream(args.json))
+        joint = _joint_loads(robot, args.motion) if args.loads else None
+    out = table_stream(args.json)
+    print(res.table(), file=out)
     for w in res.warnings:
         _info(f"pp3rss: warning: {w}")
+    feasible = res.feasible and not (joint and joint["violations"])
+    if joint is not None:
+        print(joint["text"], file=out)
     if args.json:
-        write_json(args.json, res.to_dict())
-    return 0 if res.feasible else INFEASIBLE
+        d = res.to_dict()
+        if joint is not None:
+            d["loads"] = {"usage": joint["usage"], "violations": joint["violations"]}
+            d["feasible"] = feasible
+        write_json(args.json, d)
+    return 0 if feasible else INFEASIBLE
+
+
+def _joint_loads(robot, motion):
+    """``--loads`` of check and sizing: the joint-load peaks of a motion against the robot's
+    ratings (pp3rss.loads.rated_summary) and their text."""
+    from ..loads import rated_summary, ratings, usage_table
+    from ..pipeline import loads_file
+    summary = loads_file(robot, motion)
+    out = rated_summary(robot, summary)
+    if not ratings(robot.params):
+        text = ("joint loads: the robot file gives no [limits.joints] load_A, load_B, load_M; "
+                "peak |F| " + ", ".join(f"{k} {summary['peak'][k]['value']:.5g} N "
+                                        f"(t = {summary['peak'][k]['t']:.6g} s)"
+                                        for k in ("A1", "A2", "A3", "B1", "B2", "B3", "M")))
+    else:
+        text = usage_table(out["usage"])
+        if out["violations"]:
+            text += "\nINFEASIBLE joint loads:\n" + "\n".join(
+                f"  {v}" for v in out["violations"])
+    out["text"] = text
+    out["peak"] = summary["peak"]
+    return out
 
 
 def cmd_envelope(args):
@@ -81,6 +115,11 @@ def register(sub):
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json",
                    help='write {"feasible": ..., "violations": [...]} as JSON')
+    p.add_argument("--loads", action="store_true",
+                   help="also the joint-load peaks (pp3rss loads) against the robot file's "
+                        "[limits.joints] load_A, load_B, load_M [N]: a rating exceeded is "
+                        "infeasible (exit 3); JSON key \"loads\": {\"usage\": [{\"limit\", "
+                        "\"item\", \"value\", \"rating\", \"used\", \"t\"}], \"violations\"}")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("envelope", help="datasheet envelope: excursion, velocity, acceleration",

@@ -56,6 +56,9 @@ def cmd_sizing(args):
     _writable(args.json)
     if args.motion.count("-") > 1:
         raise Pp3rssError("standard input (-) can be given once")
+    if args.loads and "-" in args.motion:
+        raise Pp3rssError("--loads reads each motion twice: give files, not standard input")
+    from .rig import _joint_loads
     out = table_stream(args.json)       # the table on stderr when the JSON is on stdout
     robot = _robot(args)
     results = {}
@@ -64,7 +67,12 @@ def cmd_sizing(args):
         label = name if name not in results else f"{name} ({len(results) + 1})"
         with _about(name):
             results[label] = sizing_of(robot, src)
+            joint = _joint_loads(robot, src) if args.loads else None
         print(sizing_table(label, results[label]), file=out)
+        if joint is not None:
+            print(joint["text"], file=out)
+            results[label]["loads"] = {"peak": joint["peak"], "usage": joint["usage"],
+                                       "violations": joint["violations"]}
         print(file=out)
     env = envelope(results)
     if len(results) > 1:
@@ -109,4 +117,8 @@ def register(sub):
     p.add_argument("--json", metavar="OUT.json",
                    help="write the figures as JSON (- for standard output; the table then "
                         "goes to standard error)")
+    p.add_argument("--loads", action="store_true",
+                   help="also the joint-load peaks of each motion (pp3rss loads) against the "
+                        "robot file's [limits.joints] load_A, load_B, load_M [N]; JSON key "
+                        "\"loads\" per motion: {\"peak\", \"usage\", \"violations\"}")
     p.set_defaults(func=cmd_sizing)
