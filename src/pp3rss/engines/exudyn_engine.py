@@ -299,7 +299,10 @@ class ExudynResult:
     samples in a transient window, fitted from the settled step ends of their own piece;
     spin_max: max |omega_i . n_i| of the middle links over the run [rad/s]; wall_time: solver
     time [s]; n_steps; with ``energy=True`` also energy (M+1,) T + V of Exudyn's bodies [J] and
-    power (M+1,) Q . qdot with qdot from Exudyn's constraint velocities [W].
+    power (M+1,) Q . qdot with qdot from Exudyn's constraint velocities [W]; with
+    ``joint_forces=True`` joint_forces (N, 21) [N]: the spherical joints' reactions at the
+    samples, on the middle link at A_i, on the platform at B_i and at M (the columns F_A1_x ..
+    F_M_z of robot-model.md "Joint loads"), sampled as Q.
     """
 
     t: np.ndarray
@@ -316,6 +319,7 @@ class ExudynResult:
     exudyn_version: str = ""
     energy: np.ndarray | None = None
     power: np.ndarray | None = None
+    joint_forces: np.ndarray | None = None
 
 
 def _initial_state(params, pose0, pd0, pdd0, q0):
@@ -361,6 +365,7 @@ class _Model:
     constraints: list
     bodies: list          # (name, body number, mass [kg], inertia about the CoM in body frame)
     middles: list         # body numbers of the middle links
+    spheres: list = None  # spherical joints at A_1..A_3, B_1..B_3, M (object numbers)
 
 
 def _axial_inertia(p):
@@ -424,8 +429,8 @@ def _build(exu, params, st, s0, offset):
     def spherical(b0, local0, b1, local1):
         m0 = mbs.AddMarker(ii.MarkerBodyPosition(bodyNumber=b0, localPosition=vec(local0)))
         m1 = mbs.AddMarker(ii.MarkerBodyPosition(bodyNumber=b1, localPosition=vec(local1)))
-        mbs.AddObject(ii.ObjectJointSpherical(markerNumbers=[m0, m1],
-                                              visualization=ii.VObjectJointSpherical(show=False)))
+        return mbs.AddObject(ii.ObjectJointSpherical(
+            markerNumbers=[m0, m1], visualization=ii.VObjectJointSpherical(show=False)))
 
     zero = np.zeros(3)
     generic(ground, body["x"], zero, [0, 1, 1, 1, 1, 1])            # prismatic along e1
@@ -434,11 +439,14 @@ def _build(exu, params, st, s0, offset):
     for i in range(3):                                               # revolute about e3 at B
         generic(body["y"], body[f"rotary{i}"], -p.c_a * s0.u[i], [1, 1, 1, 1, 1, 0])
     cp0 = R0 @ plat.com
+    at_A, at_B = [], []
     for i in range(3):
         n = s0.n[i]
-        spherical(body[f"rotary{i}"], (p.a - p.c_a) * s0.u[i], body[f"middle{i}"], -p.c_l * n)
-        spherical(body[f"middle{i}"], (p.l - p.c_l) * n, body["platform"], s0.P[i] - cp0)
-    spherical(body["piston"], zero, body["platform"], -cp0)
+        at_A.append(spherical(body[f"rotary{i}"], (p.a - p.c_a) * s0.u[i], body[f"middle{i}"],
+                              -p.c_l * n))
+        at_B.append(spherical(body[f"middle{i}"], (p.l - p.c_l) * n, body["platform"],
+                              s0.P[i] - cp0))
+    at_M = spherical(body["piston"], zero, body["platform"], -cp0)
 
     # actuators: coordinate constraints on relative coordinates, offsets prescribed in time
     node = mbs.AddNode(ii.NodePointGround())
@@ -464,7 +472,8 @@ def _build(exu, params, st, s0, offset):
         constraints.append(mbs.AddObject(ii.CoordinateConstraint(
             markerNumbers=[m_ground, mk], offsetUserFunction=uf,
             visualization=ii.VCoordinateConstraint(show=False))))
-    return _Model(SC, mbs, constraints, bodies, [body[f"middle{i}"] for i in range(3)])
+    return _Model(SC, mbs, constraints, bodies, [body[f"middle{i}"] for i in range(3)],
+                  at_A + at_B + [at_M])
 
 
 def _settings(exu, t0, h, n_steps):
@@ -488,7 +497,8 @@ def _settings(exu, t0, h, n_steps):
     return ss
 
 
-def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False) -> ExudynResult:
+def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False,
+             joint_forces=False) -> ExudynResult:
     """Run Exudyn along a platform motion; actuator forces at the samples and every step end.
 
     Parameters
@@ -498,6 +508,8 @@ def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False) -> E
     pose, pose_dot, pose_ddot : (N, 6) [m, rad], [m/s, rad/s], [m/s^2, rad/s^2] (Euler rates)
     step : integrator step [s] (default :data:`DEFAULT_STEP`; fitted by :func:`grid_step`)
     energy : also record T + V of Exudyn's bodies and the actuator power (power balance check)
+    joint_forces : also the spherical joints' reactions at the samples (``joint_forces``
+        (N, 21): the columns F_A1_x .. F_M_z of :data:`pp3rss.loads.CONTRACT_COLUMNS`)
 
     Returns an :class:`ExudynResult`.
     """
@@ -553,6 +565,10 @@ def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False) -> E
 
     force = [sensor(c, OV.Force) for c in model.constraints]
     spin = [sensor(b, OV.AngularVelocityLocal, True) for b in model.middles]
+    # a spherical joint's Force output is the force on its marker 0's body (checked on a
+    # hanging pendulum): the force on the second body (middle link at A_i, platform at B_i
+    # and M) is its negative
+    spheres = [sensor(j, OV.Force) for j in model.spheres] if joint_forces else []
     if energy:
         rate = [sensor(c, OV.Velocity) for c in model.constraints]
         kin = [(sensor(b, OV.Position, True), sensor(b, OV.Velocity, True),
@@ -586,10 +602,14 @@ def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False) -> E
             E += 0.5 * m * (v * v).sum(1) + 0.5 * np.einsum("ni,ij,nj->n", w, I, w)
             E -= m * r @ p.gravity
     Q, settled, extrap = _sample_values(rec, t, grid, gQ, h)
+    JF = None
+    if joint_forces:
+        gF = -np.concatenate([stored(sn) for sn in spheres], axis=1)
+        JF = _sample_values(rec, t, grid, gF, h)[0]
     return ExudynResult(t=t, Q=Q, step=h, grid_t=grid, grid_Q=gQ, settled=settled,
                         breaks=rec.breaks, extrapolated=extrap, spin_max=spin_max,
                         wall_time=wall, n_steps=n_steps, exudyn_version=version(),
-                        energy=E, power=P)
+                        energy=E, power=P, joint_forces=JF)
 
 
 def _sample_values(rec, t, grid, gQ, h):
@@ -605,7 +625,7 @@ def _sample_values(rec, t, grid, gQ, h):
         m = piece == P
         m[: j1 + SETTLE_STEPS] = False
         settled |= m
-    Q = np.empty((t.size, 6))
+    Q = np.empty((t.size, gQ.shape[1]))
     extrap = np.zeros(t.size, dtype=bool)
     for k, tk in enumerate(t):
         P = int(np.searchsorted(br, tk - eps, side="left"))
