@@ -270,3 +270,86 @@ def test_exudyn_spherical_joint_reactions():
     assert bar < 1e-4, bar
     rel = np.abs(fine.joint_forces - ours).max() / scale
     assert rel <= bar, (rel, bar)
+
+
+# --- command line ---------------------------------------------------------------------------------
+
+def run(capsys, *argv):
+    from pp3rss.cli import main
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture
+def short_motion(tmp_path, capsys):
+    m = tmp_path / "heave.csv"
+    assert run(capsys, "motion", "--move", "z", 0.02, 0.05, 0.5, "--sine", "yaw", 5, 1, "--deg",
+               "--duration", 1.5, "--rate", 200, "--out", m)[0] == 0
+    return m
+
+
+def test_cli_loads_columns_summary_and_json(tmp_path, capsys, short_motion):
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+    from pp3rss.io import read_motion
+    out, js, pqf = tmp_path / "loads.csv", tmp_path / "s.json", tmp_path / "loads.parquet"
+    code, text, err = run(capsys, "loads", short_motion, "--out", out, "--json", js)
+    assert code == 0, err
+    tab = pcsv.read_csv(out)
+    assert tuple(tab.column_names) == loads.COLUMNS
+    m = read_motion(short_motion)
+    values, _ = loads.joint_loads(Robot.paper(), m)
+    got = np.column_stack([tab[c].to_numpy() for c in loads.VALUES])
+    assert np.array_equal(got, values)              # shortest exact representation
+    s = json.loads(js.read_text())
+    k = int(np.argmax(np.linalg.norm(values[:, 18:21], axis=1)))
+    assert s["peak"]["M"]["value"] == pytest.approx(np.linalg.norm(values[k, 18:21]), rel=1e-15)
+    assert s["peak"]["M"]["t"] == m.t[k]
+    assert set(s["rms"]) == set(loads.ITEMS)
+    for item in ("A1", "B3", "M", "N2", "bearing1 moment", "guide force", "X rails moment"):
+        assert item in text
+    assert run(capsys, "loads", short_motion, "--out", pqf)[0] == 0
+    assert tuple(pq.read_table(pqf).column_names) == loads.COLUMNS
+
+
+def test_cli_loads_bad_input(tmp_path, capsys, short_motion):
+    code, _, err = run(capsys, "loads", tmp_path / "missing.csv")
+    assert code == 1 and "missing.csv" in err and "Traceback" not in err
+    code, _, err = run(capsys, "loads", short_motion, "--out", tmp_path / "l.xlsx")
+    assert code == 1 and "l.xlsx" in err
+    # an unreachable sample: named by its time, and no output file appears
+    text = short_motion.read_text().splitlines()
+    row = text[50].split(",")
+    row[3] = "3.0"                                       # z = 3 m: the legs cannot close
+    text[50] = ",".join(row)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(text) + "\n")
+    out = tmp_path / "l.csv"
+    code, _, err = run(capsys, "loads", bad, "--out", out)
+    assert code == 1 and "bad.csv" in err and f"t = {float(row[0]):g}" in err, err
+    assert not out.exists()
+
+
+def test_cli_check_and_sizing_loads(tmp_path, capsys, short_motion):
+    from importlib import resources
+    src = resources.files("pp3rss").joinpath("data/paper.toml").read_text(encoding="utf-8")
+    m = __import__("pp3rss.io", fromlist=["read_motion"]).read_motion(short_motion)
+    values, _ = loads.joint_loads(Robot.paper(), m)
+    peak_A = np.linalg.norm(values[:, 0:9].reshape(-1, 3, 3), axis=2).max()
+    k = int(np.argmax(np.linalg.norm(values[:, 0:3], axis=1)))
+    rig = tmp_path / "rig.toml"
+    rig.write_text(src + f"\n[limits.joints]\nload_A = {float(0.95 * peak_A)!r}\nload_M = 1e6\n")
+    js = tmp_path / "c.json"
+    code, out, err = run(capsys, "check", short_motion, "--robot", rig, "--loads", "--json", js)
+    assert code == 3, err
+    assert "load_A A1" in out and f"t = {m.t[k]:.6g} s" in out
+    d = json.loads(js.read_text())
+    assert d["feasible"] is False and d["loads"]["violations"]
+    assert {r["item"] for r in d["loads"]["usage"]} == {"A1", "A2", "A3", "M"}
+    rig.write_text(src + f"\n[limits.joints]\nload_A = {float(1.05 * peak_A)!r}\n")
+    assert run(capsys, "check", short_motion, "--robot", rig, "--loads")[0] == 0
+    code, out, err = run(capsys, "sizing", short_motion, "--robot", rig, "--loads", "--json", js)
+    assert code == 0, err
+    s = json.loads(js.read_text())["motions"][str(short_motion)]["loads"]
+    assert s["usage"][0]["used"] == pytest.approx(1 / 1.05, rel=1e-12) and not s["violations"]

@@ -109,6 +109,16 @@ def print_six(labels, unit_lin, v, deg, file=None):
 
 
 
+def motion_source(name, home, rate):
+    """A motion file path, or a Table 1 motion when ``name`` is one and no such file exists."""
+    from pathlib import Path
+
+    from ..motions import TABLE1, test_motion
+    if name != "-" and not Path(name).exists() and name.lower() in TABLE1:
+        return test_motion(name, home, rate=rate)
+    return name
+
+
 def one_stdout(**outputs):
     """Refuse two outputs on standard output (``-``): ``one_stdout(out=args.out,
     json=args.json)`` names the options."""

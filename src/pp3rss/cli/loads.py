@@ -2,18 +2,18 @@
 from __future__ import annotations
 
 from .common import (CONVENTIONS, HelpFormatter, _about, _add_robot, _info, _robot,
-                     _writable, _writable_data, one_stdout, table_stream, write_json)
+                     _writable, _writable_data, motion_source, one_stdout, table_stream,
+                     write_json)
 
 
 def cmd_loads(args):
     from ..loads import summary_table
     from ..pipeline import loads_file
-    from .sizing import _source
     _writable_data(args.out)
     _writable(args.json)
     one_stdout(out=args.out, json=args.json)
     robot = _robot(args)
-    src = _source(args.motion, robot.home, args.rate)
+    src = motion_source(args.motion, robot.home, args.rate)
     with _about(args.motion):
         res = loads_file(robot, src, args.out)
     print(summary_table(args.motion, res), file=table_stream(args.out, args.json))
@@ -24,6 +24,28 @@ def cmd_loads(args):
         write_json(args.json, {"robot": robot.params.source, "motion": str(args.motion),
                                "samples": res["samples"], "duration": res["duration"],
                                "peak": res["peak"], "rms": res["rms"]})
+
+
+def joint_load_check(robot, motion):
+    """``--loads`` of check and sizing: the joint-load peaks of a motion against the robot's
+    ratings (pp3rss.loads.rated_summary) and their text."""
+    from ..loads import rated_summary, ratings, usage_table
+    from ..pipeline import loads_file
+    summary = loads_file(robot, motion)
+    out = rated_summary(robot, summary)
+    if not ratings(robot.params):
+        text = ("joint loads: the robot file gives no [limits.joints] load_A, load_B, load_M; "
+                "peak |F| " + ", ".join(f"{k} {summary['peak'][k]['value']:.5g} N "
+                                        f"(t = {summary['peak'][k]['t']:.6g} s)"
+                                        for k in ("A1", "A2", "A3", "B1", "B2", "B3", "M")))
+    else:
+        text = usage_table(out["usage"])
+        if out["violations"]:
+            text += "\nINFEASIBLE joint loads:\n" + "\n".join(
+                f"  {v}" for v in out["violations"])
+    out["text"] = text
+    out["peak"] = summary["peak"]
+    return out
 
 
 def register(sub):

@@ -12,6 +12,7 @@ INFEASIBLE = 3
 
 def cmd_check(args):
     from ..pipeline import check_file
+    from .loads import joint_load_check
     _writable(args.json)
     robot = _robot(args)
     if not robot.params.has_limits:
@@ -21,7 +22,7 @@ def cmd_check(args):
         raise Pp3rssError("--loads reads the motion twice: give a file, not standard input")
     with _about(args.motion):
         res = check_file(robot, args.motion)      # in chunks: bounded memory
-        joint = _joint_loads(robot, args.motion) if args.loads else None
+        joint = joint_load_check(robot, args.motion) if args.loads else None
     out = table_stream(args.json)
     print(res.table(), file=out)
     for w in res.warnings:
@@ -36,28 +37,6 @@ def cmd_check(args):
             d["feasible"] = feasible
         write_json(args.json, d)
     return 0 if feasible else INFEASIBLE
-
-
-def _joint_loads(robot, motion):
-    """``--loads`` of check and sizing: the joint-load peaks of a motion against the robot's
-    ratings (pp3rss.loads.rated_summary) and their text."""
-    from ..loads import rated_summary, ratings, usage_table
-    from ..pipeline import loads_file
-    summary = loads_file(robot, motion)
-    out = rated_summary(robot, summary)
-    if not ratings(robot.params):
-        text = ("joint loads: the robot file gives no [limits.joints] load_A, load_B, load_M; "
-                "peak |F| " + ", ".join(f"{k} {summary['peak'][k]['value']:.5g} N "
-                                        f"(t = {summary['peak'][k]['t']:.6g} s)"
-                                        for k in ("A1", "A2", "A3", "B1", "B2", "B3", "M")))
-    else:
-        text = usage_table(out["usage"])
-        if out["violations"]:
-            text += "\nINFEASIBLE joint loads:\n" + "\n".join(
-                f"  {v}" for v in out["violations"])
-    out["text"] = text
-    out["peak"] = summary["peak"]
-    return out
 
 
 def cmd_envelope(args):

@@ -2,18 +2,8 @@
 from __future__ import annotations
 
 from .common import (CONVENTIONS, _about, _add_robot, _info, _robot, _writable,
-                     table_stream, write_json)
+                     motion_source, table_stream, write_json)
 from .common import HelpFormatter
-
-
-def _source(name, home, rate):
-    """A motion file path, or a Table 1 motion when ``name`` is one and no such file exists."""
-    from pathlib import Path
-
-    from ..motions import TABLE1, test_motion
-    if name != "-" and not Path(name).exists() and name.lower() in TABLE1:
-        return test_motion(name, home, rate=rate)
-    return name
 
 
 def envelope(results):
@@ -58,16 +48,16 @@ def cmd_sizing(args):
         raise Pp3rssError("standard input (-) can be given once")
     if args.loads and "-" in args.motion:
         raise Pp3rssError("--loads reads each motion twice: give files, not standard input")
-    from .rig import _joint_loads
+    from .loads import joint_load_check
     out = table_stream(args.json)       # the table on stderr when the JSON is on stdout
     robot = _robot(args)
     results = {}
     for name in args.motion:
-        src = _source(name, robot.home, args.rate)
+        src = motion_source(name, robot.home, args.rate)
         label = name if name not in results else f"{name} ({len(results) + 1})"
         with _about(name):
             results[label] = sizing_of(robot, src)
-            joint = _joint_loads(robot, src) if args.loads else None
+            joint = joint_load_check(robot, src) if args.loads else None
         print(sizing_table(label, results[label]), file=out)
         if joint is not None:
             print(joint["text"], file=out)
