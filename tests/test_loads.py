@@ -353,3 +353,24 @@ def test_cli_check_and_sizing_loads(tmp_path, capsys, short_motion):
     assert code == 0, err
     s = json.loads(js.read_text())["motions"][str(short_motion)]["loads"]
     assert s["usage"][0]["used"] == pytest.approx(1 / 1.05, rel=1e-12) and not s["violations"]
+
+
+def test_readme_example_numbers():
+    """The README's `pp3rss loads` example (example rig, Table 1 yaw): its printed peaks, RMS
+    and times are what the command computes now."""
+    import re
+    from pathlib import Path
+    from pp3rss.motions import test_motion
+    from pp3rss.pipeline import loads_file
+    from pp3rss.rig import example_robot
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert "pp3rss loads yaw.csv --robot $R" in text
+    robot = example_robot()
+    s = loads_file(robot, test_motion("yaw", robot.home))
+    rows = re.findall(r"^    (\S.*?\S)\s+peak\s+(\S+) (?:N m|N)\s+\(t = (\S+) s\)\s+RMS\s+(\S+)",
+                      text, flags=re.M)
+    assert len(rows) >= 6
+    for item, peak, t, rms in rows:
+        assert float(peak) == pytest.approx(s["peak"][item]["value"], rel=1e-4), item
+        assert float(t) == pytest.approx(s["peak"][item]["t"], abs=1e-9), item
+        assert float(rms) == pytest.approx(s["rms"][item]["value"], rel=1e-4), item

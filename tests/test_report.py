@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from pp3rss import Robot
+from pp3rss import Robot, loads
 from pp3rss.analysis import actuator_motion, power_balance, sizing
 from pp3rss.cli import main
 from pp3rss.io import read_actuators, write_motion
@@ -100,7 +100,8 @@ def test_report_with_pinocchio(tmp_path, capsys):
         assert f"![{name}](forces_{name}.png)" in md
         assert (out / "data" / f"{name}_pinocchio.csv").exists()
     assert (out / "positions_heave.png").exists()
-    for section in ("Table 3", "Sizing", "Power balance", "Robot parameters", "Software"):
+    for section in ("Table 3", "Sizing", "Power balance", "Robot parameters", "Software",
+                    "## Joint loads"):
         assert section in md
     assert "> **Verdict:** Pinocchio agrees to" in md and "the model is exact" in md
     # a verdict before every section's details that concludes something
@@ -116,7 +117,7 @@ def test_report_with_pinocchio(tmp_path, capsys):
     assert "no `[limits.*]` tables" in md and "no `[drives.*]` tables" in md
     assert "peak \\|Q\\| [N, N m]" in md                    # escaped inside the table
     page = (out / "index.html").read_text()
-    assert page.count("<table>") == 4 and '<img src="forces_yaw.png"' in page
+    assert page.count("<table>") == 5 and '<img src="forces_yaw.png"' in page
     assert '<img src="robot.png"' in page and 'src="robot_home.html"' in page
     for name in ("surge", "yaw"):
         assert f'href="animate_{name}.html"' in page
@@ -132,6 +133,10 @@ def test_report_with_pinocchio(tmp_path, capsys):
         for key in ("peak", "rms", "peak_speed", "peak_power"):
             np.testing.assert_allclose(v["sizing"][key], ref[key], rtol=1e-12,
                                        atol=1e-12 * np.abs(ref[key]).max())
+        # the joint-load peaks (issue 24): the library's, in the JSON
+        values, _ = loads.joint_loads(robot, test_motion(name, p.home, rate=200))
+        assert v["loads"]["M"] == pytest.approx(np.linalg.norm(values[:, 18:21], axis=1).max(),
+                                                rel=1e-12)
         row = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | peak \\|Q\\|"))
         cells = [float(c) for c in re.split(r"(?<!\\)\|", row)[3:9]]     # '\|' is in a cell
         np.testing.assert_allclose(cells, ref["peak"], rtol=5e-4,

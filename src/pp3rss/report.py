@@ -508,6 +508,70 @@ def section_sizing(doc, ctx):
     doc.table(["motion", "quantity", *ACTUATORS], rows)
 
 
+#: the report's joint-load columns: (header, items of pp3rss.loads.ITEMS whose largest peak
+#: the cell shows)
+LOAD_GROUPS = (("S joints A_i [N]", ("A1", "A2", "A3")), ("S joints B_i [N]", ("B1", "B2", "B3")),
+               ("S joint M [N]", ("M",)), ("axial N_i [N]", ("N1", "N2", "N3")),
+               ("bearing force [N]", ("bearing1 force", "bearing2 force", "bearing3 force")),
+               ("bearing moment [N m]", ("bearing1 moment", "bearing2 moment",
+                                         "bearing3 moment")),
+               ("piston guide [N]", ("guide force",)),
+               ("Y / X rails [N]", ("Y rails force", "X rails force")))
+
+
+def joint_load_summaries(ctx):
+    """{motion: :meth:`pp3rss.loads.LoadsAccumulator.result`} of the report's motions (one
+    compiled pass each; cached in ``ctx``)."""
+    if "loads" not in ctx.cache:
+        from . import loads
+        out = {}
+        for name, r in ctx.results.items():
+            values, _ = loads.joint_loads(ctx.robot, r.motion)
+            acc = loads.LoadsAccumulator()
+            acc.update(r.motion.t, values)
+            out[name] = acc.result()
+        ctx.cache["loads"] = out
+    return ctx.cache["loads"]
+
+
+def section_loads(doc, ctx):
+    """Peak joint loads per motion (:mod:`pp3rss.loads`, ``pp3rss loads``), against the
+    robot file's ratings where it gives them."""
+    from . import loads
+    sums = joint_load_summaries(ctx)
+    doc.heading("Joint loads: what the ball joints, bearings, guide and rails carry")
+    doc.paragraph("Peak magnitude over each motion (time in brackets) of the reaction at each "
+                  "joint, by Newton-Euler on every body (payload and gravity included; the "
+                  "largest of the three legs; `pp3rss loads MOTION` gives every sample, "
+                  "robot-model.md \"Joint loads\" the columns).  Bearing moment: about B, "
+                  "perpendicular to the rotary axis; rails: the force components they carry.")
+    # round-off (the guide in pure yaw) is shown as 0 beside the largest load of its unit
+    unit_peak = {}
+    for s in sums.values():
+        for k, v in s["peak"].items():
+            unit_peak[v["unit"]] = max(unit_peak.get(v["unit"], 0.0), v["value"])
+    rows = []
+    for name, s in sums.items():
+        cells = []
+        for _, items in LOAD_GROUPS:
+            k = max(items, key=lambda it: s["peak"][it]["value"])
+            pk = s["peak"][k]
+            text = number(pk["value"], peak=unit_peak[pk["unit"]])
+            cells.append(text if text == "0" else f"{text} ({number(pk['t'])} s)")
+        rows.append([name, *cells])
+        ctx.summary["motions"].setdefault(name, {})["loads"] = {
+            k: v["value"] for k, v in s["peak"].items()}
+    doc.table(["motion", *(h for h, _ in LOAD_GROUPS)], rows)
+    rates = loads.ratings(ctx.robot.params)
+    if rates:
+        used = [(r, name) for name, s in sums.items() for r in loads.usage(s, rates)]
+        r, name = max(used, key=lambda x: x[0]["used"])
+        level = "bad" if r["used"] > 1 else "ok"
+        doc.verdict(f"Joint-load ratings: the most used is {r['limit']} at {r['item']}, "
+                    f"{number(100 * r['used'], 3)} % in {name} (peak {number(r['value'])} N of "
+                    f"{number(r['rating'])} N at {number(r['t'])} s).", level)
+
+
 def section_drives(doc, ctx):
     """Motors (robot-model.md, "Payload and drives"; :mod:`pp3rss.drives`): the drive tables
     and, per motion, the motor torque, speed, power and energy of each driven actuator."""
@@ -828,6 +892,7 @@ def section_not_reported(doc, ctx):
 #: function ``section(doc, ctx)`` added here).  What a rig designer decides on first (verdicts,
 #: envelope, feasibility, sizing, motors, the 3D view), the engines' validation after it.
 SECTIONS = [section_intro, section_summary, section_rig, section_sizing, section_drives,
+            section_loads,
             section_views, section_forces, section_margins, section_validation,
             section_exudyn_steps, section_paper_table3, section_power_balance,
             section_not_reported, section_parameters, section_software]
