@@ -97,15 +97,17 @@ def positions(p, pose, q):
             "G_P": G_P, "th": th}
 
 
-def test_each_body_balances_with_finite_difference_motion():
+@pytest.mark.parametrize("seed", (4, 7))
+def test_each_body_balances_with_finite_difference_motion(seed):
     """Newton-Euler of every body (forces, and moments about its own centre of mass: another
     point than the library's) with the reported reactions, the body accelerations from 5-point
     differences of the explicit positions along a smooth motion.  Error of the differences: the
     truncation (H w)^4 / 30 ~ 1e-12 relative (w < 8 rad/s) and the round-off
     ~ 18 eps |x| / H^2 ~ 4e-9 m/s^2 (|x| < 1 m), times masses and inertias of at most ~100:
-    4e-7 N, under 1e-9 of the largest load (~600 N).  The bar is 1e-8 of it (measured: 1.3e-11);
+    4e-7 N, under 1e-9 of the largest load (~600 N).  The bar is 1e-8 of it (measured: 1.3e-11
+    for seed 4);
     the middle links' centre of mass moved by 0.1 % gives 6.5e-5."""
-    p = with_payload(4)
+    p = with_payload(seed)
     t0 = np.array([0.1, 0.37, 0.62])
     offs = np.arange(-2, 3) * H
     tt = (t0[:, None] + offs[None, :]).ravel()

@@ -30,6 +30,9 @@ def cmd_check(args):
     feasible = res.feasible and not (joint and joint["violations"])
     if joint is not None:
         print(joint["text"], file=out)
+        if res.feasible and not feasible:
+            print("INFEASIBLE: every limit above holds, but a joint-load rating is exceeded",
+                  file=out)
     if args.json:
         d = res.to_dict()
         if joint is not None:
