@@ -8,6 +8,7 @@ Independent routes:
   Gibbs-Appell inverse dynamics (exact: round-off);
 - Exudyn's spherical-joint reactions (an index-3 DAE with a multiplier per joint), within
   Exudyn's own convergence (a second run at twice the step);
+- Pinocchio's loop-closure multipliers at B_i (exact: round-off);
 - the compiled kernel against the numpy reference (round-off).
 """
 import dataclasses
@@ -272,6 +273,23 @@ def test_exudyn_spherical_joint_reactions():
     assert bar < 1e-4, bar
     rel = np.abs(fine.joint_forces - ours).max() / scale
     assert rel <= bar, (rel, bar)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_pinocchio_loop_closure_forces(seed):
+    """Pinocchio's multipliers of the loop closures at B_i (RNEA on the tree cut at B_i,
+    projected through the closure: an exact square solve, no integrator) are the force of the
+    platform on middle link i, -F_B_i: equal to round-off (measured below 4e-15 of the largest);
+    the multipliers of its zero-spin rows vanish (no torque about n_i is needed)."""
+    pytest.importorskip("pinocchio")
+    from pp3rss.engines import pinocchio_engine as pe
+    p = with_payload(seed)
+    X, Xd, Xdd = random_states(p, 20, seed)
+    _, lam, mu = pe.actuator_forces(p, X, Xd, Xdd, return_multipliers=True)
+    F_B = loads.reactions(p, kinematics.state_from_task(p, X, Xd, Xdd)).F_B.reshape(-1, 9)
+    scale = np.abs(F_B).max()
+    assert np.abs(F_B + lam).max() <= 1e-12 * scale
+    assert np.abs(mu).max() <= 1e-12 * scale * p.l          # a torque: force times length
 
 
 # --- command line ---------------------------------------------------------------------------------
