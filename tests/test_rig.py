@@ -162,7 +162,7 @@ def test_check_against_a_brute_force_scan(seed, amplitude, expect):
     assert expect <= {v.limit for v in res.violations}
     assert (res.undefined == 0) == (seed == 1) and (rms is not None) == (seed == 1)
     d = res.to_dict()
-    assert set(d) == {"feasible", "violations"}
+    assert set(d) == {"feasible", "violations", "usage"}
     json.dumps(d, allow_nan=False)
 
 

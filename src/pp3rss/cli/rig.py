@@ -18,7 +18,9 @@ def cmd_check(args):
               "singularity are checked")
     with _about(args.motion):
         res = check_file(robot, args.motion)      # in chunks: bounded memory
-    print(res.table(), file=table_stream(args.json))
+    out = table_stream(args.json)
+    print(res.table(), file=out)
+    print(res.usage_table(), file=out)
     for w in res.warnings:
         _info(f"pp3rss: warning: {w}")
     if args.json:
@@ -72,7 +74,9 @@ def register(sub):
                                    "motor_continuous the RMS motor torque at the mean motor "
                                    "speed) and for reach and "
                                    "singularities; every violated limit once with its first "
-                                   "and worst sample (the motion is read and checked in "
+                                   "and worst sample, then the fraction of every limit used "
+                                   "(1 = at the limit, > 1 beyond it) with its time, value and "
+                                   "bound (the motion is read and checked in "
                                    "chunks: bounded memory).  Exit status 0 when feasible, 3 "
                                    "when a "
                                    "limit is violated, 1 for bad input.",
@@ -80,7 +84,7 @@ def register(sub):
     p.add_argument("motion", metavar="motion.csv", help="motion file (- for standard input)")
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json",
-                   help='write {"feasible": ..., "violations": [...]} as JSON')
+                   help='write {"feasible": ..., "violations": [...], "usage": [...]} as JSON')
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("envelope", help="datasheet envelope: excursion, velocity, acceleration",

@@ -15,10 +15,10 @@ from __future__ import annotations
 from importlib import resources
 
 from .envelope import Envelope, envelope, plot_envelope
-from .feasibility import CheckResult, Violation, check
+from .feasibility import CheckResult, Usage, Violation, check
 from .workspace import Workspace, workspace
 
-__all__ = ["check", "CheckResult", "Violation", "envelope", "Envelope", "plot_envelope",
+__all__ = ["check", "CheckResult", "Usage", "Violation", "envelope", "Envelope", "plot_envelope",
            "workspace", "Workspace", "example_robot", "EXAMPLE_RIG"]
 
 #: the example rig's robot file inside the package (the paper robot with realistic limits)

@@ -70,7 +70,7 @@ _KIND = {"speed": 0, "accel": 1, "force": 2, "torque": 2, "power": 3}
 
 UNITS = {"reach": "m^2", "singularity": "1", "stroke": "m", "cone_A": "rad", "cone_B": "rad",
          "cone_M": "rad", "clearance": "m", "power": "W", "motor_peak": "N m",
-         "motor_continuous": "N m"}
+         "motor_continuous": "N m", "motor_speed": "rad/s"}
 
 
 def _unit(limit, item):
@@ -139,6 +139,38 @@ class Violation:
 
 
 @dataclass
+class Usage:
+    """How much of one limit a motion uses: ``used`` the largest fraction of the limit over the
+    motion (1 on the limit, > 1 beyond it; :class:`CheckResult` gives each limit's fraction),
+    where: ``t`` [s] the time of that sample (None for a limit on the whole motion: RMS),
+    ``value`` the measured quantity there and ``bound`` what it is compared with (the fields of
+    :class:`Violation`'s ``worst_value`` and ``limit_value``, in the unit :attr:`unit`).
+    Rows of other limits (joint loads) use the same fields and are appended with
+    :meth:`CheckResult.add_usage`."""
+
+    limit: str
+    item: str
+    used: float
+    t: float | None
+    value: float
+    bound: float
+    unit_: str | None = None        # the unit where :data:`UNITS` does not know the limit
+
+    @property
+    def unit(self):
+        return self.unit_ if self.unit_ is not None else _unit(self.limit, self.item)
+
+    def to_dict(self):
+        """{"limit", "item", "used", "t", "value", "bound", "unit"}; a non-finite number (an
+        RMS limit of 0, a singularity measure of exactly 0) is null."""
+        def num(x):
+            return None if x is None or not np.isfinite(x) else float(x)
+        return {"limit": self.limit, "item": self.item, "used": num(self.used),
+                "t": num(self.t), "value": num(self.value), "bound": num(self.bound),
+                "unit": self.unit}
+
+
+@dataclass
 class CheckResult:
     """feasible : bool; violations : list of :class:`Violation` (ordered by first sample, RMS
     limits last); samples : number of samples; duration [s]; checked : the (limit, item)
@@ -148,7 +180,10 @@ class CheckResult:
     admissibility constraints 1 - margin / scale with the predicate's normalisation (the
     distance from the stroke's centre over half the stroke, angle / cone, 1 - reach margin /
     (2 a b)), except clearance: the required distance / the distance, and singularity:
-    tol / |measure|."""
+    tol / |measure|; motor_peak 1 - :func:`pp3rss.drives.peak_margin` and, a usage of no
+    violation of its own, motor_speed |w_m| / the peak curve's last speed); usage_rows : the
+    same with where each is used most (:class:`Usage`, in the order of ``checked``, then the
+    rows of :meth:`add_usage`)."""
 
     feasible: bool
     violations: list
@@ -160,10 +195,44 @@ class CheckResult:
     robot: str = ""
     usage: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    usage_rows: list = field(default_factory=list)
 
     def to_dict(self):
-        """The JSON form: {"feasible": bool, "violations": [...]}."""
-        return {"feasible": self.feasible, "violations": [v.to_dict() for v in self.violations]}
+        """The JSON form: {"feasible": bool, "violations": [...], "usage": [...]} (usage:
+        :meth:`Usage.to_dict` of :attr:`usage_rows`)."""
+        return {"feasible": self.feasible, "violations": [v.to_dict() for v in self.violations],
+                "usage": [u.to_dict() for u in self.usage_rows]}
+
+    def add_usage(self, rows):
+        """Append :class:`Usage` rows of further limits (e.g. joint load ratings) to
+        :attr:`usage_rows` and :attr:`usage`; the verdict is the caller's (a violated one
+        comes with its :class:`Violation`)."""
+        for r in rows:
+            self.usage_rows.append(r)
+            self.usage[(r.limit, r.item)] = r.used
+
+    USAGE_HEADER = ["limit", "item", "used", "t [s]", "value", "bound", "unit"]
+
+    def usage_table(self):
+        """The limit usage as text: one row per limit and item, most used first."""
+        if not self.usage_rows:
+            return "limit usage: no limit checked"
+
+        def f(x):
+            return "-" if x is None else f"{x:.6g}"
+        order = sorted(self.usage_rows, key=lambda r: -r.used if np.isfinite(r.used)
+                       else -np.inf)
+        rows = [self.USAGE_HEADER] + [[r.limit, r.item, f(r.used), f(r.t), f(r.value),
+                                       f(r.bound), r.unit] for r in order]
+        w = [max(len(r[k]) for r in rows) for k in range(len(self.USAGE_HEADER))]
+        lines = ["limit usage (the largest fraction of each limit used, 1 = at the limit, "
+                 "> 1 beyond it; where: t, value, bound):"]
+        for i, r in enumerate(rows):
+            lines.append("  ".join(c.ljust(w[k]) if k < 2 or k == 6 else c.rjust(w[k])
+                                   for k, c in enumerate(r)).rstrip())
+            if i == 0:
+                lines.append("-" * len(lines[-1]))
+        return "\n".join(lines)
 
     HEADER = ["limit", "item", "first_t [s]", "first_sample", "worst_t [s]", "worst_value",
               "limit_value", "unit"]
@@ -379,6 +448,7 @@ class CheckAccumulator:
         self.robot, self.p = robot, robot.params
         self.n, self.t0, self.t1, self.defined, self.name = 0, None, None, 0, ""
         self.names, self.adm, self.series, self.curves = None, {}, {}, {}
+        self.speeds = {}                      # ("motor_speed", item) -> _Extreme
         self.rms = Trapezoid(6)
         self.first_sample = None              # (|Q| (6,), ok) of sample 0 (a 1-sample motion)
         from ..drives import driven
@@ -426,6 +496,23 @@ class CheckAccumulator:
             self.motor_tau.add(t, m.tau ** 2, m.ok)
             if self.n == t.size:
                 self.first_motor = (np.abs(m.w[0]), np.abs(m.tau[0]))
+            self._motor_speed(t, m)
+
+    def _motor_speed(self, t, m):
+        """The largest |w_m| of every motor with a peak curve, as a usage of the curve's last
+        speed (beyond it the curve gives no torque: a motor_peak violation)."""
+        if not np.any(m.ok):
+            return
+        for k, j in enumerate(self.driven):
+            curve = self.p.drives.actuator(j).peak_torque_curve
+            if curve is None:
+                continue
+            w = np.where(m.ok, np.abs(m.w[:, k]), -np.inf)
+            i = int(np.argmax(w))
+            v, last = float(w[i]), float(curve[-1, 0])
+            e = self.speeds.setdefault(("motor_speed", ACTUATORS[j]), _Extreme())
+            e.candidate(-v, float(t[i]), v, last)
+            e.use(v / last if last > 0 else (np.inf if v > 0 else 0.0))
 
     def _admissibility(self, t, m, off):
         """First violating and worst sample and the used fraction of every admissibility
@@ -556,31 +643,37 @@ class CheckAccumulator:
         from ..errors import DataFileError
         if self.n == 0:
             raise DataFileError("check of an empty motion")
-        viol, checked, usage = [], list(self.names), {}
+        viol, checked, usage, rows = [], list(self.names), {}, []
+
+        def used(key, e):               # the usage of a per-sample limit, at its worst sample
+            if e.used is not None:
+                usage[key] = e.used
+                rows.append(Usage(*key, e.used, e.worst[1], e.worst[2], e.worst[3]))
+
         for key, e in self.adm.items():
             if e.first is not None:
                 viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
                                       e.worst[3]))
-            if e.used is not None:
-                usage[key] = e.used
+            used(key, e)
         for key, (e, lim) in self.series.items():
             checked.append(key)
             if e.first is not None:
                 viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
                                       float(lim)))
-            if e.used is not None:
-                usage[key] = e.used
+            used(key, e)
         for key, e in self.curves.items():
             checked.append(key)
             if e.first is not None:
                 viol.append(Violation(*key, e.first[0], e.first[1], e.worst[1], e.worst[2],
                                       e.worst[3]))
-            if e.used is not None:
-                usage[key] = e.used
+            used(key, e)
+        for key, e in self.speeds.items():
+            used(key, e)
         rms_viol = []
         for (name, act), (value, lim, bad) in self._rms_limits().items():
             checked.append((name, act))
             usage[(name, act)] = value / lim if lim > 0 else float("inf")
+            rows.append(Usage(name, act, usage[(name, act)], None, value, lim))
             if bad:
                 rms_viol.append(Violation(name, act, None, None, None, value, lim))
         viol.sort(key=lambda v: v.first_sample)
@@ -588,7 +681,7 @@ class CheckAccumulator:
         return CheckResult(feasible=not viol, violations=viol, samples=self.n,
                            duration=self.t1 - self.t0, checked=checked,
                            undefined=self.n - self.defined, motion=self.name,
-                           robot=self.p.source, usage=usage,
+                           robot=self.p.source, usage=usage, usage_rows=rows,
                            warnings=[w for w in (end_rest_warning(*self.end),) if w])
 
 
