@@ -495,18 +495,20 @@ def sizing_of(robot, motion, rows=CHUNK_ROWS):
     return acc.result()
 
 
-def check_file(robot, motion, rows=CHUNK_ROWS):
+def check_file(robot, motion, rows=CHUNK_ROWS, forces=None):
     """The feasibility (:func:`pp3rss.rig.check`, a :class:`~pp3rss.rig.CheckResult`) of a
     motion file (path, ``-``) or Motion for a robot with limits, in chunks (bounded memory):
     the file is read in a background thread while the kernels of the predicate load and the
-    previous chunk is checked."""
+    previous chunk is checked.  ``forces``: given actuator forces to check instead of the
+    inverse dynamics (:class:`pp3rss.rig.feasibility.GivenForces`, e.g. of
+    :func:`pp3rss.io.read_actuators`)."""
 
     def kernels():                      # every kernel check uses, on two samples at home
         h = np.tile(np.asarray(robot.home, dtype=float), (2, 1))
         evaluate_motion(robot, Motion(np.array([0.0, 1.0]), h, np.zeros((2, 6)),
                                        np.zeros((2, 6))))
     _warm_up(robot, kernels)
-    return check(robot, _prefetch(pieces_of(motion, rows)))
+    return check(robot, _prefetch(pieces_of(motion, rows)), forces=forces)
 
 
 def sizing_table(name, s):

@@ -26,6 +26,14 @@ def _print_metrics(res, file=None):
         out(f"saturated {s['time']:.4g} s ({100 * s['fraction']:.3g} % of the run)"
             + ("; " + ", ".join(f"{a} {v:.4g} s" for a, v in s["per_actuator"].items() if v)
                if s["time"] else ""))
+    if "limits_exceeded" in m:
+        bad = m["limits_exceeded"]
+        if not bad:
+            out("no limit of the plant exceeded (check of its motion with the forces applied)")
+        for v in bad:
+            where = "over the run" if v["t"] is None else f"worst at t = {v['t']:.6g} s"
+            out(f"limit exceeded: {v['actuator']} {v['limit']} {v['value']:.6g} > "
+                f"{v['bound']:.6g} ({where})")
 
 
 def cmd_track(args):
@@ -37,8 +45,8 @@ def cmd_track(args):
                           f"of {', '.join(CONTROLLERS)})")
     gains, noise = parse_gains(args.gains), parse_noise(args.noise)    # messages name them
     _writable(args.json, args.plot)
-    _writable_data(args.out)
-    one_stdout(out=args.out, json=args.json, plot=args.plot)
+    _writable_data(args.out, args.forces)
+    one_stdout(out=args.out, json=args.json, plot=args.plot, forces=args.forces)
     model = _robot(args)
     plant = None
     if args.plant:
@@ -61,10 +69,12 @@ def cmd_track(args):
         notes(partial)
         status = write_partial(args.out, partial.motion, args.motion, exc,
                                what="the plant's motion")
+        _forces(args, partial, plant or model)
         _outputs(args, partial, model, plant, stopped=str(exc))
         return status
     notes(res)
     write_motion(args.out, res.motion)
+    _forces(args, res, plant or model)
     st = res.stats
     _info(f"tracked {res.t[-1] - res.t[0]:.4g} s with {args.controller} at {args.rate:g} Hz in "
           f"{st['wall_time']:.3g} s ({1e6 * st['controller_time_per_step']:.3g} us per "
@@ -72,12 +82,25 @@ def cmd_track(args):
     _outputs(args, res, model, plant)
 
 
+def _forces(args, res, plant):
+    """--forces: the actuator file of the plant's joint motion and the forces applied
+    (:func:`pp3rss.control.applied_forces`), with its motor columns when it has drives."""
+    if not args.forces:
+        return
+    from ..control import applied_forces
+    from ..io import write_actuators
+    write_actuators(args.forces, res.t, res.q, res.qdot, res.qddot, applied_forces(res, plant),
+                    params=plant.params)
+    if str(args.forces) != "-":
+        _info(f"wrote the forces applied to {args.forces}")
+
+
 def _outputs(args, res, model, plant, stopped=None):
     """The metrics table (stdout, or stderr when --out or --json is -), --json and --plot of a
     run; ``stopped``: why a run ended early (in the JSON, null for a complete run)."""
     from ..control import plot_tracking
     from ..io import atomic_write
-    _print_metrics(res, table_stream(args.json, args.out))
+    _print_metrics(res, table_stream(args.json, args.out, args.forces))
     if args.json:
         out = {"controller": args.controller, "rate": args.rate, "delay": args.delay,
                "robot": model.params.source, "plant": (plant or model).params.source,
@@ -111,7 +134,9 @@ def register(sub):
                     "with drives the plant and the model include the reflected rotor inertia "
                     "ratio^2 J_r.  Output: the plant's motion file at the motion's sample "
                     "times, a table of RMS and max pose and joint errors, peak and RMS effort "
-                    "and the time saturated; --json the same metrics; --plot the figure of "
+                    "and the time saturated, and every limit of the plant that its motion "
+                    "with the forces applied exceeds (check --forces of --out and --forces); "
+                    "--json the same metrics; --plot the figure of "
                     "desired vs achieved and the errors.  A plant that stops at a singularity "
                     "writes the motion up to the stop, with the metrics and figure of what it "
                     "reached, and exits with status 3.  Example: "
@@ -140,6 +165,11 @@ def register(sub):
     p.add_argument("--no-saturation", action="store_true",
                    help="do not clip the forces at the plant's limits")
     p.add_argument("--out", required=True, metavar="SIM.csv", help="the plant's motion file")
+    p.add_argument("--forces", metavar="ACTUATORS.csv",
+                   help="write the forces applied (F_x .. tau3 on the mechanism, held at each "
+                        "sample; with drives less the rotors' inertia, and the motor columns) "
+                        "with the plant's q, q-dot, q-ddot as an actuator file: check --forces "
+                        "and animate --forces take it")
     p.add_argument("--json", metavar="METRICS.json", help="write the metrics as JSON")
     p.add_argument("--plot", metavar="FIG.png", help="figure: desired vs achieved, errors")
     p.set_defaults(func=cmd_track)

@@ -16,8 +16,15 @@ def cmd_check(args):
     if not robot.params.has_limits:
         _info(f"pp3rss: note: {robot.params.source} gives no limits: only reach and "
               "singularity are checked")
+    forces = None
+    if args.forces:
+        from ..io import read_actuators
+        from ..rig.feasibility import GivenForces
+        with _about(args.forces):
+            d = read_actuators(args.forces, need_rates=False)
+        forces = GivenForces(d["t"], d["Q"], source=str(args.forces))
     with _about(args.motion):
-        res = check_file(robot, args.motion)      # in chunks: bounded memory
+        res = check_file(robot, args.motion, forces=forces)      # in chunks: bounded memory
     out = table_stream(args.json)
     print(res.table(), file=out)
     print(res.usage_table(), file=out)
@@ -85,6 +92,10 @@ def register(sub):
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json",
                    help='write {"feasible": ..., "violations": [...], "usage": [...]} as JSON')
+    p.add_argument("--forces", metavar="ACTUATORS.csv",
+                   help="check the forces F_x .. tau3 of this actuator file (e.g. those "
+                        "track --forces applied), at every sample time of the motion, "
+                        "instead of the model's inverse dynamics")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("envelope", help="datasheet envelope: excursion, velocity, acceleration",

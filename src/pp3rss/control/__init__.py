@@ -10,11 +10,12 @@
 This subpackage uses the core (kinematics, the compiled kernels), the drives and the
 integrator of :mod:`pp3rss.simulate`; the core never imports it.
 """
-from .track import (CONTROLLERS, TrackResult, default_gains, metrics, parse_gains, parse_noise,
-                    plant_differences, track)
+from .track import (CONTROLLERS, TrackResult, applied_forces, default_gains, limits_exceeded,
+                    metrics, parse_gains, parse_noise, plant_differences, track)
 
 __all__ = ["track", "TrackResult", "CONTROLLERS", "default_gains", "parse_gains",
-           "parse_noise", "metrics", "plant_differences", "plot_tracking"]
+           "parse_noise", "metrics", "plant_differences", "plot_tracking", "applied_forces",
+           "limits_exceeded"]
 
 
 def plot_tracking(result, path):

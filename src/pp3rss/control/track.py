@@ -99,7 +99,8 @@ class TrackResult:
     desired: the motion followed; q_desired (N, 6) the model's joint motion at t;
     t_control (K + 1,) control instants [s]; u (K, 6) forces applied (after saturation) on
     [t_k, t_k+1) [N, N m]; u_command (K, 6) before saturation; saturated (K, 6) bool;
-    metrics (:func:`metrics`); notes: sentences about the run (plant differences); stats.
+    metrics (:func:`metrics`); notes: sentences about the run (plant differences); stats;
+    qddot (N, 6) the plant's joint accelerations at t, under the force held from t on.
     """
 
     t: np.ndarray
@@ -115,6 +116,43 @@ class TrackResult:
     metrics: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    qddot: np.ndarray = None
+
+
+def applied_forces(res, plant):
+    """The joint forces the closed loop applied to the mechanism at the motion's samples,
+    Q (N, 6) [N, N m] (the F_x .. tau3 of an actuator file): at t the force u_k held on
+    [t_k, t_k+1) (the last one at the motion's end), less the reflected rotor inertia's
+    ratio^2 J_r q-ddot when ``plant`` (:class:`~pp3rss.robot.Robot`) has drives (u is each
+    drive's force before its rotor; the actuator file's forces act on the mechanism, and its
+    motor columns add the rotor back: :func:`pp3rss.drives.motor_torque`).  With the plant's
+    own q, q-dot, q-ddot these are the inverse dynamics of its motion (to the integrator's
+    tolerance)."""
+    from ..drives import has_drives, reflected_inertia
+    k = np.clip(np.searchsorted(res.t_control, res.t, side="right") - 1, 0,
+                max(res.u.shape[0] - 1, 0))
+    Q = res.u[k] if res.u.shape[0] else np.zeros((res.t.size, 6))
+    if has_drives(plant.params):
+        Q = Q - reflected_inertia(plant.params) * res.qddot
+    return Q
+
+
+def limits_exceeded(res, plant):
+    """The plant's limits that the tracked motion with the forces applied
+    (:func:`applied_forces`) exceeds: ``pp3rss.rig.check`` of the plant's motion with those
+    forces, as a list of {"actuator" (the item: q_x .. theta3, or a leg, pair or
+    "platform"), "limit", "value", "bound", "t" (the worst sample; null for RMS limits),
+    "first_t"}; empty when every limit holds or the plant has none."""
+    from ..rig import check
+    if not plant.params.has_limits:
+        return []
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")     # a start away from rest is the motion's, not ours
+        res_c = check(plant, res.motion, forces=(res.t, applied_forces(res, plant)))
+    return [{"actuator": v.item, "limit": v.limit, "value": v.worst_value,
+             "bound": v.limit_value, "t": v.worst_t, "first_t": v.first_t}
+            for v in res_c.violations]
 
 
 # --- pieces -------------------------------------------------------------------------------------
@@ -404,6 +442,7 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
                     qs[:n], tc, U, Uc, S, notes, state_from_joint, task_rates,
                     stats={"wall_time": _time.perf_counter() - wall, "settings": settings})
         r.metrics = metrics(r)
+        r.metrics["limits_exceeded"] = limits_exceeded(r, plant)
         return r
 
     # one untimed call of the law first: the controller's time per step must not include the
@@ -464,6 +503,7 @@ def track(model, motion: Motion, plant=None, controller="ctc", rate=1000.0, gain
     res = _result(plant, motion, t, Y[srow], poses[srow], qdd[srow], qs, tc, U, Uc, S, notes,
                   state_from_joint, task_rates, stats)
     res.metrics = metrics(res)
+    res.metrics["limits_exceeded"] = limits_exceeded(res, plant)
     return res
 
 
@@ -485,4 +525,4 @@ def _result(plant, motion, t, y, pose, qdd, qs, tc, U, Uc, S, notes, state_from_
     desired = Motion(motion.t[:n], motion.pose[:n], motion.pose_dot[:n], motion.pose_ddot[:n],
                      name=motion.name, source=motion.source)
     return TrackResult(t, q, qd, sim, desired, qs[:n], tc[:kmax + 1], U[:kmax], Uc[:kmax],
-                       S[:kmax], notes=list(notes), stats=stats)
+                       S[:kmax], notes=list(notes), stats=stats, qddot=np.array(qdd))

@@ -310,14 +310,48 @@ def _actuator_limits(p):
     return keys, table
 
 
-def evaluate_motion(robot, motion) -> _MotionLimits:
+class GivenForces:
+    """Actuator forces given at sample times (an actuator file's t and F_x .. tau3, e.g. those
+    ``pp3rss track`` applied) to check instead of the model's inverse dynamics: t (N,) [s]
+    strictly increasing, Q (N, 6) [N, N m]; ``source`` names them in errors.  :meth:`at` gives
+    the rows of the times of a motion piece, each of which must be one of t exactly (the files
+    are written at the same sample times)."""
+
+    def __init__(self, t, Q, source="the forces"):
+        self.t = np.asarray(t, dtype=float)
+        self.Q = np.asarray(Q, dtype=float)
+        self.source = source
+        if self.Q.shape != (self.t.size, 6):
+            raise ValueError(f"forces must have shape ({self.t.size}, 6), got {self.Q.shape}")
+
+    def at(self, t):
+        """Q (n, 6) at the times t (n,); :class:`~pp3rss.errors.DataFileError` naming the
+        first time that is not a row of the forces."""
+        from ..errors import DataFileError
+        t = np.asarray(t, dtype=float)
+        if self.t.size == 0:
+            i, bad = np.zeros(t.shape, int), np.ones(t.shape, bool)
+        else:
+            i = np.clip(np.searchsorted(self.t, t), 0, self.t.size - 1)
+            bad = self.t[i] != t
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise DataFileError(f"{self.source}: no row at t = {float(t[k])!r} s, a sample time "
+                                "of the motion (the forces must be given at the motion's "
+                                "sample times)")
+        return self.Q[i]
+
+
+def evaluate_motion(robot, motion, forces=None) -> _MotionLimits:
     """The admissibility of every sample, the actuator motion and forces where defined, the
     per-sample series of every actuator limit the robot gives (speed, accel, force/torque,
     power) and the motors' speeds, torques and peak curves.  The RMS limits need the whole
     motion: :class:`CheckAccumulator` integrates them over the pieces.  ``motion`` is a
     :class:`~pp3rss.trajectory.Motion` (a piece); the record returned is what
     :meth:`CheckAccumulator.update` takes (:func:`check` calls both; a caller may call this on
-    two samples to load the kernels first, as :func:`pp3rss.pipeline.check_file` does)."""
+    two samples to load the kernels first, as :func:`pp3rss.pipeline.check_file` does).
+    ``forces``: a :class:`GivenForces`, whose Q replaces the inverse dynamics' where the
+    actuator motion is defined (q-dot and q-ddot stay the motion's)."""
     p = robot.params
     t = np.asarray(motion.t, dtype=float)
     pose = np.asarray(motion.pose, dtype=float)
@@ -334,6 +368,8 @@ def evaluate_motion(robot, motion) -> _MotionLimits:
         if np.any(ok):
             qd[ok], qdd[ok], Q[ok] = _actuator_motion(robot, pose[ok], motion.pose_dot[ok],
                                                       motion.pose_ddot[ok], ev.q[ok])
+    if forces is not None:
+        Q = np.where(ok[:, None], forces.at(t), np.nan)
     keys, table = _actuator_limits(p)
     curves, w, tau = _motor_limits(p, qd, qdd, Q)
     return _MotionLimits(t, ev, closed, ok, qd, qdd, Q, keys, table, curves, w, tau)
@@ -690,7 +726,7 @@ class CheckAccumulator:
 CHECK_ROWS = 8192
 
 
-def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
+def check(robot, motion, rows=CHECK_ROWS, workers=None, forces=None) -> CheckResult:
     """The feasibility of a motion (:class:`~pp3rss.trajectory.Motion`: t (N,), pose,
     pose_dot, pose_ddot (N, 6), Euler-angle rates; or an iterable of consecutive Motion
     pieces, e.g. :func:`pp3rss.io.iter_motion` of a file, for bounded memory) for a robot with
@@ -698,7 +734,9 @@ def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
     only.  A Motion is checked in pieces of ``rows`` samples (:class:`CheckAccumulator`: the
     result does not depend on them but for round-off in the RMS), ``workers`` pieces at a
     time (default :func:`pp3rss.pieces.workers`, the CPUs this process may use), added in
-    order."""
+    order.  ``forces``: a :class:`GivenForces` (or a pair t (N,), Q (N, 6)) to check instead
+    of the model's inverse dynamics (forces, torques, RMS, power and the motors; the
+    kinematic limits are the motion's)."""
     from ..trajectory import Motion
     acc = CheckAccumulator(robot)
     if isinstance(motion, Motion):
@@ -711,6 +749,8 @@ def check(robot, motion, rows=CHECK_ROWS, workers=None) -> CheckResult:
             pieces = iter([motion])
     else:
         pieces = motion
-    for m, evaluated in ahead(pieces, lambda m: evaluate_motion(robot, m), workers):
+    if forces is not None and not isinstance(forces, GivenForces):
+        forces = GivenForces(*forces)
+    for m, evaluated in ahead(pieces, lambda m: evaluate_motion(robot, m, forces), workers):
         acc.update(m, evaluated)
     return acc.result()
