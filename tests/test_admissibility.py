@@ -200,7 +200,9 @@ def test_home_outside_its_cones_and_clearances_names_the_key():
                                 p.home).value[-1])
     bad = [({"joints": {"cone_A": 0.9 * home_angle}},
             r"^r.toml: key 'limits.joints.cone_A': home pose has leg 1 at [0-9.]+ rad > "
-            r"[0-9.]+ rad$"),
+            r"[0-9.]+ rad \(the socket axis limits.joints.socket_axis_A does not suit this "
+            r"geometry: `pp3rss sockets --robot r.toml` prints the socket axes that centre the "
+            r"cones at home\)$"),
            ({"joints": {"cone_B": 0.1}}, r"key 'limits.joints.cone_B': home pose has leg 1"),
            ({"clearance": {"middle_link_radius": 0.2}},
             r"key 'limits.clearance.middle_link_radius': home pose has legs 1-2 [0-9.]+ m "

@@ -410,4 +410,9 @@ def check_home_limits(p):
         keyname = LIMIT_KEYS.get(limit) or (
             "limits.clearance.piston_radius" if "piston" in item
             else "limits.clearance.middle_link_radius")
-        raise RobotFileError(f"{p.source}: key '{keyname}': home pose {what}")
+        hint = ""
+        if limit in ("cone_A", "cone_B"):
+            hint = (f" (the socket axis limits.joints.socket_axis_{limit[-1]} does not suit this "
+                    f"geometry: `pp3rss sockets --robot {p.source}` prints the socket axes "
+                    "that centre the cones at home)")
+        raise RobotFileError(f"{p.source}: key '{keyname}': home pose {what}{hint}")

@@ -70,6 +70,29 @@ def cmd_workspace(args):
         write_json(args.json, ws.to_dict())
 
 
+def cmd_sockets(args):
+    from ..io import read_motion
+    from ..motions import TABLE1, test_motion
+    from ..rig.sockets import load_for_sockets, socket_report
+    _writable(args.json)
+    if args.robot:
+        with _about(args.robot):
+            p = load_for_sockets(args.robot)
+    else:
+        p = _robot(args).params
+    if args.motion:
+        motions = []
+        for path in args.motion:
+            with _about(path):
+                motions.append((str(path), read_motion(path)))
+    else:
+        motions = [(name, test_motion(name, p.home)) for name in TABLE1]
+    rep = socket_report(p, motions, tol=args.singularity_tol)
+    print(rep.table(), file=table_stream(args.json))
+    if args.json:
+        write_json(args.json, rep.to_dict())
+
+
 def register(sub):
     """Add check, envelope and workspace to the subparsers ``sub``."""
     fmt = HelpFormatter
@@ -97,6 +120,23 @@ def register(sub):
                         "track --forces applied), at every sample time of the motion, "
                         "instead of the model's inverse dynamics")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("sockets", help="socket axes that centre the S-joint cones at home",
+                       description="The socket axes (limits.joints.socket_axis_A and "
+                                   "socket_axis_B) along the middle links at the home pose, "
+                                   "so that every cone is centred at home (one axis for the "
+                                   "three legs: their mean), in the robot file's TOML syntax "
+                                   "to paste; the angles at home and the cone use (largest "
+                                   "angle / cone, with its time) of the motions (default the "
+                                   "Table 1 motions about home, or --motion files) with the "
+                                   "file's axes and with the proposed ones.  The robot file's "
+                                   "home may lie outside its cones (that is why one asks).",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    _add_robot(p, singular=True)
+    p.add_argument("--motion", metavar="MOTION.csv", action="append",
+                   help="a motion file (repeatable; default the Table 1 motions)")
+    p.add_argument("--json", metavar="OUT.json", help="write the axes and cone use as JSON")
+    p.set_defaults(func=cmd_sockets)
 
     p = sub.add_parser("envelope", help="datasheet envelope: excursion, velocity, acceleration",
                        description="The rig's datasheet table at home: per DOF the excursion "

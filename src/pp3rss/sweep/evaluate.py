@@ -49,6 +49,7 @@ from ..errors import Pp3rssError
 from ..names import ACTUATORS as JOINTS
 from ..names import DOF_NAMES, FORCES
 from ..params import toml_value
+from ..rig.sockets import centre_sockets, home_socket_axes  # noqa: F401 (moved to rig.sockets)
 from .spec import metric_columns, metric_unit, set_values  # noqa: F401 (sweep.evaluate's API)
 
 
@@ -146,43 +147,6 @@ def evaluate_design(ctx: Context, item):
     if errors:
         row["status"] = errors[0]
     return {"row": row, "toml": head + params.to_toml()}
-
-
-def home_socket_axes(p):
-    """The S-joint socket axes along the middle links at the home pose (socket_axis_A (3,) in
-    the rotary link's frame (u_i, t_i, e3), socket_axis_B (3,) in leg i's platform frame
-    (v'_i, e3 x v'_i, e3) turned by R; robot-model.md, "Limits"), so that the home pose sits
-    in the middle of every cone: at A_i the direction n_i, at B_i the direction -n_i (eq. 3).
-    One axis serves all three legs: the normalised mean over the legs (exact for a symmetric
-    design at a level home, where the three are equal).  Raises UnreachableError (a
-    Pp3rssError) if the home is unreachable."""
-    import numpy as np
-
-    from ..kinematics import inverse_kinematics, leg_frames
-    q = inverse_kinematics(p, p.home)
-    R, _, u, t, n = leg_frames(p, p.home, q[3:6])
-    e3 = np.array([0.0, 0.0, 1.0])
-    a = np.stack([np.array([n[i] @ u[i], n[i] @ t[i], n[i] @ e3]) for i in range(3)])
-    v = p.v_prime
-    w = np.cross(e3, v)
-    b = np.stack([np.array([v[i] @ (R.T @ -n[i]), w[i] @ (R.T @ -n[i]), e3 @ (R.T @ -n[i])])
-                  for i in range(3)])
-    sa, sb = a.mean(axis=0), b.mean(axis=0)
-    return sa / np.linalg.norm(sa), sb / np.linalg.norm(sb)
-
-
-def centre_sockets(mapping, p):
-    """Set ``limits.joints.socket_axis_A`` / ``_B`` of a design's mapping to
-    :func:`home_socket_axes` of its parameters ``p`` (``sockets = "home"``); a home that is
-    unreachable leaves them as they are (the robot file's check then reports it)."""
-    from ..errors import UnreachableError
-    try:
-        sa, sb = home_socket_axes(p)
-    except UnreachableError:
-        return
-    joints = mapping.setdefault("limits", {}).setdefault("joints", {})
-    joints["socket_axis_A"] = [float(x) for x in sa]
-    joints["socket_axis_B"] = [float(x) for x in sb]
 
 
 def _motion_list(ctx, robot):
