@@ -342,6 +342,37 @@ class GivenForces:
         return self.Q[i]
 
 
+def usage_kinds(p):
+    """The limit kinds (``limit`` names) whose usage :func:`check` reports for robot ``p``, in
+    the order of its usage rows' first appearance: the admissibility columns (reach,
+    singularity, stroke, cones, clearance), the per-sample actuator limits, the motors'
+    motor_peak and motor_speed, the RMS limits and motor_continuous (present when the robot
+    file gives at least one limit of the kind)."""
+    from ..drives import driven
+    from ..names import constraint_names
+    kinds = []
+
+    def add(k):
+        if k not in kinds:
+            kinds.append(k)
+    for limit, _ in constraint_names(p):
+        add(limit)
+    for limit, _ in _actuator_limits(p)[0]:
+        add(limit)
+    drives = [p.drives.actuator(j) for j in driven(p)]
+    if any(d.peak_torque_curve is not None for d in drives):
+        add("motor_peak")
+        add("motor_speed")
+    for j in range(6):
+        rec = p.limits.actuator(j)
+        name = ("force" if j < 3 else "torque") + "_rms"
+        if rec is not None and rec[name] is not None:
+            add(name)
+    if any(d.continuous_torque_curve is not None for d in drives):
+        add("motor_continuous")
+    return kinds
+
+
 def evaluate_motion(robot, motion, forces=None) -> _MotionLimits:
     """The admissibility of every sample, the actuator motion and forces where defined, the
     per-sample series of every actuator limit the robot gives (speed, accel, force/torque,

@@ -20,11 +20,19 @@ Columns (:func:`metric_columns`; SI units, N / N m / m/s / rad/s / W / m rad^2):
   ``peak_F`` = max of peak_F_x..F_z, ``peak_tau`` = max of peak_tau1..3, ``rms_F``,
   ``rms_tau`` likewise; ``peak_speed_q_x`` .. ``_theta3`` [m/s, rad/s] and ``peak_power_q_x``
   .. [W] (|Q_j q-dot_j|), the largest over the motions;
+- with drives (the base robot's ``[drives.*]``), per driven axis ``motor_peak_torque_<axis>``,
+  ``motor_rms_torque_<axis>`` [N m], ``motor_peak_speed_<axis>`` [rad/s] and
+  ``motor_peak_power_<axis>`` [W] (the motor's peak shaft power, motoring), and
+  ``motor_peak_power_total`` (of the motors' sum, one DC bus): the largest over the motions of
+  ``pp3rss sizing``'s motor figures (:class:`pp3rss.drives.MotorSizing`);
 - ``min_reach`` [m] (the smallest reach margin of any leg, :func:`pp3rss.kinematics.leg_reach`),
   ``min_type1`` (smallest |n_i . (e3 x u_i)| over legs), ``min_type2`` (|det W| / b^3),
   ``min_euler`` (|cos pitch|), ``max_cond`` (largest cond(W^-1 diag(k_i))), over all motions;
 - with limits: ``feasible`` (every motion feasible, :func:`pp3rss.rig.check`), ``violated``
-  (the violated ``limit item (motion)``, ``; ``-separated, empty when feasible);
+  (the violated ``limit item (motion)``, ``; ``-separated, empty when feasible), and
+  ``usage_<limit>`` for each limit kind the base robot gives
+  (:func:`pp3rss.rig.feasibility.usage_kinds`): the largest used fraction of that limit over
+  its items and the motions (``CheckResult.usage``: 1 on the limit, > 1 beyond it);
 - envelope: ``excursion_min_<dof>``, ``excursion_max_<dof>`` [m, rad, absolute coordinate],
   ``velocity_max_<dof>`` [m/s, rad/s], ``accel_min_<dof>``, ``accel_max_<dof>`` [m/s^2,
   rad/s^2] for dof in x y z roll pitch yaw; a quantity nothing limits is +-inf (yaw's
@@ -50,6 +58,7 @@ from ..names import ACTUATORS as JOINTS
 from ..names import DOF_NAMES, FORCES
 from ..params import toml_value
 from ..rig.sockets import centre_sockets, home_socket_axes  # noqa: F401 (moved to rig.sockets)
+from .spec import MOTOR_FIGURES
 from .spec import metric_columns, metric_unit, set_values  # noqa: F401 (sweep.evaluate's API)
 
 
@@ -162,13 +171,18 @@ def _motions(ctx, robot, row):
     motions = _motion_list(ctx, robot)
     if ctx.limits:
         from ..rig import check
-        feasible, violated = True, []
+        feasible, violated, usage = True, [], {}
         for name, m in motions:
             res = check(robot, m)
             feasible &= res.feasible
             violated += [f"{v.limit} {v.item} ({name})" for v in res.violations]
+            for (limit, _), used in res.usage.items():
+                usage[limit] = max(usage.get(limit, -math.inf), used)
         row["feasible"] = bool(feasible)
         row["violated"] = "; ".join(violated)
+        for limit, used in usage.items():
+            if f"usage_{limit}" in row:
+                row[f"usage_{limit}"] = float(used)
     from ..pipeline import sizing_of
     results = []
     for name, m in motions:
@@ -186,6 +200,13 @@ def _motions(ctx, robot, row):
     for j in JOINTS:
         row[f"peak_speed_{j}"] = max(r["peak_speed"][j] for r in results)
         row[f"peak_power_{j}"] = max(r["peak_power"][j] for r in results)
+    motors = [r["motor"] for r in results if "motor" in r]
+    for j in (motors[0]["actuators"] if motors else ()):
+        for c in MOTOR_FIGURES:
+            if f"motor_{c}_{j}" in row:
+                row[f"motor_{c}_{j}"] = max(mm["actuators"][j][c] for mm in motors)
+    if motors and "motor_peak_power_total" in row:
+        row["motor_peak_power_total"] = max(mm["total"]["peak_power"] for mm in motors)
     g = [r["margins"] for r in results]
     row["min_reach"] = min(v["min"] for m in g for v in m["reach"].values())
     row["min_type1"] = min(v["min"] for m in g for v in m["type1"].values())

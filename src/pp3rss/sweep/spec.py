@@ -611,6 +611,15 @@ def metric_columns(sw):
         if sw.limits:
             cols["feasible"] = "bool"
             cols["violated"] = "str"
+        for j in motor_axes(sw.base):
+            for c in MOTOR_FIGURES:
+                cols[f"motor_{c}_{j}"] = "float"
+        if motor_axes(sw.base):
+            cols["motor_peak_power_total"] = "float"
+        if sw.limits:
+            from ..rig.feasibility import usage_kinds
+            for k in usage_kinds(sw.base):
+                cols[f"usage_{k}"] = "float"
     if sw.envelope:
         for d in DOF_NAMES:
             cols[f"excursion_min_{d}"] = "float"
@@ -625,11 +634,28 @@ def metric_columns(sw):
     return cols
 
 
+#: the motor figures of a sweep's rows per driven axis (:meth:`pp3rss.drives.MotorSizing.result`
+#: keys): peak and RMS motor torque [N m], peak motor speed [rad/s], peak shaft power [W]
+MOTOR_FIGURES = ("peak_torque", "rms_torque", "peak_speed", "peak_power")
+
+
+def motor_axes(p):
+    """The actuator names (q_x .. theta3) of robot ``p``'s drives (no motor columns without)."""
+    from ..drives import driven
+    return [JOINTS[j] for j in driven(p)]
+
+
 def metric_unit(name):
     """SI unit of a metric column or a parameter spelling ("" if dimensionless or unknown)."""
     sp = spellings()
     if name in sp:
         return sp[name].unit
+    if name.startswith("usage_"):
+        return ""
+    for prefix, unit in (("motor_peak_torque_", "N m"), ("motor_rms_torque_", "N m"),
+                         ("motor_peak_speed_", "rad/s"), ("motor_peak_power_", "W")):
+        if name.startswith(prefix):
+            return unit
     rot = name.endswith(("tau1", "tau2", "tau3", "theta1", "theta2", "theta3", "_tau",
                          "roll", "pitch", "yaw"))
     for prefix, (lin, ang) in (("peak_speed_", ("m/s", "rad/s")), ("peak_power_", ("W", "W")),
