@@ -76,9 +76,11 @@ def cmd_track(args):
     write_motion(args.out, res.motion)
     _forces(args, res, plant or model)
     st = res.stats
-    _info(f"tracked {res.t[-1] - res.t[0]:.4g} s with {args.controller} at {args.rate:g} Hz in "
-          f"{st['wall_time']:.3g} s ({1e6 * st['controller_time_per_step']:.3g} us per "
-          f"control step); wrote {args.out}")
+    _info(f"tracked {res.t[-1] - res.t[0]:.4g} s of motion ({st['control_steps']} control steps "
+          f"of {args.controller} at {args.rate:g} Hz) in {st['wall_time']:.3g} s of wall time "
+          f"(the first run after an install or upgrade includes compiling the kernels; the "
+          f"control law {1e6 * st['controller_time_per_step']:.3g} us per step); wrote "
+          f"{args.out}")
     _outputs(args, res, model, plant)
 
 
