@@ -20,11 +20,23 @@ def cmd_check(args):
               "singularity are checked")
     if args.loads and str(args.motion) == "-":
         raise Pp3rssError("--loads reads the motion twice: give a file, not standard input")
+    forces = None
+    if args.forces:
+        from ..io import read_actuators
+        from ..rig.feasibility import GivenForces
+        with _about(args.forces):
+            d = read_actuators(args.forces, need_rates=False)
+        forces = GivenForces(d["t"], d["Q"], source=str(args.forces))
     with _about(args.motion):
-        res = check_file(robot, args.motion)      # in chunks: bounded memory
+        res = check_file(robot, args.motion, forces=forces)      # in chunks: bounded memory
         joint = joint_load_check(robot, args.motion) if args.loads else None
+    if joint is not None:
+        from ..rig import Usage
+        res.add_usage([Usage(r["limit"], r["item"], r["used"], r["t"], r["value"], r["rating"],
+                             "N") for r in joint["usage"]])
     out = table_stream(args.json)
     print(res.table(), file=out)
+    print(res.usage_table(), file=out)
     for w in res.warnings:
         _info(f"pp3rss: warning: {w}")
     feasible = res.feasible and not (joint and joint["violations"])
@@ -77,6 +89,29 @@ def cmd_workspace(args):
         write_json(args.json, ws.to_dict())
 
 
+def cmd_sockets(args):
+    from ..io import read_motion
+    from ..motions import TABLE1, test_motion
+    from ..rig.sockets import load_for_sockets, socket_report
+    _writable(args.json)
+    if args.robot:
+        with _about(args.robot):
+            p = load_for_sockets(args.robot)
+    else:
+        p = _robot(args).params
+    if args.motion:
+        motions = []
+        for path in args.motion:
+            with _about(path):
+                motions.append((str(path), read_motion(path)))
+    else:
+        motions = [(name, test_motion(name, p.home)) for name in TABLE1]
+    rep = socket_report(p, motions, tol=args.singularity_tol)
+    print(rep.table(), file=table_stream(args.json))
+    if args.json:
+        write_json(args.json, rep.to_dict())
+
+
 def register(sub):
     """Add check, envelope and workspace to the subparsers ``sub``."""
     fmt = HelpFormatter
@@ -88,7 +123,9 @@ def register(sub):
                                    "motor_continuous the RMS motor torque at the mean motor "
                                    "speed) and for reach and "
                                    "singularities; every violated limit once with its first "
-                                   "and worst sample (the motion is read and checked in "
+                                   "and worst sample, then the fraction of every limit used "
+                                   "(1 = at the limit, > 1 beyond it) with its time, value and "
+                                   "bound (the motion is read and checked in "
                                    "chunks: bounded memory).  Exit status 0 when feasible, 3 "
                                    "when a "
                                    "limit is violated, 1 for bad input.",
@@ -96,13 +133,35 @@ def register(sub):
     p.add_argument("motion", metavar="motion.csv", help="motion file (- for standard input)")
     _add_robot(p, singular=True)
     p.add_argument("--json", metavar="OUT.json",
-                   help='write {"feasible": ..., "violations": [...]} as JSON')
+                   help='write {"feasible": ..., "violations": [...], "usage": [...]} as JSON')
     p.add_argument("--loads", action="store_true",
                    help="also the joint-load peaks (pp3rss loads) against the robot file's "
                         "[limits.joints] load_A, load_B, load_M [N]: a rating exceeded is "
-                        "infeasible (exit 3); JSON key \"loads\": {\"usage\": [{\"limit\", "
-                        "\"item\", \"value\", \"rating\", \"used\", \"t\"}], \"violations\"}")
+                        "infeasible (exit 3); their rows join \"usage\", and JSON key "
+                        "\"loads\": {\"usage\": [{\"limit\", \"item\", \"value\", "
+                        "\"rating\", \"used\", \"t\"}], \"violations\"}")
+    p.add_argument("--forces", metavar="ACTUATORS.csv",
+                   help="check the forces F_x .. tau3 of this actuator file (e.g. those "
+                        "track --forces applied), at every sample time of the motion, "
+                        "instead of the model's inverse dynamics")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("sockets", help="socket axes that centre the S-joint cones at home",
+                       description="The socket axes (limits.joints.socket_axis_A and "
+                                   "socket_axis_B) along the middle links at the home pose, "
+                                   "so that every cone is centred at home (one axis for the "
+                                   "three legs: their mean), in the robot file's TOML syntax "
+                                   "to paste; the angles at home and the cone use (largest "
+                                   "angle / cone, with its time) of the motions (default the "
+                                   "Table 1 motions about home, or --motion files) with the "
+                                   "file's axes and with the proposed ones.  The robot file's "
+                                   "home may lie outside its cones (that is why one asks).",
+                       epilog=CONVENTIONS, formatter_class=fmt)
+    _add_robot(p, singular=True)
+    p.add_argument("--motion", metavar="MOTION.csv", action="append",
+                   help="a motion file (repeatable; default the Table 1 motions)")
+    p.add_argument("--json", metavar="OUT.json", help="write the axes and cone use as JSON")
+    p.set_defaults(func=cmd_sockets)
 
     p = sub.add_parser("envelope", help="datasheet envelope: excursion, velocity, acceleration",
                        description="The rig's datasheet table at home: per DOF the excursion "
