@@ -783,9 +783,7 @@ class _OldStepLimiter:
 
     @staticmethod
     def make(limiter):
-        limiter.constraints = limiter.constraints_reference
-        limiter._fastk = limiter._admk = limiter._fusedargs = None
-        return limiter
+        return limiter.numpy_reference()
 
 
 def cueing_long_drive(robot=None, duration=600.0, peer_duration=30.0):

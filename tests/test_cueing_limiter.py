@@ -342,8 +342,7 @@ def test_compiled_step_equals_the_numpy_step(rigs, kind):
     ws = Workspace.from_robot(robot)
     fast = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
     ref = MotionLimiter(robot, ws, head=[0.0, 0.0, 0.8])
-    ref.constraints = ref.constraints_reference
-    ref._fastk = ref._admk = ref._fusedargs = None
+    ref.numpy_reference()
     out_fast = fast.run(t, pose, rate, acc, start=(home, np.zeros(6)))
     out_ref = ref.run(t, pose, rate, acc, start=(home, np.zeros(6)))
     # the rows' sums in another order (BLAS against loops) differ by round-off, which the

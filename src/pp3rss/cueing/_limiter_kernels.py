@@ -335,3 +335,362 @@ def fused(cst, tol, P8, V8, A8, Q, st, q, qd, qdd, meas, more, pos, vel, C, b, q
                  margin, value, limit, reachable, qout, type1, type2, euler, pos, p1, v1, T,
                  now, sc)
     return 0 if ok else 1
+
+
+# --- the projection (step 3) and the whole sample, compiled --------------------------------------
+
+#: the name code of a sample where only the stop pose's admissibility acted
+CODE_STOP_POSE = -2
+
+
+@jit()
+def nnls(A, b, maxiter, x):
+    """Non-negative least squares min |A x - b|, x >= 0 (A (M, N), b (M,)): Lawson and
+    Hanson's active-set algorithm (Solving Least Squares Problems, ch. 23, algorithm NNLS),
+    the passive set's least squares by LAPACK (numpy.linalg.lstsq).  x (N,) written; returns
+    False at the iteration limit (``maxiter`` passive-set solves)."""
+    M, N = A.shape
+    for j in range(N):
+        x[j] = 0.0
+    passive = np.zeros(N, dtype=np.bool_)
+    banned = np.zeros(N, dtype=np.bool_)
+    tol = 10.0 * max(M, N) * 2.220446049250313e-16        # scipy's
+    r = b.copy()
+    w = A.T @ r
+    it = 0
+    while True:
+        jmax = -1
+        wmax = tol
+        for j in range(N):
+            if not passive[j] and not banned[j] and w[j] > wmax:
+                wmax = w[j]
+                jmax = j
+        if jmax < 0:
+            return True
+        passive[jmax] = True
+        first = True
+        while True:
+            it += 1
+            if it > maxiter:
+                return False
+            idx = np.flatnonzero(passive)
+            if idx.size == 0:
+                break
+            z = np.linalg.lstsq(np.ascontiguousarray(A[:, idx]), b)[0]
+            if first:
+                first = False
+                for n in range(idx.size):
+                    if idx[n] == jmax and z[n] <= 0.0:
+                        # round-off: the column does not help at this x; try the next one
+                        passive[jmax] = False
+                        banned[jmax] = True
+                if banned[jmax]:
+                    break
+            if np.all(z > 0.0):
+                for n in range(idx.size):
+                    x[idx[n]] = z[n]
+                break
+            alpha = np.inf
+            for n in range(idx.size):
+                if z[n] <= 0.0:
+                    xj = x[idx[n]]
+                    alpha = min(alpha, xj / (xj - z[n]))
+            for n in range(idx.size):
+                j = idx[n]
+                x[j] += alpha * (z[n] - x[j])
+                if x[j] <= tol:
+                    x[j] = 0.0
+                    passive[j] = False
+        if banned[jmax]:
+            continue                    # x unchanged: w too
+        for j in range(N):
+            banned[j] = False
+        for i in range(M):
+            s = b[i]
+            for j in range(N):
+                s -= A[i, j] * x[j]
+            r[i] = s
+        w = A.T @ r
+
+
+@jit()
+def ldp(G, c, sel, Si, d):
+    """min |S d|^2 subject to G[sel] d <= c[sel] (least-distance programming through the dual
+    NNLS, as :func:`pp3rss.cueing.limiter.ldp`); Si = S^-1 (6, 6).  d (6,) written; False if
+    the set is empty (or NNLS stops at its iteration limit)."""
+    ns = sel.size
+    E = np.empty((7, ns))
+    for r in range(ns):
+        k = sel[r]
+        for i in range(6):
+            s = 0.0
+            for j in range(6):
+                s += G[k, j] * Si[j, i]
+            E[i, r] = -s
+        E[6, r] = -c[k]
+    f = np.zeros(7)
+    f[6] = 1.0
+    u = np.empty(ns)
+    if not nnls(E, f, 50 * (7 + ns), u):
+        return False
+    res = E @ u - f
+    if abs(res[6]) < 1e-12:
+        return False
+    b = np.empty(6)
+    for i in range(6):
+        b[i] = -res[i] / res[6]
+    # the polish of limiter.polish: b from the active rows alone (Gs = -E[:6].T, c = -E[6])
+    na = 0
+    for r in range(ns):
+        if u[r] > 0:
+            na += 1
+    if na:
+        B = np.empty((na, 6))
+        ca = np.empty(na)
+        n = 0
+        for r in range(ns):
+            if u[r] > 0:
+                for i in range(6):
+                    B[n, i] = -E[i, r]
+                ca[n] = -E[6, r]
+                n += 1
+        bp = np.linalg.lstsq(B, ca)[0]
+        cmax, vb, vp = 0.0, -np.inf, -np.inf
+        for r in range(ns):
+            gb, gp = 0.0, 0.0
+            for i in range(6):
+                gb -= E[i, r] * b[i]
+                gp -= E[i, r] * bp[i]
+            vb = max(vb, gb + E[6, r])
+            vp = max(vp, gp + E[6, r])
+            cmax = max(cmax, abs(E[6, r]))
+        if vp <= max(vb, 1e-12 * (1.0 + cmax)):
+            for i in range(6):
+                b[i] = bp[i]
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += Si[i, j] * b[j]
+        d[i] = s
+    return True
+
+
+@jit()
+def metric_inverse(head_on, head, sw, pos, Si):
+    """Si = S^-1 (6, 6) of :meth:`pp3rss.cueing.limiter.MotionLimiter._metric` at the pose:
+    S = diag(sw) T, T = [[I, -[R h]x E_rp, 0], [0, I, 0], [0, 0, 1]], so T^-1 is T with the
+    off-diagonal block negated and S^-1 = T^-1 diag(1 / sw)."""
+    for i in range(6):
+        for j in range(6):
+            Si[i, j] = 0.0
+        Si[i, i] = 1.0 / sw[i]
+    if not head_on:
+        return
+    cf, sf = math.cos(pos[3]), math.sin(pos[3])
+    ct, st = math.cos(pos[4]), math.sin(pos[4])
+    cp, sp = math.cos(pos[5]), math.sin(pos[5])
+    R = np.empty((3, 3))
+    R[0, 0] = cp * ct
+    R[0, 1] = cp * st * sf - sp * cf
+    R[0, 2] = cp * st * cf + sp * sf
+    R[1, 0] = sp * ct
+    R[1, 1] = sp * st * sf + cp * cf
+    R[1, 2] = sp * st * cf - cp * sf
+    R[2, 0] = -st
+    R[2, 1] = ct * sf
+    R[2, 2] = ct * cf
+    r = R @ head
+    # the roll and pitch columns of the Euler-rate matrix: Rz Ry e1 and Rz e2
+    E = np.array([[cp * ct, -sp], [sp * ct, cp], [-st, 0.0]])
+    rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    B = rx @ E                        # T[:3, 3:5] = -B, so T^-1[:3, 3:5] = +B
+    for i in range(3):
+        for j in range(2):
+            Si[i, 3 + j] = B[i, j] / sw[3 + j]
+
+
+@jit()
+def relaxed(G, c, sel, level0, Si, a_target, d):
+    """The set of level-0 rows (acceleration, effort) is empty at this state: d (6,) the
+    projection of ``a_target`` (a braking acceleration) onto those rows relaxed by the
+    smallest uniform share s of (1 + |c_r|) that makes them feasible (bisection on s, 30
+    halvings from the first power of 4 that works): the limits violated as little as
+    possible, towards rest.  ``sel`` (m,) work space; returns s (inf if no s <= 4^15 works)."""
+    n0 = 0
+    for r in range(level0.size):
+        if level0[r]:
+            sel[n0] = r
+            n0 += 1
+    rows = sel[:n0]
+    cs = np.empty(c.size)
+    dd = np.empty(6)
+
+    def shifted(s):
+        for k in range(c.size):
+            g = 0.0
+            for i in range(6):
+                g += G[k, i] * a_target[i]
+            cs[k] = c[k] + s * (1.0 + abs(c[k])) - g
+    hi = 1.0
+    ok = False
+    for _ in range(16):
+        shifted(hi)
+        if ldp(G, cs, rows, Si, dd):
+            ok = True
+            break
+        hi *= 4.0
+    if not ok:
+        for i in range(6):
+            d[i] = 0.0
+        return np.inf
+    for i in range(6):
+        d[i] = dd[i]
+    lo = 0.0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        shifted(mid)
+        if ldp(G, cs, rows, Si, dd):
+            hi = mid
+            for i in range(6):
+                d[i] = dd[i]
+        else:
+            lo = mid
+    return hi
+
+
+@jit()
+def project(a_ref, G, c, lvl, code, m, Si, v, dt, a):
+    """MotionLimiter._project: a (6,) written, the weighted projection of a_ref onto the m rows
+    (viability rows dropped first, then the speed rows, when the set is empty; when even the
+    acceleration and effort rows are: :func:`relaxed` towards the stop -v / dt).  Returns
+    (binding name code, -1 if a_ref passes; infeasible)."""
+    if passes(G, c, m, a_ref):
+        for i in range(6):
+            a[i] = a_ref[i]
+        return -1, False
+    worst, wv = 0, -np.inf
+    cs = np.empty(m)
+    for r in range(m):
+        g, nrm = 0.0, 0.0
+        for i in range(6):
+            g += G[r, i] * a_ref[i]
+            nrm += G[r, i] * G[r, i]
+        cs[r] = c[r] - g
+        q = (g - c[r]) / (math.sqrt(nrm) + 1e-300)
+        if q > wv:
+            wv, worst = q, r
+    d = np.empty(6)
+    sel = np.empty(m, dtype=np.int64)
+    for keep_lvl in (2, 1, 0):
+        n = 0
+        for r in range(m):
+            if lvl[r] <= keep_lvl:
+                sel[n] = r
+                n += 1
+        if ldp(G, cs, sel[:n], Si, d):
+            for i in range(6):
+                a[i] = a_ref[i] + d[i]
+            return code[worst], keep_lvl < 2
+    a_t = np.empty(6)
+    for i in range(6):
+        a_t[i] = -v[i] / dt
+    relaxed(G[:m], c[:m], sel, lvl[:m] == 0, Si, a_t, d)
+    for i in range(6):
+        a[i] = a_t[i] + d[i]
+    return code[worst], True
+
+
+@jit()
+def step_full(fh, lin, kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, pos, vel, dt,
+              a_ref, brake_f, p1, v1, a, info):
+    """MotionLimiter.step in one call (steps 1-4 with the projection and the braking branch):
+    a (6,), the next state (p1, v1) and info = (binding name code (-1 none,
+    :data:`CODE_STOP_POSE`), infeasible, braking) written.  fh, lin, kargs, rowbuf, adm,
+    nowsc, out: the argument groups of :func:`fused`; Si (6, 6) work space; brake_f =
+    brake / (1 - margin).  Returns -1 where a state is flagged (the caller takes the reference
+    path), else 0."""
+    G, c, lvl, code = rowbuf
+    r = fused(*fh, pos, vel, *lin, dt, *kargs, G, c, lvl, code, a_ref, *adm, *nowsc, p1, v1,
+              out)
+    if r < 0:
+        return -1
+    m = int(out[0])
+    binding, infeasible = -1, False
+    metric_inverse(head_on, head, sw, pos, Si)
+    if r == 2:
+        binding, infeasible = project(a_ref, G, c, lvl, code, m, Si, vel, dt, a)
+        for i in range(6):
+            p1[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * a[i]
+            v1[i] = vel[i] + a[i] * dt
+        T = stop_time(G, c, lvl, m, v1, brake_f)
+        ok = stop_ok(*adm, pos, p1, v1, T, *nowsc)
+    else:
+        for i in range(6):
+            a[i] = a_ref[i]
+        T = out[1]
+        ok = r == 0
+    braking = not ok
+    if braking:
+        if binding == -1:
+            binding = CODE_STOP_POSE
+        tgt = np.empty(6)
+        Ts = max(T, dt)
+        for i in range(6):
+            tgt[i] = -vel[i] / Ts
+        a_brake = np.empty(6)
+        project(tgt, G, c, lvl, code, m, Si, vel, dt, a_brake)
+        am = np.empty(6)
+        pm = np.empty(6)
+        vm = np.empty(6)
+        lo, hi = 0.0, 1.0
+        for _ in range(5):
+            mid = 0.5 * (lo + hi)
+            for i in range(6):
+                am[i] = (1 - mid) * a[i] + mid * a_brake[i]
+                pm[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * am[i]
+                vm[i] = vel[i] + am[i] * dt
+            if stop_ok(*adm, pos, pm, vm, stop_time(G, c, lvl, m, vm, brake_f), *nowsc):
+                hi = mid
+            else:
+                lo = mid
+        for i in range(6):
+            a[i] = (1 - hi) * a[i] + hi * a_brake[i]
+            p1[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * a[i]
+            v1[i] = vel[i] + a[i] * dt
+    info[0] = binding
+    info[1] = 1 if infeasible else 0
+    info[2] = 1 if braking else 0
+    return 0
+
+
+@jit()
+def follow(t, Pd, Vd, Ad, k0, k1, kp, kd, pos, vel, P, V, A, delta, codes, flags, fh, lin,
+           kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, brake_f):
+    """Samples k0..k1-1 of MotionLimiter.run towards the desired (Pd, Vd, Ad) (N, 6) at times
+    t (N,): the state at each sample into P, V (N, 6), the acceleration into A, a - a_ref into
+    delta, the binding code into codes (N,) and (infeasible, braking) into flags (N, 2);
+    (pos, vel) (6,) the state, advanced in place.  Returns the sample it stopped at (k1 when
+    done; earlier where :func:`step_full` flags a state: the caller takes that sample in
+    Python and calls again)."""
+    a_ref = np.empty(6)
+    a = np.empty(6)
+    p1 = np.empty(6)
+    v1 = np.empty(6)
+    info = np.empty(3, dtype=np.int64)
+    for k in range(k0, k1):
+        for i in range(6):
+            P[k, i] = pos[i]
+            V[k, i] = vel[i]
+            a_ref[i] = Ad[k, i] + kp * (Pd[k, i] - pos[i]) + kd * (Vd[k, i] - vel[i])
+        if step_full(fh, lin, kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, pos, vel,
+                     t[k + 1] - t[k], a_ref, brake_f, p1, v1, a, info) < 0:
+            return k
+        for i in range(6):
+            A[k, i] = a[i]
+            delta[k, i] = a[i] - a_ref[i]
+            pos[i] = p1[i]
+            vel[i] = v1[i]
+        codes[k] = info[0]
+        flags[k, 0] = info[1]
+        flags[k, 1] = info[2]
+    return k1

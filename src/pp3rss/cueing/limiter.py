@@ -67,7 +67,7 @@ and the fallback (no numba, a flagged state), equal to round-off (tested).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import nnls
@@ -178,7 +178,22 @@ def ldp(G, c, w):
     r = E @ u - f
     if abs(r[n]) < 1e-12:
         return None
-    return Si @ (-r[:n] / r[n])
+    return Si @ polish(Gs, c, u, -r[:n] / r[n])
+
+
+def polish(Gs, c, u, b):
+    """The dual's b = -r[:n] / r[n] loses accuracy as |b| grows (r[n] ~ 1 / (1 + |b|^2)): b
+    again from the active rows A (u > 0) alone: the least-distance point of their equalities
+    Gs_A b = c_A (the minimum-norm least-squares solution), kept where it violates no row by
+    more than b does."""
+    act = u > 0
+    if not act.any():
+        return b
+    bp = np.linalg.lstsq(Gs[act], c[act], rcond=None)[0]       # the minimum-norm solution
+    tol = 1e-12 * (1.0 + np.abs(c).max())
+    if (Gs @ bp - c).max() <= max((Gs @ b - c).max(), tol):
+        return bp
+    return b
 
 
 def runs(mask):
@@ -189,16 +204,41 @@ def runs(mask):
                                              np.flatnonzero(edges == -1) - 1)]
 
 
-@dataclass
 class Activity:
-    """What the limiter did, per sample: delta (N, 6) = a - a_ref; binding (N,) the binding
-    constraint's name ('' where the reference passed); infeasible (N,) bool; braking (N,) bool
-    (the stop-pose admissibility acted)."""
+    """What the limiter did, per sample, kept in blocks (one per :meth:`MotionLimiter.step`,
+    one per compiled run of :meth:`MotionLimiter.follow`): delta (N, 6) = a - a_ref; binding
+    (N,) the binding constraint's name ('' where the reference passed); infeasible (N,) bool
+    (even the acceleration and effort rows could not all be kept: the limits were relaxed as
+    little as possible, towards rest); braking (N,) bool (the stop-pose admissibility acted)."""
 
-    delta: list = field(default_factory=list)
-    binding: list = field(default_factory=list)
-    infeasible: list = field(default_factory=list)
-    braking: list = field(default_factory=list)
+    def __init__(self):
+        self._blocks = []
+
+    def extend(self, delta, binding, infeasible, braking):
+        """Append samples: delta (k, 6), binding (k,) str, infeasible and braking (k,) bool."""
+        self._blocks.append((np.asarray(delta, dtype=float).reshape(-1, 6),
+                             np.asarray(binding, dtype=object),
+                             np.asarray(infeasible, dtype=bool),
+                             np.asarray(braking, dtype=bool)))
+
+    def _column(self, i, empty):
+        return (np.concatenate([b[i] for b in self._blocks]) if self._blocks else empty)
+
+    @property
+    def delta(self):
+        return self._column(0, np.zeros((0, 6)))
+
+    @property
+    def binding(self):
+        return list(self._column(1, np.zeros(0, dtype=object)))
+
+    @property
+    def infeasible(self):
+        return list(self._column(2, np.zeros(0, dtype=bool)))
+
+    @property
+    def braking(self):
+        return list(self._column(3, np.zeros(0, dtype=bool)))
 
     def summary(self, t, a_ref_scale=None):
         """JSON-ready: per channel the fraction of samples changed, the largest |delta| and
@@ -313,7 +353,7 @@ class MotionLimiter:
                                           np.inf), axis=0)
                 self._box_brake = self.brake * 0.5 * np.where(np.isfinite(cap), cap, 2.0)
         self._pack()
-        self._fusedargs = None
+        self._fusedargs = self._stepargs = None
         if self._fastk is not None:
             _, cst, tol, Q, st, q, qd, qdd, meas, more = self._fastk
             _, acst, cols, atol, scale = self._admk
@@ -323,6 +363,11 @@ class MotionLimiter:
                 (acst, cols, atol, scale, self.adm_cols, self.adm_thr, *self._tiltk,
                  *self._admbuf, self._now, self._sc))
             self._out = np.zeros(2)
+            head, mid, tail = self._fusedargs
+            self._stepargs = (head, mid, self._kargs, (self._G, self._c, self._lvl, self._code),
+                              tail[:-2], tail[-2:], self._out, self.head is not None,
+                              np.zeros(3) if self.head is None else self.head,
+                              np.sqrt(self.w), np.empty((6, 6)), self.brake / self.keep)
         self.reset(home, np.zeros(6))
 
     def _fast_kernels(self):
@@ -383,6 +428,7 @@ class MotionLimiter:
             cols = DOF_NAMES if kind.startswith("workspace") else ACTUATORS
             names += [f"{kind} {cols[j]}" for j in range(6)]
         self._name_table = np.array(names, dtype=object)
+        self._code_names = np.array(names + ["admissibility (stop pose)", ""], dtype=object)
         self._G = np.empty((MAX_ROWS, 6))
         self._c = np.empty(MAX_ROWS)
         self._lvl = np.empty(MAX_ROWS, dtype=np.int64)
@@ -561,8 +607,10 @@ class MotionLimiter:
             a = self.ws.accel[j] if self.ws is not None else 2.0
         return min(self.brake * a, self.stroke_brake)
 
-    def _project(self, a_ref, G, c, names, lvl):
-        """(a, binding name, infeasible) of the weighted projection of a_ref onto G a <= c."""
+    def _project(self, a_ref, G, c, names, lvl, dt):
+        """(a, binding name, infeasible) of the weighted projection of a_ref onto G a <= c
+        (module docstring, step 3); where even the level-0 rows are empty,
+        :meth:`_relaxed` towards the stop -v / dt."""
         if G.shape[0] == 0:
             return a_ref, "", False
         viol = G @ a_ref - c
@@ -574,7 +622,36 @@ class MotionLimiter:
             d = ldp(G[m], c[m] - G[m] @ a_ref, self._metric())
             if d is not None:
                 return a_ref + d, worst, keep_lvl < 2
-        return a_ref, worst, True
+        a_stop = -self.vel / dt
+        return a_stop + self._relaxed(G[lvl == 0], c[lvl == 0], a_stop), worst, True
+
+    def _relaxed(self, G, c, a_target):
+        """d (6,): the projection of a_target onto G a <= c + s (1 + |c|) for the smallest s
+        >= 0 that makes the set non-empty (the first power of 4 that does, then 30 halvings):
+        the acceleration and effort limits violated as little as possible, uniformly.  The
+        reference of :func:`pp3rss.cueing._limiter_kernels.relaxed`."""
+        S = self._metric()
+        cs = c - G @ a_target
+
+        def solve(s):
+            return ldp(G, cs + s * (1.0 + np.abs(c)), S)
+        hi, d = 1.0, None
+        for _ in range(16):
+            d = solve(hi)
+            if d is not None:
+                break
+            hi *= 4.0
+        if d is None:
+            return np.zeros(6)
+        lo = 0.0
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            dm = solve(mid)
+            if dm is not None:
+                hi, d = mid, dm
+            else:
+                lo = mid
+        return d
 
     def _metric(self):
         """S (6, 6) of the projection's norm |S (a - a_ref)|: without a head, diag(sqrt(w));
@@ -648,69 +725,53 @@ class MotionLimiter:
             sc = self._score(np.stack([p1, ps])).min(axis=0)
         return bool(np.all(sc >= np.minimum(now, 0.0) - 1e-12)), now
 
-    def _fused_step(self, dt, a_ref):
-        """Steps 1-4 up to the braking branch through the compiled kernels
-        (:mod:`pp3rss.cueing._limiter_kernels`: linearise, rows, the pass test, the stop time
-        and the stop pose's scores; the projection, only where the rows bind, in Python):
-        (a, binding, infeasible, p1, v1, T, ok, now, G, c, names, lvl), names None unless the
-        projection needed them; None where a kernel is missing or a state is flagged (the
-        caller takes the reference path)."""
-        args = self._fusedargs
-        if args is None:
-            return None
-        from ._limiter_kernels import fused, stop_ok, stop_time
-        p, v = self.pos, self.vel
-        dt = float(dt)
-        out = self._out
-        p1, v1 = np.empty(6), np.empty(6)
-        head, mid, tail = args
-        r = fused(*head, p, v, *mid, dt, *self._kargs, self._G, self._c, self._lvl,
-                     self._code, a_ref, *tail, p1, v1, out)
-        if r < 0:
-            return None
-        m = int(out[0])
-        G, c, lvl = self._G[:m], self._c[:m], self._lvl[:m]
-        names = None
-        if r == 2:
-            names = self._name_table[self._code[:m]]
-            a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
-            p1 = p + v * dt + 0.5 * dt * dt * a
-            v1 = v + a * dt
-            T = stop_time(G, c, lvl, m, v1, self.brake / self.keep)
-            ok = stop_ok(*tail[:-2], p, p1, v1, T, *tail[-2:])
-        else:
-            a, binding, infeasible = a_ref, "", False
-            T, ok = out[1], r == 0
-        return (a, binding, infeasible, p1, v1, T, ok, self._now[:self._nk].copy(), G, c, names,
-                lvl)
+    def numpy_reference(self):
+        """This limiter with every compiled path off (the rows, the scores and the whole step
+        in numpy and scipy): the reference the compiled step is tested against.  Returns
+        self."""
+        self.constraints = self.constraints_reference
+        self._fastk = self._admk = self._fusedargs = self._stepargs = None
+        return self
+
+    def _names(self, codes):
+        """Binding names (k,) of the compiled name codes (-1 none, -2 the stop pose)."""
+        from ._limiter_kernels import CODE_STOP_POSE
+        # the table's last two entries: the stop pose (-2) and none (-1)
+        assert CODE_STOP_POSE == -2
+        return self._code_names[np.asarray(codes)]
 
     def step(self, dt, p_des, v_des, a_des, a_ref=None):
         """Advance one sample of length dt [s] towards the desired state (p_des, v_des, a_des)
         (6,) each; a_ref overrides the reference acceleration.  Returns the acceleration a (6,)
         applied on [t, t + dt]; the new state is (self.pos, self.vel)."""
         p, v = self.pos, self.vel
+        dt = float(dt)
         if a_ref is None:
             a_ref = (np.asarray(a_des, dtype=float) + self.kp * (np.asarray(p_des) - p)
                      + self.kd * (np.asarray(v_des) - v))
-        fused = self._fused_step(dt, np.ascontiguousarray(a_ref, dtype=float))
-        if fused is not None:
-            a, binding, infeasible, p1, v1, T, ok, now, G, c, names, lvl = fused
-        else:
-            lin = self.linearise(p, v)
-            G, c, names, lvl = self.constraints(dt, lin)
-            a, binding, infeasible = self._project(a_ref, G, c, names, lvl)
-            p1 = p + v * dt + 0.5 * dt * dt * a
-            v1 = v + a * dt
-            T = self._stop_time(G, c, lvl, v1)
-            ok, now = self._stop_ok(p1, v1, T)
-        braking = False
-        if not ok:
-            if names is None:
-                names = self._name_table[self._code[:G.shape[0]]]
-            G, c, lvl = G.copy(), c.copy(), lvl.copy()
-            braking = True
+        a_ref = np.ascontiguousarray(a_ref, dtype=float)
+        if self._stepargs is not None:
+            from ._limiter_kernels import step_full
+            *args, brake_f = self._stepargs
+            a, p1, v1 = np.empty(6), np.empty(6), np.empty(6)
+            info = np.empty(3, dtype=np.int64)
+            if step_full(*args, p, v, dt, a_ref, brake_f, p1, v1, a, info) == 0:
+                self.activity.extend(a - a_ref, self._names(info[:1]), info[1:2] != 0,
+                                     info[2:3] != 0)
+                self.pos, self.vel, self.acc = p1, v1, a
+                return a
+        # the reference path (numpy and scipy; a flagged state of the compiled one)
+        lin = self.linearise(p, v)
+        G, c, names, lvl = self.constraints(dt, lin)
+        a, binding, infeasible = self._project(a_ref, G, c, names, lvl, dt)
+        p1 = p + v * dt + 0.5 * dt * dt * a
+        v1 = v + a * dt
+        T = self._stop_time(G, c, lvl, v1)
+        ok, now = self._stop_ok(p1, v1, T)
+        braking = not ok
+        if braking:
             binding = binding or "admissibility (stop pose)"
-            a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl)
+            a_brake, _, _ = self._project(-v / max(T, dt), G, c, names, lvl, dt)
             lo, hi = 0.0, 1.0
             for _ in range(5):
                 mid = 0.5 * (lo + hi)
@@ -724,13 +785,46 @@ class MotionLimiter:
             a = (1 - hi) * a + hi * a_brake
             p1 = p + v * dt + 0.5 * dt * dt * a
             v1 = v + a * dt
-        act = self.activity
-        act.delta.append(a - a_ref)
-        act.binding.append(binding)
-        act.infeasible.append(infeasible)
-        act.braking.append(braking)
+        self.activity.extend(a - a_ref, [binding], [infeasible], [braking])
         self.pos, self.vel, self.acc = p1, v1, a
         return a
+
+    def follow(self, t, pose, pose_dot, pose_ddot, k0=0, k1=None, out=None):
+        """Samples k0..k1-1 (default all but the last) of the desired motion (t (N,), pose,
+        pose_dot, pose_ddot (N, 6)) from the limiter's state: :meth:`step` at each, in one
+        compiled loop where the backend allows (:func:`pp3rss.cueing._limiter_kernels.follow`;
+        a flagged state takes that sample in Python).  out : (P, V, A) (N, 6) arrays to write
+        the state at each sample and the acceleration applied after it (allocated if None);
+        returns them."""
+        t = np.ascontiguousarray(t, dtype=float)
+        n = t.size
+        k1 = n - 1 if k1 is None else k1
+        P, V, A = out if out is not None else (np.empty((n, 6)), np.empty((n, 6)),
+                                               np.zeros((n, 6)))
+        Pd, Vd, Ad = (np.ascontiguousarray(x, dtype=float) for x in (pose, pose_dot, pose_ddot))
+        k = k0
+        if self._stepargs is not None:
+            delta, codes = np.empty((n, 6)), np.empty(n, dtype=np.int64)
+            flags = np.empty((n, 2), dtype=np.int64)
+        while k < k1:
+            if self._stepargs is not None:
+                from ._limiter_kernels import follow
+                pos, vel = self.pos.copy(), self.vel.copy()
+                *args, brake_f = self._stepargs
+                stop = follow(t, Pd, Vd, Ad, k, k1, self.kp, self.kd, pos, vel, P, V, A, delta,
+                              codes, flags, *args, brake_f)
+                if stop > k:
+                    self.activity.extend(delta[k:stop], self._names(codes[k:stop]),
+                                         flags[k:stop, 0] != 0, flags[k:stop, 1] != 0)
+                    self.pos, self.vel = pos, vel
+                    self.acc = A[stop - 1].copy()
+                    k = stop
+                if k >= k1:
+                    break
+            P[k], V[k] = self.pos, self.vel
+            A[k] = self.step(t[k + 1] - t[k], Pd[k], Vd[k], Ad[k])
+            k += 1
+        return P, V, A
 
     def run(self, t, pose, pose_dot, pose_ddot, reference=None, start=None):
         """Limit a whole desired motion (t (N,), pose, pose_dot, pose_ddot (N, 6)), starting at
@@ -744,9 +838,11 @@ class MotionLimiter:
         V = np.empty((n, 6))
         A = np.zeros((n, 6))
         self.reset(*((pose[0], pose_dot[0]) if start is None else start))
-        for k in range(n - 1):
+        if reference is None:
+            self.follow(t, pose, pose_dot, pose_ddot, 0, n - 1, out=(P, V, A))
+        for k in range(n - 1 if reference is not None else 0):
             P[k], V[k] = self.pos, self.vel
-            a_ref = None if reference is None else reference(k, self)
+            a_ref = reference(k, self)
             A[k] = self.step(t[k + 1] - t[k], pose[k], pose_dot[k], pose_ddot[k], a_ref=a_ref)
         P[n - 1], V[n - 1] = self.pos, self.vel
         A[n - 1] = 0.0 if n > 1 and not np.any(V[n - 1]) else A[n - 2] if n > 1 else 0.0

@@ -256,12 +256,9 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
     n = t.size
     limiter.reset(desired.pose[0], desired.pose_dot[0])
     k_home = n if t_home is None else int(np.searchsorted(t, t_home - 1e-9))
-    P, V, A = [], [], []
-    for k in range(min(k_home, n - 1)):
-        P.append(limiter.pos)
-        V.append(limiter.vel)
-        A.append(limiter.step(t[k + 1] - t[k], desired.pose[k], desired.pose_dot[k],
-                              desired.pose_ddot[k]))
+    k_main = min(k_home, n - 1)
+    P, V, A = limiter.follow(t, desired.pose, desired.pose_dot, desired.pose_ddot, 0, k_main)
+    P, V, A = list(P[:k_main]), list(V[:k_main]), list(A[:k_main])
     rest = {"home_start": None, "home_time": None, "extended": 0}
     home = np.asarray(limiter.home, dtype=float)
     homed = np.ones(6, bool)
