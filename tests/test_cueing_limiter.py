@@ -184,6 +184,73 @@ def test_ldp_against_a_brute_force_projection():
         assert dist(a) <= dist(cand[ok]).min() + 1e-9
 
 
+def test_the_compiled_ldp_equals_scipys(rigs):
+    """The compiled least-distance programme (numba Lawson-Hanson NNLS and the polish) gives
+    limiter.ldp's answer (scipy's nnls) to round-off, on random 6-D problems from gentle to
+    far outside (|a - a_ref| up to ~1e3, where the dual alone loses digits), with the head's
+    metric of a limiter at a random pose; an empty set is empty for both."""
+    from pp3rss.cueing import _limiter_kernels as K
+    lim = MotionLimiter(rigs[SEEDS[0]], head=[0.0, 0.0, 0.8])
+    rng = np.random.default_rng(11)
+    empty = 0
+    for trial in range(300):
+        m = int(rng.integers(1, 60))
+        G = rng.normal(size=(m, 6)) * rng.uniform(0.01, 10, (m, 1))
+        c = rng.normal(size=m) * 10 ** rng.uniform(-2, 3)
+        lim.reset(np.asarray(lim.home) + rng.normal(0, 0.1, 6))
+        S = lim._metric()
+        Si = np.empty((6, 6))
+        K.metric_inverse(True, lim.head, np.sqrt(lim.w), lim.pos, Si)
+        assert np.allclose(Si, np.linalg.inv(S), rtol=0, atol=1e-14)
+        ref = ldp(G, c, S)
+        d = np.empty(6)
+        ok = K.ldp(G, c, np.arange(m), Si, d)
+        assert ok == (ref is not None)
+        if ref is None:
+            empty += 1
+            continue
+        assert np.abs(d - ref).max() <= 1e-9 * (1 + np.abs(ref).max())
+    assert 0 < empty < 300
+
+
+def test_a_state_that_cannot_keep_the_limits_brakes(rigs):
+    """Where even the acceleration and effort rows cannot all hold (a platform moving far too
+    fast for its limits), the limiter does not pass the reference through: it takes the
+    acceleration of least uniform violation of those rows (the one nearest the stop -v / dt
+    among them) and counts the sample infeasible; compiled and numpy paths agree."""
+    rng = np.random.default_rng(2)
+    found = 0
+    for seed in SEEDS:
+        robot = rigs[seed]
+        home = np.asarray(robot.home, float)
+        for _ in range(20):
+            v = rng.normal(0, 3.0, 6)
+            a_ref = rng.normal(0, 50.0, 6)
+            out = []
+            for ref in (False, True):
+                lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
+                if ref:
+                    lim.numpy_reference()
+                lim.reset(home, v)
+                a = lim.step(0.01, None, None, None, a_ref=a_ref)
+                out.append((a, lim.vel, lim.activity.infeasible[-1]))
+            (a, v1, inf), (a0, _, inf0) = out
+            assert inf == inf0 and np.abs(a - a0).max() <= 1e-6 * (1 + np.abs(a0).max())
+            G, c, _, lvl = lim.constraints(0.01, lim.linearise(home, v))
+            G, c = G[lvl == 0], c[lvl == 0]
+            worst = lambda x: np.max((G @ x - c) / (1 + np.abs(c)))    # noqa: E731
+            if not inf or ldp(G, c, np.ones(6)) is not None:
+                continue            # not empty, or only the speed or viability rows dropped
+            found += 1
+            # the least violation: no better than the reference or the stop, nor than random
+            # accelerations around the answer
+            assert worst(a) <= worst(a_ref) + 1e-9 and worst(a) <= worst(-v / 0.01) + 1e-9
+            cand = a + rng.normal(0, 1.0, (2000, 6)) * (1 + np.abs(a))
+            from pp3rss.cueing.limiter import RELAX
+            assert worst(a) <= RELAX * np.min([worst(x) for x in cand]) + 1e-9
+    assert found >= 3, found
+
+
 def test_the_move_home_lands_exactly():
     rng = np.random.default_rng(5)
     t = np.cumsum(rng.uniform(0.008, 0.012, 400))

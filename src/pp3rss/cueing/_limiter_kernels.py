@@ -24,6 +24,7 @@ KINDS = ("accel", "speed", "force", "torque", "motor_peak", "stroke",
 MAX_ROWS = 128
 
 
+
 @jit()
 def _max_speed_to_stop(q, qd, end, a_b, dt):
     D0 = end - q - 0.5 * qd * dt
@@ -510,64 +511,15 @@ def metric_inverse(head_on, head, sw, pos, Si):
 
 
 @jit()
-def relaxed(G, c, sel, level0, Si, a_target, d):
-    """The set of level-0 rows (acceleration, effort) is empty at this state: d (6,) the
-    projection of ``a_target`` (a braking acceleration) onto those rows relaxed by the
-    smallest uniform share s of (1 + |c_r|) that makes them feasible (bisection on s, 30
-    halvings from the first power of 4 that works): the limits violated as little as
-    possible, towards rest.  ``sel`` (m,) work space; returns s (inf if no s <= 4^15 works)."""
-    n0 = 0
-    for r in range(level0.size):
-        if level0[r]:
-            sel[n0] = r
-            n0 += 1
-    rows = sel[:n0]
-    cs = np.empty(c.size)
-    dd = np.empty(6)
-
-    def shifted(s):
-        for k in range(c.size):
-            g = 0.0
-            for i in range(6):
-                g += G[k, i] * a_target[i]
-            cs[k] = c[k] + s * (1.0 + abs(c[k])) - g
-    hi = 1.0
-    ok = False
-    for _ in range(16):
-        shifted(hi)
-        if ldp(G, cs, rows, Si, dd):
-            ok = True
-            break
-        hi *= 4.0
-    if not ok:
-        for i in range(6):
-            d[i] = 0.0
-        return np.inf
-    for i in range(6):
-        d[i] = dd[i]
-    lo = 0.0
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        shifted(mid)
-        if ldp(G, cs, rows, Si, dd):
-            hi = mid
-            for i in range(6):
-                d[i] = dd[i]
-        else:
-            lo = mid
-    return hi
-
-
-@jit()
 def project(a_ref, G, c, lvl, code, m, Si, v, dt, a):
     """MotionLimiter._project: a (6,) written, the weighted projection of a_ref onto the m rows
-    (viability rows dropped first, then the speed rows, when the set is empty; when even the
-    acceleration and effort rows are: :func:`relaxed` towards the stop -v / dt).  Returns
-    (binding name code, -1 if a_ref passes; infeasible)."""
+    (viability rows dropped first, then the speed rows, when the set is empty).  Returns
+    (binding name code, -1 if a_ref passes; 0 kept every row, 1 infeasible: rows dropped, 2
+    even the acceleration and effort rows are empty: the caller takes the Python step)."""
     if passes(G, c, m, a_ref):
         for i in range(6):
             a[i] = a_ref[i]
-        return -1, False
+        return -1, 0
     worst, wv = 0, -np.inf
     cs = np.empty(m)
     for r in range(m):
@@ -590,14 +542,10 @@ def project(a_ref, G, c, lvl, code, m, Si, v, dt, a):
         if ldp(G, cs, sel[:n], Si, d):
             for i in range(6):
                 a[i] = a_ref[i] + d[i]
-            return code[worst], keep_lvl < 2
-    a_t = np.empty(6)
-    for i in range(6):
-        a_t[i] = -v[i] / dt
-    relaxed(G[:m], c[:m], sel, lvl[:m] == 0, Si, a_t, d)
-    for i in range(6):
-        a[i] = a_t[i] + d[i]
-    return code[worst], True
+            return code[worst], 1 if keep_lvl < 2 else 0
+    # even the acceleration and effort rows are empty: MotionLimiter._relaxed in Python (rare;
+    # its bisection on the set's emptiness is decided by one NNLS, kept to one)
+    return code[worst], 2
 
 
 @jit()
@@ -607,18 +555,20 @@ def step_full(fh, lin, kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, po
     a (6,), the next state (p1, v1) and info = (binding name code (-1 none,
     :data:`CODE_STOP_POSE`), infeasible, braking) written.  fh, lin, kargs, rowbuf, adm,
     nowsc, out: the argument groups of :func:`fused`; Si (6, 6) work space; brake_f =
-    brake / (1 - margin).  Returns -1 where a state is flagged (the caller takes the reference
-    path), else 0."""
+    brake / (1 - margin).  Returns -1 where a state is flagged or even the acceleration and
+    effort rows are empty (the caller takes the reference path), else 0."""
     G, c, lvl, code = rowbuf
     r = fused(*fh, pos, vel, *lin, dt, *kargs, G, c, lvl, code, a_ref, *adm, *nowsc, p1, v1,
               out)
     if r < 0:
         return -1
     m = int(out[0])
-    binding, infeasible = -1, False
+    binding, infeasible = -1, 0
     metric_inverse(head_on, head, sw, pos, Si)
     if r == 2:
         binding, infeasible = project(a_ref, G, c, lvl, code, m, Si, vel, dt, a)
+        if infeasible == 2:
+            return -1
         for i in range(6):
             p1[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * a[i]
             v1[i] = vel[i] + a[i] * dt
@@ -638,7 +588,8 @@ def step_full(fh, lin, kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, po
         for i in range(6):
             tgt[i] = -vel[i] / Ts
         a_brake = np.empty(6)
-        project(tgt, G, c, lvl, code, m, Si, vel, dt, a_brake)
+        if project(tgt, G, c, lvl, code, m, Si, vel, dt, a_brake)[1] == 2:
+            return -1
         am = np.empty(6)
         pm = np.empty(6)
         vm = np.empty(6)
@@ -658,7 +609,7 @@ def step_full(fh, lin, kargs, rowbuf, adm, nowsc, out, head_on, head, sw, Si, po
             p1[i] = pos[i] + vel[i] * dt + 0.5 * dt * dt * a[i]
             v1[i] = vel[i] + a[i] * dt
     info[0] = binding
-    info[1] = 1 if infeasible else 0
+    info[1] = infeasible
     info[2] = 1 if braking else 0
     return 0
 

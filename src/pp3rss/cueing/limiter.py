@@ -43,8 +43,12 @@ the one it holds after).  Each sample:
    constraint that involves one DOF (a stroke of x) moves that DOF only; the weights (yaw
    heaviest by default) decide how a shared limit (a rotary torque) is split.  If the set is
    empty (a state that cannot keep every limit any more, e.g. after a large disturbance) the
-   viability rows are dropped first, then the speed rows; each such sample is counted
-   (``infeasible``).  RMS limits (force_rms, torque_rms, the motors' continuous torque) are
+   viability rows are dropped first, then the speed rows; if even the acceleration and effort
+   rows cannot all hold, the stop -v / dt is projected onto them relaxed by the smallest
+   uniform share of their bounds that makes them feasible (:meth:`MotionLimiter._relaxed`):
+   the limits are violated as little as they can be, and within that towards rest.  Such samples are counted
+   (``infeasible``).  The dual's answer loses digits as |a - a_ref| grows; it is polished by
+   the active rows' least-distance point (:func:`polish`).  RMS limits (force_rms, torque_rms, the motors' continuous torque) are
    kept as peak limits: sufficient, and the only causal form.
 4. **Admissibility beyond the strokes** (reach, singularity, cones, clearances, tilt): the pose
    at which the platform would come to rest braking from the next state along a straight line
@@ -56,12 +60,13 @@ the one it holds after).  Each sample:
 What the limiter changed is recorded per sample and channel: ``delta`` = a - a_ref (N, 6), the
 binding constraint's name, and the samples where step 3 found the set empty.
 
-Speed.  With the compiled backend a sample whose reference passes every row is one call of
-:func:`pp3rss.cueing._limiter_kernels.fused` (the linearisation through the fused inverse
-dynamics kernel at the 8 states, the rows, the pass test, the next state, the stop time and the
-stop pose's admissibility scores); where a row binds, the projection (scipy's NNLS) and the
-braking branch run in Python around the same kernels.  The numpy methods
-(:meth:`MotionLimiter.constraints_reference`, :meth:`MotionLimiter._score`) are the reference
+Speed.  With the compiled backend a whole sample is one compiled call
+(:func:`pp3rss.cueing._limiter_kernels.step_full`: the linearisation through the fused inverse
+dynamics kernel at the 8 states, the rows, the pass test, the projection by a Lawson-Hanson
+NNLS, the stop time, the stop pose's admissibility scores and the braking branch), and
+:meth:`MotionLimiter.follow` runs a desired motion in one compiled loop over the samples.  The
+numpy and scipy methods (:meth:`MotionLimiter.constraints_reference`, :meth:`MotionLimiter.
+_score`, :func:`ldp` with scipy's nnls; :meth:`MotionLimiter.numpy_reference`) are the reference
 and the fallback (no numba, a flagged state), equal to round-off (tested).
 """
 from __future__ import annotations
@@ -78,6 +83,9 @@ from ..backend import backend_module
 from ..drives import available_torque
 from ..names import ACTUATORS, DOF_NAMES
 from ..rotation import euler_rate_matrix, rotation_matrix
+
+#: the relaxation of an empty set of acceleration and effort rows: this times the least one
+RELAX = 1.01
 
 #: default channel weights of the projection, x y z roll pitch yaw (yaw last to give)
 WEIGHTS = (1.0, 1.0, 1.0, 10.0, 10.0, 100.0)
@@ -626,15 +634,18 @@ class MotionLimiter:
         return a_stop + self._relaxed(G[lvl == 0], c[lvl == 0], a_stop), worst, True
 
     def _relaxed(self, G, c, a_target):
-        """d (6,): the projection of a_target onto G a <= c + s (1 + |c|) for the smallest s
-        >= 0 that makes the set non-empty (the first power of 4 that does, then 30 halvings):
-        the acceleration and effort limits violated as little as possible, uniformly.  The
+        """d (6,): the projection of a_target onto G a <= c + s (1 + |c|) for s = RELAX x the
+        smallest s >= 0 that makes the set non-empty (the first power of 4 that does, then 30
+        halvings): the acceleration and effort limits violated as little as possible,
+        uniformly.  The
         reference of :func:`pp3rss.cueing._limiter_kernels.relaxed`."""
         S = self._metric()
-        cs = c - G @ a_target
+        # each row over its (1 + |c_r|): the same sets, the NNLS better scaled
+        k = 1.0 / (1.0 + np.abs(c))
+        Gk, ck = G * k[:, None], (c - G @ a_target) * k
 
         def solve(s):
-            return ldp(G, cs + s * (1.0 + np.abs(c)), S)
+            return ldp(Gk, ck + s, S)
         hi, d = 1.0, None
         for _ in range(16):
             d = solve(hi)
@@ -651,7 +662,10 @@ class MotionLimiter:
                 hi, d = mid, dm
             else:
                 lo = mid
-        return d
+        # 1 % beyond the least share: the set then has an inside, and the projection onto it
+        # does not hang on the last halving's decision (kept: the last one found)
+        dr = solve(RELAX * hi)
+        return d if dr is None else dr
 
     def _metric(self):
         """S (6, 6) of the projection's norm |S (a - a_ref)|: without a head, diag(sqrt(w));
