@@ -386,3 +386,32 @@ def test_metrics_of_known_signals():
     assert abs(m["f_z"]["delay"] - shift) < 0.01       # within one sample
     assert m["omega_x"]["rmse"] == 0 and m["omega_x"]["delay"] == pytest.approx(0, abs=1e-9)
     assert m["omega_z"]["correlation"] is None          # a constant platform signal
+
+
+def test_delay_by_fft_equals_the_direct_overlap_sums():
+    """perception.delay's normalised cross-correlation (FFT and cumulative sums) gives the
+    direct O(N L) sum over each overlap's lag, the parabolic peak included, on noisy shifted
+    signals of random lengths."""
+    from pp3rss.cueing.perception import delay
+    rng = np.random.default_rng(0)
+
+    def direct(t, a, b, max_delay):
+        h = t[1] - t[0]
+        L = int(min(max_delay / h, a.size - 1))
+
+        def rho(lag):
+            x, y = (a[lag:], b[:a.size - lag]) if lag >= 0 else (a[:lag], b[-lag:])
+            den = np.sqrt(np.dot(x, x) * np.dot(y, y))
+            return np.dot(x, y) / den if den > 0 else 0.0
+        c = np.array([rho(lag) for lag in range(-L, L + 1)])
+        k = int(np.argmax(c))
+        lag = float(k - L)
+        if 0 < k < c.size - 1 and c[k - 1] - 2 * c[k] + c[k + 1] < 0:
+            lag += 0.5 * (c[k - 1] - c[k + 1]) / (c[k - 1] - 2 * c[k] + c[k + 1])
+        return lag * h
+    for _ in range(20):
+        n = int(rng.integers(50, 3000))
+        t = np.arange(n) * 0.01
+        v = np.convolve(rng.normal(size=n), np.ones(20) / 20, "same")
+        p = np.roll(v, int(rng.integers(-30, 30))) * 0.5 + 0.05 * rng.normal(size=n)
+        assert abs(delay(t, p, v, 1.0) - direct(t, p, v, 1.0)) < 1e-9

@@ -72,6 +72,7 @@ and the fallback (no numba, a flagged state), equal to round-off (tested).
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -262,9 +263,9 @@ class Activity:
             out["channels"][name] = {"fraction": float(on.mean()) if on.size else 0.0,
                                      "max_delta": float(col.max()) if col.size else 0.0,
                                      "intervals": iv[:50], "n_intervals": len(iv)}
-        names, counts = np.unique([b for b in self.binding if b], return_counts=True)
-        out["binding"] = {str(n): int(c) for n, c in sorted(zip(names, counts),
-                                                             key=lambda x: -x[1])}
+        counts = Counter(b for b in self.binding if b)
+        out["binding"] = {str(n): int(c) for n, c in sorted(counts.items(),
+                                                             key=lambda x: (-x[1], x[0]))}
         out["infeasible"] = int(np.sum(self.infeasible))
         out["braking"] = int(np.sum(self.braking))
         out["acted"] = bool(np.any(np.abs(d) > 0))

@@ -155,6 +155,8 @@ def expm_small(M):
 
 def _step_groups(h):
     """Group the steps h (K,) that agree to 1e-12 relative: (unique steps, index per step)."""
+    if h.max() - h.min() <= 1e-12 * h.max():      # regular sampling: one group, no sort
+        return h[:1], np.zeros(h.size, dtype=np.intp)
     key = np.round(h / h.max(), 12)
     uniq, inverse = np.unique(key, return_inverse=True)
     first = np.zeros(uniq.size, dtype=int)
@@ -183,8 +185,11 @@ def simulate(sys, t, u, x0=None, return_states=False):
         steps, group = _step_groups(h)
         # one discretisation per distinct step, compiled (a jittered drive has one per sample)
         Phi, G0, G1 = run_foh_steps(A, B, steps)
-        w = np.einsum("kij,kj->ki", G0[group], u[:-1]) + np.einsum("kij,kj->ki", G1[group],
-                                                                   u[1:])
+        if steps.size == 1:
+            w = u[:-1] @ G0[0].T + u[1:] @ G1[0].T
+        else:
+            w = (np.einsum("kij,kj->ki", G0[group], u[:-1])
+                 + np.einsum("kij,kj->ki", G1[group], u[1:]))
         run_recurrence(Phi, group, w, x)
     y = x @ C.T + u @ D.T
     return (y, x) if return_states else y

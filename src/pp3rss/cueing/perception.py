@@ -89,12 +89,20 @@ def delay(t, platform, vehicle, max_delay):
     if np.std(a) < 1e-12 or np.std(b) < 1e-12:
         return None
     L = int(min(max_delay / h, a.size - 1))
-    # normalised over the overlap, for |lag| <= L only (O(N L)): 1 at an exact shift
-    def rho(lag):
-        x, y = (a[lag:], b[:a.size - lag]) if lag >= 0 else (a[:lag], b[-lag:])
-        den = np.sqrt(np.dot(x, x) * np.dot(y, y))
-        return np.dot(x, y) / den if den > 0 else 0.0
-    c = np.array([rho(lag) for lag in range(-L, L + 1)])
+    # normalised over the overlap, for |lag| <= L: 1 at an exact shift.  The sums
+    # sum_i a[i + lag] b[i] of every lag by FFT (scipy.signal.correlate), those of a^2 and b^2
+    # over each overlap by cumulative sums
+    from scipy.signal import correlate
+    n = a.size
+    lags = np.arange(-L, L + 1)
+    num = correlate(a, b, mode="full", method="fft")[n - 1 - L:n + L]
+    ca = np.concatenate([[0.0], np.cumsum(a * a)])
+    cb = np.concatenate([[0.0], np.cumsum(b * b)])
+    # lag >= 0: a[lag:], b[:n - lag]; lag < 0: a[:n + lag], b[-lag:]
+    sa = np.where(lags >= 0, ca[n] - ca[np.clip(lags, 0, n)], ca[np.clip(n + lags, 0, n)])
+    sb = np.where(lags >= 0, cb[np.clip(n - lags, 0, n)], cb[n] - cb[np.clip(-lags, 0, n)])
+    den = np.sqrt(np.maximum(sa, 0.0) * np.maximum(sb, 0.0))
+    c = np.where(den > 1e-300, num / np.where(den > 1e-300, den, 1.0), 0.0)
     k = int(np.argmax(c))
     lag = float(k - L)
     if 0 < k < c.size - 1:
