@@ -351,3 +351,33 @@ def test_optimal_beats_classical(results, drive, axes):
         assert o["felt"][a]["correlation"] > c["felt"][a]["correlation"]
         assert o["perceived"][a]["rmse"] < c["perceived"][a]["rmse"]
     assert o["summary"]["felt"]["rmse_over_threshold"] < c["summary"]["felt"]["rmse_over_threshold"]
+
+
+@pytest.mark.parametrize("case", ["new user", "lane-change"])
+def test_prescale_fills_the_room_it_is_fitted_to(case):
+    """The offline prescale's gains make the washout's excursion fill 0.9 of the room on every
+    axis they cut (one run assumed the excursion scales with the gain: 1.01 and 1.16 of the
+    room on the new user's drive, so the limiter braked at the strokes, a spike felt with the
+    vehicle at rest; 0.58 on the lane change's y, a cue cut for room it had)."""
+    from pathlib import Path
+
+    from pp3rss.cueing import read_vehicle
+    from pp3rss.cueing.pipeline import translational_prescale
+    from pp3rss.rig import example_robot
+    data = Path(__file__).parent / "data"
+    if case == "new user":
+        robot = Robot.from_toml(data / "new_user_rig.toml")
+        vehicle = read_vehicle(data / "new_user_drive.csv")
+    else:
+        robot, vehicle = example_robot(), test_drive("lane-change", rate=50)
+    cfg = config.defaults()
+    ws = Workspace.from_robot(robot, cfg["workspace"])
+    g = translational_prescale(vehicle, robot, cfg, ws)
+    assert np.any(g[:2] < 1)
+    G = np.ones((vehicle.t.size, 6))
+    G[:, :3] = g
+    G[:, 4], G[:, 3] = g[:2] ** cfg["limiter"]["prescale_tilt"]
+    d = classical(vehicle, robot, cfg, G, workspace=ws)[0].pose[:, :3] - ws.home[:3]
+    for i in np.flatnonzero(g < 1):
+        fill = max(d[:, i].max() / ws.upper[i], d[:, i].min() / ws.lower[i])
+        assert 0.85 <= fill <= 0.92, (i, g, fill)

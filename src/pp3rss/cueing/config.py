@@ -115,11 +115,15 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "brake": (0.5, "frac", "part of the acceleration and effort limits a stop may use "
                                "(the viability reserve; at most 1 - margin)"),
         "prescale": (1.0, "nonneg", "offline: one constant input gain per translational axis, "
-                                    "(0.9 workspace / washout excursion)^prescale (at most "
-                                    "1), so the limiter brakes at the strokes less; 0: off"),
+                                    "each run of the washout times (0.9 workspace / its "
+                                    "excursion)^prescale (at most 1), so the limiter brakes "
+                                    "at the strokes less; below 1 damps each step; 0: off"),
         "prescale_tilt": (0.5, "nonneg", "the tilt coordination of an axis' cue gets its "
                                          "prescale gain to this power (1: the felt cue's shape "
                                          "kept, scaled; 0: all the tilt's sustained cue)"),
+        "prescale_iterations": (5, "pos", "offline: runs of the washout that fit the "
+                                          "prescale gains to the room (the tilt is nonlinear "
+                                          "in them); 1: the one-run rule"),
         "stroke_brake": (1.5, "pos", "m/s^2, largest braking acceleration before a stroke "
                                      "end (x, y, z): the braking is felt, so it starts early "
                                      "and gently"),
@@ -197,7 +201,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
 }
 
 _INT_KEYS = {("adaptive", "max_iterations"), ("optimal", "iterations"),
-             ("optimal", "max_retries")}
+             ("optimal", "max_retries"), ("limiter", "prescale_iterations")}
 
 
 def defaults() -> dict:

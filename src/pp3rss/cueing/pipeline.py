@@ -23,11 +23,11 @@ and the output is made to pass them:
   viability (every stroke and the workspace's excursion box only as far as the platform can
   still stop inside); when the vehicle has come to rest the platform moves home and stops
   (:mod:`pp3rss.cueing.rest`, ``[rest]``), the output extended with rest samples at the input's
-  rate if its tail is too short (``feasibility.rest.extended``).  Offline, before that pass, one
-  run of the washout gives each translational axis one constant input gain
-  (``limiter.prescale``: the washout is linear in its input, so its excursion scales with the
-  gain; the limiter then brakes at the strokes, a cue opposite to the vehicle's, far less), and
-  the tilt of that axis' cue the gain's ``limiter.prescale_tilt`` power.  With a robot file
+  rate if its tail is too short (``feasibility.rest.extended``).  Offline, before that pass, a
+  few runs of the washout give each translational axis one constant input gain, fitted so that
+  the washout's excursion fills 0.9 of the room (``limiter.prescale``, :func:`translational_
+  prescale`; the limiter then brakes at the strokes, a cue opposite to the vehicle's, far
+  less), and the tilt of that axis' cue the gain's ``limiter.prescale_tilt`` power.  With a robot file
   with limits the workspace's speed and accel bounds are not enforced (the limiter keeps the
   limits themselves) nor checked.  What the check hook or anything else the limiter does not
   keep still finds is an error, unless ``[adaptive] enabled = true`` (off by default): then
@@ -170,22 +170,44 @@ def t_end_str(vehicle):
 
 
 def translational_prescale(vehicle, robot, cfg, ws):
-    """(3,) one constant input gain per world axis x, y, z of the translational washout, from
-    one run of the washout: (fit x room / excursion)^limiter.prescale, at most 1, with room
-    the workspace's excursion on the side the washout goes furthest and fit 0.9.  Offline only
-    (it looks at the whole drive): the washout is linear in its input, so the excursion
-    scales with the gain and the limiter's stroke braking (felt, and opposite to the cue) is
-    needed less; 0 turns it off (the live loop's case)."""
+    """(3,) one constant input gain per world axis x, y, z of the translational washout, so
+    that the washout's excursion, with these gains and the tilt's (gain^limiter.prescale_tilt
+    on the tilt of an axis' cue), fills ``fit`` = 0.9 of the workspace's room on the side it
+    goes furthest: from gain 1, each run of the washout multiplies an axis' gain by
+    (fit x room / excursion)^limiter.prescale (at most 1), up to
+    ``limiter.prescale_iterations`` runs or until no gain changes by 2 %.  Offline only (it
+    looks at the whole drive): the limiter's stroke braking (felt, and opposite to the cue,
+    a spurious spike where the vehicle is at rest) is then needed far less; 0 turns it off
+    (the live loop's case).
+
+    One run (the rule of before) assumed that the excursion scales with the gain; it does
+    not: the tilt's gain is a power of it, the rate-limited tilt takes a larger part of a
+    smaller cue, and turning about the head shifts M by h_z sin(tilt), which the
+    translational gain does not scale.  On the new user's drive one run left 1.01 and 1.16
+    of the room on x and y (the limiter braking at the strokes), on the lane change 0.58 on
+    y (a cue cut for room it had)."""
     from .washout import classical
-    motion, _ = classical(vehicle, robot, cfg, None, workspace=ws)
-    d = motion.pose[:, :3] - ws.home[:3]
-    out = np.ones(3)
-    for i in range(3):
-        hi, lo = d[:, i].max(), -d[:, i].min()
-        ratio = min(ws.upper[i] / hi if hi > 0 else np.inf,
-                    -ws.lower[i] / lo if lo > 0 else np.inf)
-        out[i] = min(1.0, (0.9 * ratio) ** cfg["limiter"]["prescale"])
-    return out
+    lc = cfg["limiter"]
+    fit = 0.9
+    g = np.ones(3)
+    G = np.ones((vehicle.t.size, 6))
+    for _ in range(int(lc["prescale_iterations"])):
+        G[:, :3] = g
+        G[:, 4] = g[0] ** lc["prescale_tilt"]         # f_x -> pitch, f_y -> roll
+        G[:, 3] = g[1] ** lc["prescale_tilt"]
+        motion, _ = classical(vehicle, robot, cfg, G, workspace=ws)
+        d = motion.pose[:, :3] - ws.home[:3]
+        new = g.copy()
+        for i in range(3):
+            hi, lo = d[:, i].max(), -d[:, i].min()
+            ratio = min(ws.upper[i] / hi if hi > 0 else np.inf,
+                        -ws.lower[i] / lo if lo > 0 else np.inf)
+            new[i] = min(1.0, g[i] * (fit * ratio) ** lc["prescale"])
+        done = np.allclose(new, g, rtol=0.02, atol=0.0)
+        g = new
+        if done:
+            break
+    return g
 
 
 def make_limiter(robot, ws, cfg):
