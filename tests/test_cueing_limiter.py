@@ -250,10 +250,12 @@ def test_new_user_rig_and_drive(new_user):
     assert r.feasible and not r.warnings
 
 
-@pytest.mark.xfail(strict=True, reason="issue 22 is open: once the optimal mode's QPs solve, "
-                   "it feels +2.27 m/s^2 of the acceleration where the classical limiter gives "
-                   "+1.07 (2.12x); strict: this fails as soon as the classical mode is within "
-                   "2x, so that the mark is removed")
+@pytest.mark.xfail(strict=True, reason="issue 22 is open: the optimal mode feels +2.27 / -3.30 "
+                   "m/s^2 (pitch rate up to 16 deg/s), the classical washout, with its tilt at "
+                   "3 deg/s and its prescale fitted to the +-0.38 m room, +0.67 / -0.53 (3.4x, "
+                   "6.2x; its old +1.07 / -2.15 were the limiter's stroke braking); strict: "
+                   "this fails as soon as the classical mode is within 2x, so that the mark is "
+                   "removed")
 def test_new_user_classical_peaks_within_2x_of_optimal(new_user):
     """Issue 22's done-when: the classical felt surge peaks (acceleration, braking) within 2x
     of the optimal mode's."""

@@ -121,7 +121,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "prescale_tilt": (0.5, "nonneg", "the tilt coordination of an axis' cue gets its "
                                          "prescale gain to this power (1: the felt cue's shape "
                                          "kept, scaled; 0: all the tilt's sustained cue)"),
-        "prescale_iterations": (5, "pos", "offline: runs of the washout that fit the "
+        "prescale_iterations": (3, "pos", "offline: runs of the washout that fit the "
                                           "prescale gains to the room (the tilt is nonlinear "
                                           "in them); 1: the one-run rule"),
         "stroke_brake": (1.5, "pos", "m/s^2, largest braking acceleration before a stroke "

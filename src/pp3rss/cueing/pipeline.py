@@ -173,23 +173,26 @@ def translational_prescale(vehicle, robot, cfg, ws):
     """(3,) one constant input gain per world axis x, y, z of the translational washout, so
     that the washout's excursion, with these gains and the tilt's (gain^limiter.prescale_tilt
     on the tilt of an axis' cue), fills ``fit`` = 0.9 of the workspace's room on the side it
-    goes furthest: from gain 1, each run of the washout multiplies an axis' gain by
-    (fit x room / excursion)^limiter.prescale (at most 1), up to
-    ``limiter.prescale_iterations`` runs or until no gain changes by 2 %.  Offline only (it
-    looks at the whole drive): the limiter's stroke braking (felt, and opposite to the cue,
-    a spurious spike where the vehicle is at rest) is then needed far less; 0 turns it off
-    (the live loop's case).
+    goes furthest (the fill).  Offline only (it looks at the whole drive): the limiter's
+    stroke braking (felt, and opposite to the cue, a spurious spike where the vehicle is at
+    rest) is then needed far less; ``limiter.prescale`` = 0 turns it off (the live loop's
+    case).
 
-    One run (the rule of before) assumed that the excursion scales with the gain; it does
-    not: the tilt's gain is a power of it, the rate-limited tilt takes a larger part of a
-    smaller cue, and turning about the head shifts M by h_z sin(tilt), which the
-    translational gain does not scale.  On the new user's drive one run left 1.01 and 1.16
-    of the room on x and y (the limiter braking at the strokes), on the lane change 0.58 on
-    y (a cue cut for room it had)."""
+    From gain 1, each run of the washout moves the gain of an axis that does not fit by
+    (fit / fill)^(prescale / p), p the slope of log(fill) over log(gain) between its last two
+    runs (1 at first: the excursion proportional to the gain; kept in [0.25, 2]), at most to
+    1, for up to ``limiter.prescale_iterations`` runs, until every fill is within 2 % of fit
+    (or the gain is 1 with the fill below).  One run (the rule of before) assumed that the
+    excursion scales with the gain; it does not: the tilt's gain is a power of it, the
+    rate-limited tilt takes a larger part of a smaller cue, and turning about the head shifts
+    M by h_z sin(tilt), which the translational gain does not scale.  On the new user's drive
+    one run left fills of 1.01 and 1.16 (the limiter braking at the strokes), on the lane
+    change 0.58 on y (a cue cut for room it had)."""
     from .washout import classical
     lc = cfg["limiter"]
     fit = 0.9
     g = np.ones(3)
+    prev = [None] * 3                       # (log gain, log fill) of the last run
     G = np.ones((vehicle.t.size, 6))
     for _ in range(int(lc["prescale_iterations"])):
         G[:, :3] = g
@@ -200,13 +203,19 @@ def translational_prescale(vehicle, robot, cfg, ws):
         new = g.copy()
         for i in range(3):
             hi, lo = d[:, i].max(), -d[:, i].min()
-            ratio = min(ws.upper[i] / hi if hi > 0 else np.inf,
-                        -ws.lower[i] / lo if lo > 0 else np.inf)
-            new[i] = min(1.0, g[i] * (fit * ratio) ** lc["prescale"])
-        done = np.allclose(new, g, rtol=0.02, atol=0.0)
-        g = new
-        if done:
+            fill = max(hi / ws.upper[i] if hi > 0 else 0.0,
+                       lo / -ws.lower[i] if lo > 0 else 0.0)
+            if fill <= 0 or abs(fill / fit - 1) <= 0.02 or (g[i] >= 1 and fill <= fit):
+                continue
+            p = 1.0
+            if prev[i] is not None and abs(np.log(g[i]) - prev[i][0]) > 1e-6:
+                p = float(np.clip((np.log(fill) - prev[i][1]) / (np.log(g[i]) - prev[i][0]),
+                                  0.25, 2.0))
+            prev[i] = (np.log(g[i]), np.log(fill))
+            new[i] = min(1.0, g[i] * (fit / fill) ** (lc["prescale"] / p))
+        if np.array_equal(new, g):
             break
+        g = new
     return g
 
 
