@@ -401,9 +401,9 @@ def test_compiled_rows_equal_the_numpy_reference(rigs, seed):
 
 @pytest.mark.parametrize("kind", ["steps", "sines"])
 def test_compiled_step_equals_the_numpy_step(rigs, kind):
-    """The fused compiled step (MotionLimiter._fused_step) gives the numpy step's motion and
-    activity to round-off on violent desired trajectories (the projection, the braking branch
-    and the stop-pose scores all exercised)."""
+    """The compiled step (_limiter_kernels.step_full in MotionLimiter.follow) gives the numpy
+    step's motion and activity to round-off on violent desired trajectories (the projection,
+    the braking branch and the stop-pose scores all exercised)."""
     robot = rigs[SEEDS[0]]
     rng = np.random.default_rng(3)
     home = np.asarray(robot.home, float)

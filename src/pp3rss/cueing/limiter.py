@@ -399,7 +399,7 @@ class MotionLimiter:
                       np.ascontiguousarray(evaluate(self.p, np.asarray(self.robot.home,
                                                                    dtype=float),
                                                     tol=tol).scale))
-        # buffers of the fused step (_fused_step)
+        # buffers of the compiled step (_limiter_kernels.step_full)
         self._lin = (np.empty((6, 6)), np.empty(6), np.empty(6), np.empty((6, 6)), np.empty(6))
         K = cols.shape[0]
         self._admbuf = (np.empty((3, 6)), np.empty((3, K)), np.empty((3, K)), np.empty((3, K)),
