@@ -1,0 +1,64 @@
+"""The online classical washout (pp3rss.cueing.online) against the batch filters of cue."""
+import numpy as np
+import pytest
+
+from pp3rss import Robot
+from pp3rss.cueing import config, test_drive
+from pp3rss.cueing.online import OnlineClassical
+from pp3rss.cueing.washout import classical
+from pp3rss.cueing.workspace import Workspace
+from pp3rss.testing import random_params
+
+
+def _online(v, robot, cfg, ws):
+    oc = OnlineClassical(robot, cfg, ws)
+    return np.array([np.concatenate(oc.step(v.t[k], v.f[k], v.omega[k]))
+                     for k in range(v.t.size)])
+
+
+@pytest.mark.parametrize("drive, options", [
+    ("lane-change", {}), ("brake-turn", {}),
+    ("brake-turn", {"translational": {"frame": "world"}, "yaw": {"washout": True}}),
+    ("lane-change", {"centre": "platform", "tilt": {"substep": 0.0005}}),
+])
+def test_online_step_equals_the_batch_filters(drive, options):
+    robot = Robot.paper()
+    cfg = config.from_mapping(options)
+    ws = Workspace.from_robot(robot, cfg["workspace"])
+    v = test_drive(drive, rate=100)
+    m, _ = classical(v, robot, cfg, None, workspace=ws)
+    ref = np.concatenate([m.pose, m.pose_dot, m.pose_ddot], axis=1)
+    out = _online(v, robot, cfg, ws)
+    # exact arithmetic of the same discretisation: round-off of the sums (the batch groups
+    # its steps to 1e-12 and sums in another order)
+    scale = 1.0 + np.abs(ref).max(axis=0)
+    assert np.all(np.abs(out - ref).max(axis=0) <= 1e-10 * scale)
+
+
+def test_online_step_on_a_jittered_grid_and_a_random_robot():
+    rng = np.random.default_rng(7)
+    robot = Robot(random_params(3))
+    cfg = config.defaults()
+    ws = Workspace.from_robot(robot, cfg["workspace"])
+    v = test_drive("lane-change", rate=100, duration=4.0)
+    t = v.t + rng.uniform(-2e-3, 2e-3, v.t.size) * (np.arange(v.t.size) > 0)
+    from pp3rss.cueing.vehicle import VehicleMotion
+    v = VehicleMotion(t, v.f, v.omega)
+    m, _ = classical(v, robot, cfg, None, workspace=ws)
+    ref = np.concatenate([m.pose, m.pose_dot, m.pose_ddot], axis=1)
+    out = _online(v, robot, cfg, ws)
+    assert np.all(np.abs(out - ref).max(axis=0) <= 1e-10 * (1.0 + np.abs(ref).max(axis=0)))
+
+
+def test_reset_returns_to_rest_and_times_must_increase():
+    robot = Robot.paper()
+    oc = OnlineClassical(robot, config.defaults())
+    rest = np.array([0.0, 0.0, 9.81])
+    p, v, a = oc.step(0.0, rest, np.zeros(3))
+    assert np.array_equal(p, robot.home) and not v.any() and not a.any()
+    oc.step(0.01, [3.0, 1.0, 9.81], [0.0, 0.0, 0.5])
+    with pytest.raises(ValueError, match="does not increase"):
+        oc.step(0.01, rest, np.zeros(3))
+    oc.reset()
+    p, v, a = oc.step(5.0, rest, np.zeros(3))
+    assert np.array_equal(p, robot.home) and not v.any() and not a.any()
