@@ -15,7 +15,7 @@ from ..errors import Pp3rssError
 from .common import CONVENTIONS
 
 #: modules of pp3rss.cli that register commands
-COMMAND_MODULES = ["core", "sizing", "rig", "cueing", "viewer", "control", "sweep"]
+COMMAND_MODULES = ["core", "sizing", "rig", "cueing", "viewer", "control", "sweep", "serve"]
 
 
 def build_parser():

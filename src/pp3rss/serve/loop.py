@@ -1,0 +1,646 @@
+"""The fixed-rate live loop: ``read -> update -> write`` once per tick (:class:`Server`).
+
+Every tick k (time t_k = k / rate on the monotonic clock from the start):
+
+1. **read**: the control port's datagrams (start, stop, e-stop; anything else refused and
+   counted) and the telemetry (:mod:`pp3rss.serve.telemetry`: the newest valid packet);
+2. **update**: the state machine (:data:`TRANSITIONS`); the desired platform state of the state
+   (the online classical washout, :class:`pp3rss.cueing.online.OnlineClassical`, blended with
+   the fade gain; or a ramp; or a stop); the **safety layer**: the causal limiter
+   (:class:`pp3rss.cueing.limiter.MotionLimiter`, ``step`` from the platform's own state), then
+   an independent check of the set-point and of the state it leads to (:meth:`Server._check`)
+   that replaces the limiter's acceleration by a joint-space brake if it fails;
+3. **write**: q, q_dot, q_ddot by the inverse kinematics and rates, Q by the inverse dynamics
+   (compiled, at the set-point's state), the 268-byte datagram; the log row to a queue.
+
+States and transitions (robot-model.md, "Live loop"):
+
+    ==========  =======================================  =====================================
+    state       desired motion                           leaves for
+    ==========  =======================================  =====================================
+    parked      hold the park pose at rest               starting (start), e-stop
+    starting    a rest-to-rest ramp to home              running (at home), stopping, e-stop
+    running     home + g (cue - home), g fading in to 1  fading (stale/refused), stopping, e-stop
+    fading      the same with g fading out to 0          running (fresh for serve.resume)
+    stopping    a rest-to-rest ramp to the park pose     parked (there; exit after a signal)
+    e-stop      each actuator braked at its accel limit  starting (start)
+    ==========  =======================================  =====================================
+
+The platform's state (pose, Euler-angle rates) is the loop's own: each tick's acceleration a_k
+is constant until the next tick, pose_{k+1} = pose_k + v_k dt + a_k dt^2 / 2, v_{k+1} = v_k +
+a_k dt, so q_dot and q_ddot of consecutive set-points are the derivatives of q.  A tick that
+starts more than one period late skips the ticks it missed (flag bit 3; the step is then the
+time since the previous tick): late work is never queued.
+
+Ramps and fades go through the limiter too.  Unlimited yaw: the home and park poses are reached
+at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; theta_i continue).
+"""
+from __future__ import annotations
+
+import math
+import queue
+import signal
+import socket
+import threading
+import time
+
+import numpy as np
+
+from ..errors import Pp3rssError
+from ..names import ACTUATORS, DOF_NAMES, FORCES
+from . import protocol as P
+
+TAU = 2.0 * math.pi
+
+#: the transitions: (state, event) -> new state; events not listed leave the state as it is
+TRANSITIONS = {
+    (P.PARKED, "start"): P.STARTING, (P.ESTOP, "start"): P.STARTING,
+    (P.STOPPING, "start"): P.STARTING,
+    (P.STARTING, "arrived"): P.RUNNING, (P.STOPPING, "arrived"): P.PARKED,
+    (P.RUNNING, "stale"): P.FADING, (P.FADING, "fresh"): P.RUNNING,
+    **{(s, "stop"): P.STOPPING for s in (P.STARTING, P.RUNNING, P.FADING)},
+    **{(s, "e-stop"): P.ESTOP for s in range(6)},
+}
+
+#: the limits the loop needs: (actuator record, key) -> name in the error
+NEEDED = [(a, k) for a in ("q_x", "q_y", "q_z") for k in ("stroke", "speed", "accel")] + \
+         [("theta", "speed"), ("theta", "accel")]
+
+
+def missing_limits(robot):
+    """The limits the loop needs that the robot file lacks: ["[limits.q_x] stroke", ...]."""
+    out = []
+    for act, key in NEEDED:
+        rec = robot.params.limits.actuator(act if act != "theta" else "theta1")
+        if rec is None or rec[key] is None:
+            out.append(f"[limits.{act}] {key}")
+    return out
+
+
+def smoothstep(s):
+    """(g, dg/ds, d2g/ds2) of the quintic 10 s^3 - 15 s^4 + 6 s^5 (0 and 1 with zero slopes and
+    curvatures at the ends)."""
+    return (s * s * s * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2,
+            60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
+
+
+LOG_COLUMNS = (["t"] + list(ACTUATORS) + [f"{a}_dot" for a in ACTUATORS]
+               + [f"{a}_ddot" for a in ACTUATORS] + list(FORCES)
+               + ["state", "flags", "seq"] + list(DOF_NAMES)
+               + ["f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "fade",
+                  "compute_us", "late_us"])
+
+
+class _Log:
+    """Rows handed in blocks of about a second to a writer thread (CSV or Parquet); each
+    block is written and flushed as it comes, so a crash loses at most the block in hand."""
+
+    def __init__(self, path, rows):
+        self.path = str(path)
+        self.rows = max(1, int(rows))
+        self.block = np.empty((self.rows, len(LOG_COLUMNS)))
+        self.n = 0
+        self.q = queue.Queue()
+        self.error = None
+        self.parquet = self.path.endswith(".parquet")
+        self._open()
+        self.thread = threading.Thread(target=self._run, name="pp3rss-serve-log", daemon=True)
+        self.thread.start()
+
+    def _open(self):
+        try:
+            if self.parquet:
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+                self.schema = pa.schema([(c, pa.float64()) for c in LOG_COLUMNS])
+                self.fh = pq.ParquetWriter(self.path, self.schema)
+            else:
+                self.fh = open(self.path, "w", newline="")
+                self.fh.write(",".join(LOG_COLUMNS) + "\n")
+                self.fh.flush()
+        except OSError as exc:
+            raise Pp3rssError(f"--log {self.path}: cannot write ({exc.strerror or exc})") \
+                from None
+
+    def add(self, row):
+        self.block[self.n] = row
+        self.n += 1
+        if self.n == self.rows:
+            self.q.put(self.block)
+            self.block = np.empty_like(self.block)
+            self.n = 0
+
+    def _run(self):
+        while True:
+            block = self.q.get()
+            if block is None:
+                return
+            try:
+                if self.parquet:
+                    import pyarrow as pa
+                    self.fh.write_table(pa.Table.from_arrays(
+                        [pa.array(block[:, j]) for j in range(block.shape[1])],
+                        schema=self.schema))
+                else:
+                    np.savetxt(self.fh, block, delimiter=",", fmt="%.17g")
+                    self.fh.flush()
+            except (OSError, ValueError) as exc:
+                self.error = str(exc)
+
+    def close(self):
+        if self.n:
+            self.q.put(self.block[:self.n].copy())
+        self.q.put(None)
+        self.thread.join()
+        self.fh.close()
+        if self.error:
+            raise Pp3rssError(f"--log {self.path}: {self.error}")
+
+
+class Server:
+    """The live loop of :mod:`pp3rss.serve` for ``robot``.
+
+    cue_cfg, serve_cfg : the configurations (:func:`pp3rss.serve.config.load`); telemetry : an
+    :class:`~pp3rss.serve.telemetry.OutSimInput` or :class:`~pp3rss.serve.telemetry.ReplayInput`;
+    setpoints : (host, port) of the receiver; control : (host, port) to listen on, or None;
+    start : start at once (as a start command at t = 0); duration : stop (as a signal) after
+    this many seconds [s] (None: run until a signal); log : path of the tick log (CSV or
+    .parquet) or None; clock : the monotonic clock [s] (default time.perf_counter).
+    """
+
+    def __init__(self, robot, cue_cfg, serve_cfg, telemetry, setpoints, control=None,
+                 start=False, duration=None, log=None, clock=time.perf_counter,
+                 messages=None):
+        missing = missing_limits(robot)
+        if missing:
+            raise Pp3rssError(f"{robot.params.source}: serve needs the limits "
+                              f"{', '.join(missing)} (missing from the robot file)")
+        from ..cueing.online import OnlineClassical
+        from ..cueing.pipeline import make_limiter
+        from ..cueing.workspace import Workspace
+        from ..fast import admissibility_layout as adm
+        from ..fast import api
+        from ..fast.layout import constants
+        self.robot = robot
+        self.p = robot.params
+        self.cfg = serve_cfg
+        self.rate = float(serve_cfg["rate"])
+        self.T = 1.0 / self.rate
+        self.messages = messages
+        ws = Workspace.from_robot(robot, cue_cfg["workspace"])
+        self.limiter = make_limiter(robot, ws, cue_cfg)
+        self.cue = OnlineClassical(robot, cue_cfg, ws)
+        self.home = np.asarray(robot.home, dtype=float)
+        self.park = self.home.copy() if serve_cfg["park"] is None else \
+            np.asarray(serve_cfg["park"], dtype=float)
+        # the limits of the independent check (the contract's, not the limiter's margins)
+        L = self.p.limits
+        self.speed = np.full(6, np.inf)
+        self.accel = np.full(6, np.inf)
+        self.effort = np.full(6, np.inf)
+        self.stroke = np.tile([-np.inf, np.inf], (6, 1))
+        for j in range(6):
+            rec = L.actuator(j)
+            if rec is None:
+                continue
+            self.speed[j] = rec["speed"] if rec["speed"] is not None else np.inf
+            self.accel[j] = rec["accel"] if rec["accel"] is not None else np.inf
+            e = rec["force" if j < 3 else "torque"]
+            self.effort[j] = e if e is not None else np.inf
+            if j < 3 and rec["stroke"] is not None:
+                self.stroke[j] = rec["stroke"]
+        self.keep = self.limiter.keep
+        # compiled kernels, called with preallocated buffers (no allocation on the hot path
+        # beyond numpy's small temporaries)
+        self._cst = constants(self.p)
+        self._tol = float(robot.singularity_tol)
+        self._bf = api.kernels.batch_full
+        self._X, self._Xd, self._Xdd = np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6))
+        self._Q, self._q, self._qd, self._qdd = (np.empty((2, 6)) for _ in range(4))
+        self._st = np.empty(2, dtype=np.int8)
+        self._meas, self._more = np.empty((2, 5)), np.empty((0, 4))
+        self._adm = (api.kernels.admissibility, adm.constants(self.p), adm.columns(self.p))
+        K = self._adm[2].shape[0]
+        self._am = tuple(np.empty((1, K)) for _ in range(3)) + (
+            np.empty((1, 3), dtype=np.bool_), np.empty((1, 6)), np.empty((1, 3)), np.empty(1),
+            np.empty(1))
+        self._a1 = np.zeros((1, 6))
+        ok, why = self._admissible(self.park)
+        if not ok:
+            raise Pp3rssError(f"serve.park {self.park.tolist()}: not an admissible pose ({why})")
+        q = self._kin(self.park, np.zeros(6), np.zeros(6), self.park, np.zeros(6))
+        if q is None or np.any(q[0][:3] < self.stroke[:3, 0]) or \
+                np.any(q[0][:3] > self.stroke[:3, 1]):
+            raise Pp3rssError(f"serve.park {self.park.tolist()}: outside the strokes")
+        self.theta = q[0][3:6].copy()
+        # state
+        self.tel = telemetry
+        self.state = P.PARKED
+        self.pos, self.vel, self.acc = self.park.copy(), np.zeros(6), np.zeros(6)
+        self.s = 0.0                     # fade progress (0: no cue, 1: full cue)
+        self.cue_on = False              # the filters are running
+        self.yaw_offset = 0.0            # added to the cue's yaw (2 pi multiples)
+        self.hk = self.home.copy()       # home at the yaw turns in use
+        self.target = None               # the ramp's target and end time
+        self.t_end = None
+        self.clean_since = None          # telemetry valid and nothing refused since then
+        self.signalled = False
+        self.exit = False
+        self.duration = duration
+        self.start_now = bool(start)
+        self.seq = 0
+        self.k = 0
+        # sockets
+        self.out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.dest = setpoints
+        self.ctl = None
+        if control is not None:
+            from .telemetry import udp_listener
+            self.ctl = udp_listener(control[0], control[1], "--control")
+            self.control_address = self.ctl.getsockname()
+        self.buf = bytearray(P.SETPOINT_SIZE)
+        self.log = None if log is None else _Log(log, int(round(self.rate)))
+        self.clock = clock
+        # statistics
+        self.n = dict(ticks=0, late=0, skipped=0, limited=0, infeasible=0, braking=0,
+                      overrides=0, violations=0, send_errors=0, control=0,
+                      control_refused=0)
+        self.binding = {}
+        self.transitions = []
+        self.times = {k: [] for k in ("compute", "read", "cue", "limiter", "kinematics",
+                                      "write")}
+        self.state_time = np.zeros(6)
+
+    # --- kinematics and checks --------------------------------------------------------------
+
+    def _kin(self, p0, v0, a0, p1, v1):
+        """(q, qd, qdd, Q) at (p0, v0, a0) and (q1, qd1) at (p1, v1), theta continuous; None if
+        a state is unreachable, too close to a singularity or not finite."""
+        X, Xd, Xdd = self._X, self._Xd, self._Xdd
+        X[0], Xd[0], Xdd[0] = p0, v0, a0
+        X[1], Xd[1], Xdd[1] = p1, v1, a0
+        if self._bf(self._cst, X, Xd, Xdd, self._tol, True, self._Q, self._st, self._q,
+                    self._qd, self._qdd, self._meas, self._more):
+            return None
+        q, qd, qdd, Q = self._q, self._qd, self._qdd, self._Q
+        ref = getattr(self, "theta", None)
+        if ref is not None:
+            for r in range(2):
+                q[r, 3:6] += TAU * np.round((ref - q[r, 3:6]) / TAU)
+                ref = q[r, 3:6]
+        return q[0].copy(), qd[0].copy(), qdd[0].copy(), Q[0].copy(), q[1].copy(), qd[1].copy()
+
+    def _admissible(self, pose):
+        """(ok, reason) of the admissibility of a pose (every margin >= 0, robot-model.md)."""
+        kern, cst, cols = self._adm
+        X = self._a1
+        X[0] = pose
+        if not np.all(np.isfinite(pose)):
+            return False, "not finite"
+        margin = self._am[0]
+        kern(cst, cols, self._tol, X, X, False, *self._am)
+        if np.all(margin[0] >= 0.0):
+            return True, ""
+        from ..names import constraint_names
+        j = int(np.argmin(margin[0]))
+        return False, " ".join(constraint_names(self.p)[j])
+
+    def _check(self, kin, p1):
+        """The contract at the set-point and the state it leads to, independent of the limiter:
+        '' when every limit holds, else the first violated one."""
+        if kin is None:
+            return "unreachable, singular or not finite"
+        q, qd, qdd, Q, q1, qd1 = kin
+        for name, x, lo, hi in (("stroke", q[:3], self.stroke[:3, 0], self.stroke[:3, 1]),
+                                ("stroke (next)", q1[:3], self.stroke[:3, 0],
+                                 self.stroke[:3, 1])):
+            if np.any(x < lo) or np.any(x > hi):
+                return name
+        if np.any(np.abs(qd) > self.speed) or np.any(np.abs(qd1) > self.speed):
+            return "speed"
+        if np.any(np.abs(qdd) > self.accel):
+            return "accel"
+        if np.any(np.abs(Q) > self.effort):
+            return "force/torque"
+        ok, why = self._admissible(p1)
+        return "" if ok else f"next pose: {why}"
+
+    def _brake(self, dt):
+        """The pose acceleration that brakes every actuator at (1 - margin) of its accel
+        limit towards rest (q_ddot_j = -q_dot_j / dt clipped), from C and b at the state."""
+        from ..fast import api
+        P8, V8, A8 = np.tile(self.pos, (8, 1)), np.zeros((8, 6)), np.zeros((8, 6))
+        A8[:6] = np.eye(6)
+        V8[6] = self.vel
+        r = api.evaluate(self.p, P8, V8, A8, tol=self._tol, check=False)
+        C = r["qddot"][:6].T
+        b, qd = r["qddot"][6], r["qdot"][6]
+        lim = self.keep * self.accel
+        target = np.clip(-qd / dt, -lim, lim)
+        try:
+            return np.linalg.solve(C, target - b)
+        except np.linalg.LinAlgError:
+            return -self.vel / dt
+
+    # --- states --------------------------------------------------------------------------------
+
+    def _event(self, event, t):
+        new = TRANSITIONS.get((self.state, event))
+        if new is None or new == self.state:
+            return False
+        old = self.state
+        self.state = new
+        self.transitions.append([round(t, 6), P.STATES[old], P.STATES[new], event])
+        if self.messages:
+            self.messages(f"serve: t = {t:.3f} s: {P.STATES[old]} -> {P.STATES[new]} ({event})")
+        if new == P.STARTING:
+            self._ramp(t, self.home)
+        elif new == P.STOPPING:
+            self._ramp(t, self.park)
+        elif new == P.RUNNING and old == P.STARTING:
+            self.s = 0.0
+            self._cue_reset()
+        if new in (P.PARKED, P.STARTING, P.STOPPING, P.ESTOP):
+            self.cue_on = False
+            self.s = 0.0
+        return True
+
+    def _near(self, pose):
+        """pose at the 2 pi-equivalent yaw nearest to the platform's."""
+        out = np.array(pose, dtype=float)
+        out[5] += TAU * round((self.pos[5] - out[5]) / TAU)
+        return out
+
+    def _ramp(self, t, pose):
+        from ..cueing.rest import homing_time
+        self.target = self._near(pose)
+        T = homing_time(self.pos, self.vel, self.target, np.ones(6, bool),
+                        self.cfg["ramp_accel"], self.cfg["ramp_time"])
+        self.t_end = t + T
+
+    def _cue_reset(self):
+        self.cue.reset()
+        self.cue_on = False
+        self.hk = self._near(self.home)
+        self.yaw_offset = self.hk[5] - self.home[5]
+
+    def command(self, cmd, t):
+        """A control command (1 start, 2 stop, 3 e-stop) at tick time t."""
+        name = P.COMMANDS[cmd]
+        if name == "start" and self.signalled:
+            return False                 # shutting down: a signal's stop is not undone
+        return self._event(name, t)
+
+    def request_stop(self):
+        """SIGINT / SIGTERM (or the end of --duration): ramp to park, then exit; a second one
+        changes nothing."""
+        self.signalled = True
+
+    # --- one tick ------------------------------------------------------------------------------
+
+    def _reference(self, t, dt, fresh_ok):
+        """(p_des, v_des, a_des, a_ref, used) for the limiter in the current state."""
+        st = self.state
+        if st in (P.STARTING, P.STOPPING):
+            from ..cueing.rest import homing_accel
+            if t + dt >= self.t_end - 1e-12:
+                if (np.abs(self.pos - self.target).max() < 1e-6
+                        and np.abs(self.vel).max() < 1e-6):
+                    return None, None, None, -self.vel / dt, None
+                self._ramp(t, self.target)          # the limiter acted: plan again from here
+            m = max(1, int(math.ceil((self.t_end - t) / dt - 1e-9)))
+            t_rem = t + dt * np.arange(m + 1)
+            return None, None, None, homing_accel(t_rem, self.pos, self.vel, self.acc,
+                                                  self.target, np.ones(6, bool)), None
+        if st == P.ESTOP:
+            if np.abs(self.vel).max() < 1e-9:
+                return None, None, None, -self.vel / dt, None
+            return None, None, None, self._brake(dt), None
+        if st == P.PARKED:
+            return None, None, None, -self.vel / dt, None
+        # running / fading: the cue, faded
+        used = None
+        if self.cue_on or self.s > 0 or (st == P.RUNNING and fresh_ok):
+            smp = self.tel.sample
+            f, w = (smp if smp is not None else (np.array([0.0, 0.0, 9.81]), np.zeros(3)))
+            used = (f, w)
+            h = None if not self.cue_on else dt
+            if not self.cue_on:
+                self.cue.reset()
+                self.cue_on = True
+            pc, vc, ac = self.cue.step(t, f, w, h=h)
+            pc[5] += self.yaw_offset
+        else:
+            pc, vc, ac = self.hk, np.zeros(6), np.zeros(6)
+        rate = (1.0 / self.cfg["fade"]) * (1.0 if st == P.RUNNING else -1.0)
+        self.s = min(1.0, max(0.0, self.s + rate * dt))
+        sdot = 0.0 if self.s in (0.0, 1.0) else rate
+        g, g1, g2 = smoothstep(self.s)
+        if self.s == 1.0:
+            # fully in: home at the turns nearest to the cue (the fade out goes there)
+            self.hk = self.home.copy()
+            self.hk[5] += TAU * round((pc[5] - self.home[5]) / TAU)
+        d = pc - self.hk
+        p_des = self.hk + g * d
+        v_des = g1 * sdot * d + g * vc
+        a_des = g2 * sdot * sdot * d + 2.0 * g1 * sdot * vc + g * ac
+        if self.s == 0.0 and st == P.FADING and self.cue_on:
+            self._cue_reset()                # faded out: the next fade-in starts at rest
+        return p_des, v_des, a_des, None, used
+
+    def tick(self, t, dt, late):
+        """One tick at time t [s] (dt since the previous one): returns the datagram."""
+        c0 = self.clock()
+        # read
+        if self.ctl is not None:
+            for _ in range(64):
+                try:
+                    data = self.ctl.recv(512)
+                except (BlockingIOError, InterruptedError, OSError):
+                    break
+                try:
+                    cmd = P.decode_control(data)
+                except P.ProtocolError:
+                    self.n["control_refused"] += 1
+                    continue
+                self.n["control"] += 1
+                self.command(cmd, t)
+        if self.start_now:
+            self.start_now = False
+            self.command(P.START, t)
+        if self.signalled or (self.duration is not None and t >= self.duration):
+            self.signalled = True
+            self._event("stop", t)
+            if self.state == P.PARKED or (self.state == P.ESTOP
+                                          and np.abs(self.vel).max() < 1e-6):
+                self.exit = True
+        tel = self.tel
+        tel.poll(t)
+        refused = tel.refused_new > 0
+        fresh = tel.t_valid is not None and t - tel.t_valid <= self.cfg["stale"]
+        if not fresh or refused:
+            self.clean_since = None
+        elif self.clean_since is None:
+            self.clean_since = t
+        fresh_ok = fresh and t - self.clean_since >= (self.cfg["resume"] if self.s == 0.0
+                                                     and self.state == P.FADING else 0.0)
+        if self.state == P.RUNNING and (not fresh or refused):
+            self._event("stale", t)
+        elif self.state == P.FADING and fresh_ok:
+            self._event("fresh", t)
+        c1 = self.clock()
+        # update: the desired state, the limiter, the independent check
+        p_des, v_des, a_des, a_ref, used = self._reference(t, dt, fresh_ok)
+        c2 = self.clock()
+        lim = self.limiter
+        lim.reset(self.pos, self.vel, self.acc)
+        a = lim.step(dt, p_des, v_des, a_des, a_ref=a_ref)
+        act = lim.activity
+        delta = act.delta[0]
+        limited = bool(act.braking[0] or act.infeasible[0]
+                       or np.any(np.abs(delta) > 1e-9 * (1.0 + np.abs(a).max())))
+        if limited:
+            self.n["limited"] += 1
+            self.n["infeasible"] += int(act.infeasible[0])
+            self.n["braking"] += int(act.braking[0])
+            b = act.binding[0] or "?"
+            self.binding[b] = self.binding.get(b, 0) + 1
+        c3 = self.clock()
+        p1 = self.pos + self.vel * dt + 0.5 * dt * dt * a
+        v1 = self.vel + a * dt
+        kin = self._kin(self.pos, self.vel, a, p1, v1)
+        why = self._check(kin, p1)
+        if why:
+            # the limiter's answer breaks the contract: brake every actuator instead
+            a_b = self._brake(dt)
+            p1b = self.pos + self.vel * dt + 0.5 * dt * dt * a_b
+            v1b = self.vel + a_b * dt
+            kin_b = self._kin(self.pos, self.vel, a_b, p1b, v1b)
+            why_b = self._check(kin_b, p1b)
+            if not why_b or kin is None:
+                a, p1, v1, kin = a_b, p1b, v1b, kin_b
+                self.n["overrides"] += 1
+            limited = True
+            if why_b:
+                self.n["violations"] += 1
+                if self.messages and self.n["violations"] <= 5:
+                    self.messages(f"serve: t = {t:.3f} s: set-point outside the contract "
+                                  f"({why}; brake: {why_b}): e-stop")
+                self._event("e-stop", t)
+        c4 = self.clock()
+        # write
+        if kin is None:       # no configuration at all (cannot happen from admissible states)
+            q = qd = qdd = Q = np.full(6, np.nan)
+        else:
+            q, qd, qdd, Q = kin[:4]
+            self.theta = q[3:6]
+        flags = ((P.FLAG_LIMITED if limited else 0) | (0 if fresh else P.FLAG_STALE)
+                 | (P.FLAG_REFUSED if refused else 0) | (P.FLAG_LATE if late else 0))
+        P.encode_setpoint(self.state, flags, self.seq, t, q, qd, qdd, Q, self.pos, out=self.buf)
+        try:
+            self.out.sendto(self.buf, self.dest)
+        except OSError:
+            self.n["send_errors"] += 1
+        self.seq += 1
+        c5 = self.clock()
+        if self.log is not None:
+            u = used if used is not None else (np.full(3, np.nan), np.full(3, np.nan))
+            self.log.add(np.concatenate([[t], q, qd, qdd, Q, [self.state, flags, self.seq - 1],
+                                         self.pos, u[0], u[1],
+                                         [smoothstep(self.s)[0], (c5 - c0) * 1e6,
+                                          late * 1e6]]))
+        tm = self.times
+        tm["compute"].append(c5 - c0)
+        tm["read"].append(c1 - c0)
+        tm["cue"].append(c2 - c1)
+        tm["limiter"].append(c3 - c2)
+        tm["kinematics"].append(c4 - c3)
+        tm["write"].append(c5 - c4)
+        self.state_time[self.state] += dt
+        self.n["ticks"] += 1
+        # advance the platform's state to the next tick
+        self.pos, self.vel, self.acc = p1, v1, a
+        if self.state in (P.STARTING, P.STOPPING) and t + dt >= self.t_end - 1e-12 and \
+                np.abs(p1 - self.target).max() < 1e-6 and np.abs(v1).max() < 1e-6:
+            self._event("arrived", t + dt)
+        return self.buf
+
+    # --- the loop ------------------------------------------------------------------------------
+
+    def run(self, install_signals=True):
+        """Run until a signal (or --duration, or a stop after a signal) has parked the rig;
+        returns the statistics (:meth:`stats`)."""
+        old = {}
+        if install_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, lambda *_: self.request_stop())
+        clock, T = self.clock, self.T
+        spin = min(2e-4, 0.2 * T)
+        try:
+            t0 = clock()
+            k_prev = -1
+            k = 0
+            while not self.exit:
+                due = t0 + k * T
+                now = clock()
+                if due - now > spin:
+                    time.sleep(due - now - spin)
+                while clock() < due:
+                    pass
+                now = clock()
+                behind = now - due
+                late = behind > T
+                if late:
+                    self.n["late"] += 1
+                    k_new = int((now - t0) / T)
+                    if k_new > k:
+                        self.n["skipped"] += k_new - k
+                        k = k_new
+                dt = T if k_prev < 0 else (k - k_prev) * T
+                self.tick(k * T, dt, behind if late else 0.0)
+                k_prev = k
+                k += 1
+            self.wall = clock() - t0
+        finally:
+            for sig, h in old.items():
+                signal.signal(sig, h)
+            self.close()
+        return self.stats()
+
+    def close(self):
+        for s in (self.out, self.ctl):
+            if s is not None:
+                s.close()
+        self.tel.close()
+        if self.log is not None:
+            log, self.log = self.log, None
+            log.close()
+
+    def stats(self):
+        """JSON-ready statistics: per-tick compute time (p50, p99, max) and its parts [us],
+        deadline misses, refused and dropped telemetry, control datagrams, the limiter's and
+        the independent check's activity, the states' times and transitions."""
+        def pct(x):
+            x = np.asarray(x, float) * 1e6
+            if x.size == 0:
+                return {"p50": None, "p99": None, "max": None, "mean": None}
+            return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
+                    "max": float(x.max()), "mean": float(x.mean())}
+        n = self.n
+        return {
+            "rate": self.rate, "ticks": n["ticks"], "period_us": self.T * 1e6,
+            "compute_us": pct(self.times["compute"]),
+            "breakdown_us": {k: pct(v) for k, v in self.times.items() if k != "compute"},
+            "deadline_misses": n["late"], "skipped_ticks": n["skipped"],
+            "telemetry": self.tel.counts(),
+            "control": {"accepted": n["control"], "refused": n["control_refused"]},
+            "limiter": {"ticks_acted": n["limited"],
+                        "fraction": n["limited"] / max(1, n["ticks"]),
+                        "infeasible": n["infeasible"], "braking": n["braking"],
+                        "binding": dict(sorted(self.binding.items(), key=lambda x: -x[1])[:20])},
+            "safety": {"overrides": n["overrides"], "violations": n["violations"]},
+            "send_errors": n["send_errors"],
+            "state_time": {P.STATES[i]: float(self.state_time[i]) for i in range(6)},
+            "transitions": self.transitions[:200],
+            "final_state": P.STATES[self.state], "seq": self.seq,
+        }
