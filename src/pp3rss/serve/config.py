@@ -98,8 +98,7 @@ def load(path=None):
 def to_toml(cue_cfg=None, serve_cfg=None):
     """The whole configuration file: the cueing tables and the [serve] table, commented."""
     serve_cfg = defaults() if serve_cfg is None else serve_cfg
-    lines = ["# pp3rss serve configuration (pp3rss serve --cue FILE): the [serve] table of the",
-             "# live loop, then the cueing tables of pp3rss cue.  Every key is optional.", "",
+    lines = ["# The live loop's table (pp3rss serve; pp3rss cue reads the tables above).",
              "[serve]"]
     for key, (_d, _kind, doc) in SCHEMA.items():
         v = serve_cfg[key]
@@ -110,5 +109,6 @@ def to_toml(cue_cfg=None, serve_cfg=None):
         else:
             lines.append(f"{key} = {v!r}    # {doc}")
     lines.append("")
-    text = cue_config.to_toml(cue_cfg)
-    return "\n".join(lines) + "\n" + text
+    head = ("# pp3rss serve configuration (pp3rss serve --cue FILE): the cueing tables of "
+            "pp3rss cue,\n# then the [serve] table of the live loop.  Every key is optional.\n")
+    return head + cue_config.to_toml(cue_cfg) + "\n" + "\n".join(lines) + "\n"

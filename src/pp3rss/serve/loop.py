@@ -9,7 +9,7 @@ Every tick k (time t_k = k / rate on the monotonic clock from the start):
    the fade gain; or a ramp; or a stop); the **safety layer**: the causal limiter
    (:class:`pp3rss.cueing.limiter.MotionLimiter`, ``step`` from the platform's own state), then
    an independent check of the set-point and of the state it leads to (:meth:`Server._check`)
-   that replaces the limiter's acceleration by a joint-space brake if it fails;
+   that replaces the limiter's acceleration by a straight-line stop if it fails;
 3. **write**: q, q_dot, q_ddot by the inverse kinematics and rates, Q by the inverse dynamics
    (compiled, at the set-point's state), the 268-byte datagram; the log row to a queue.
 
@@ -23,7 +23,7 @@ States and transitions (robot-model.md, "Live loop"):
     running     home + g (cue - home), g fading in to 1  fading (stale/refused), stopping, e-stop
     fading      the same with g fading out to 0          running (fresh for serve.resume)
     stopping    a rest-to-rest ramp to the park pose     parked (there; exit after a signal)
-    e-stop      each actuator braked at its accel limit  starting (start)
+    e-stop      stop at once (-v / dt through the limiter)   starting (start)
     ==========  =======================================  =====================================
 
 The platform's state (pose, Euler-angle rates) is the loop's own: each tick's acceleration a_k
@@ -305,7 +305,7 @@ class Server:
         j = int(np.argmin(margin[0]))
         return False, " ".join(constraint_names(self.p)[j])
 
-    def _check(self, kin, p1):
+    def _check(self, kin, p1, v1):
         """The contract at the set-point and the state it leads to, independent of the limiter:
         '' when every limit holds, else the first violated one."""
         if kin is None:
@@ -323,24 +323,28 @@ class Server:
         if np.any(np.abs(Q) > self.effort):
             return "force/torque"
         ok, why = self._admissible(p1)
-        return "" if ok else f"next pose: {why}"
+        if not ok:
+            return f"next pose: {why}"
+        # viability, independent of the limiter's: the straight-line stop from the next state
+        # at half the accel limits (a = -v / T_s) ends at an admissible pose
+        with np.errstate(divide="ignore", invalid="ignore"):
+            T_s = float(np.max(np.where(self.accel > 0, np.abs(qd1) / (0.5 * self.accel), 0.0)))
+        ok, why = self._admissible(p1 + 0.5 * T_s * (v1 if np.isfinite(T_s) else 0.0))
+        return "" if ok else f"stop pose: {why}"
 
-    def _brake(self, dt):
-        """The pose acceleration that brakes every actuator at (1 - margin) of its accel
-        limit towards rest (q_ddot_j = -q_dot_j / dt clipped), from C and b at the state."""
-        from ..fast import api
-        P8, V8, A8 = np.tile(self.pos, (8, 1)), np.zeros((8, 6)), np.zeros((8, 6))
-        A8[:6] = np.eye(6)
-        V8[6] = self.vel
-        r = api.evaluate(self.p, P8, V8, A8, tol=self._tol, check=False)
-        C = r["qddot"][:6].T
-        b, qd = r["qddot"][6], r["qdot"][6]
-        lim = self.keep * self.accel
-        target = np.clip(-qd / dt, -lim, lim)
-        try:
-            return np.linalg.solve(C, target - b)
-        except np.linalg.LinAlgError:
-            return -self.vel / dt
+    def _fallback(self, dt):
+        """The first straight-line stop a = -v / T, T = dt, 2 dt, 4 dt, .. (up to 2^14 dt), whose
+        set-point and next state pass :meth:`_check`: (a, p1, v1, kin), or None.  Straight
+        lines because the limiter's viability keeps the platform able to stop along one
+        (its stop pose admissible)."""
+        for i in range(15):
+            a = -self.vel / (dt * 2.0 ** i)
+            p1 = self.pos + self.vel * dt + 0.5 * dt * dt * a
+            v1 = self.vel + a * dt
+            kin = self._kin(self.pos, self.vel, a, p1, v1)
+            if not self._check(kin, p1, v1):
+                return a, p1, v1, kin
+        return None
 
     # --- states --------------------------------------------------------------------------------
 
@@ -412,11 +416,9 @@ class Server:
             t_rem = t + dt * np.arange(m + 1)
             return None, None, None, homing_accel(t_rem, self.pos, self.vel, self.acc,
                                                   self.target, np.ones(6, bool)), None
-        if st == P.ESTOP:
-            if np.abs(self.vel).max() < 1e-9:
-                return None, None, None, -self.vel / dt, None
-            return None, None, None, self._brake(dt), None
-        if st == P.PARKED:
+        if st in (P.ESTOP, P.PARKED):
+            # e-stop: stop now, as hard as the limiter allows at this state (its projection of
+            # -v / dt onto every limit, along which it keeps the stop admissible); parked: hold
             return None, None, None, -self.vel / dt, None
         # running / fading: the cue, faded
         used = None
@@ -482,8 +484,9 @@ class Server:
             self.clean_since = None
         elif self.clean_since is None:
             self.clean_since = t
-        fresh_ok = fresh and t - self.clean_since >= (self.cfg["resume"] if self.s == 0.0
-                                                     and self.state == P.FADING else 0.0)
+        fresh_ok = (self.clean_since is not None
+                    and t - self.clean_since >= (self.cfg["resume"] if self.s == 0.0
+                                                 and self.state == P.FADING else 0.0))
         if self.state == P.RUNNING and (not fresh or refused):
             self._event("stale", t)
         elif self.state == P.FADING and fresh_ok:
@@ -509,23 +512,19 @@ class Server:
         p1 = self.pos + self.vel * dt + 0.5 * dt * dt * a
         v1 = self.vel + a * dt
         kin = self._kin(self.pos, self.vel, a, p1, v1)
-        why = self._check(kin, p1)
+        why = self._check(kin, p1, v1)
         if why:
-            # the limiter's answer breaks the contract: brake every actuator instead
-            a_b = self._brake(dt)
-            p1b = self.pos + self.vel * dt + 0.5 * dt * dt * a_b
-            v1b = self.vel + a_b * dt
-            kin_b = self._kin(self.pos, self.vel, a_b, p1b, v1b)
-            why_b = self._check(kin_b, p1b)
-            if not why_b or kin is None:
-                a, p1, v1, kin = a_b, p1b, v1b, kin_b
-                self.n["overrides"] += 1
+            # the limiter's answer breaks the contract: a straight-line stop instead
+            fb = self._fallback(dt)
             limited = True
-            if why_b:
+            if fb is not None:
+                a, p1, v1, kin = fb
+                self.n["overrides"] += 1
+            else:
                 self.n["violations"] += 1
                 if self.messages and self.n["violations"] <= 5:
                     self.messages(f"serve: t = {t:.3f} s: set-point outside the contract "
-                                  f"({why}; brake: {why_b}): e-stop")
+                                  f"({why}, and no straight-line stop keeps it): e-stop")
                 self._event("e-stop", t)
         c4 = self.clock()
         # write

@@ -1,0 +1,419 @@
+"""pp3rss serve on localhost sockets, each run against an independent check of the contract
+(robot-model.md, "Live loop"): every datagram decoded (magic, version, CRC, seq + 1), every
+pose admissible by pp3rss.admissibility, q the pose's inverse kinematics, q / q_dot / q_ddot / Q
+within the robot file's limits, Q the inverse dynamics of the joint motion, q_dot the derivative
+of q and q_ddot of q_dot between ticks, nothing NaN.
+
+Most runs tick the loop on a virtual clock (Server.tick at t = k / rate, as fast as it computes)
+with real sockets for telemetry, control and set-points, so that faults land at known ticks and a
+silence of seconds costs no waiting; one run uses the real-time loop (Server.run) and one the
+command line with signals."""
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from pp3rss import Robot
+from pp3rss.admissibility import evaluate
+from pp3rss.cueing import test_drive
+from pp3rss.cueing.telemetry import outsim_packet
+from pp3rss.serve import config as scfg
+from pp3rss.serve import protocol as P
+from pp3rss.serve.loop import Server
+from pp3rss.serve.telemetry import OutSimInput
+from pp3rss.testing import random_limits, random_params
+
+EXAMPLE = str(resources.files("pp3rss").joinpath("data/example_rig.toml"))
+
+
+@pytest.fixture(scope="module")
+def example():
+    return Robot.from_toml(EXAMPLE)
+
+
+def receiver():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
+    s.bind(("127.0.0.1", 0))
+    s.setblocking(False)
+    return s
+
+
+def drain(sock, into):
+    while True:
+        try:
+            into.append(sock.recv(4096))
+        except BlockingIOError:
+            return into
+
+
+def outsim_of(f, w, time_ms):
+    """An OutSim packet (heading, pitch, roll 0: LFS world axes X right, Y forward, Z up) whose
+    body-frame specific force and angular velocity are f, w (to_body's inverse there)."""
+    accel = (-f[1], f[0], f[2] - 9.81)
+    return outsim_packet(time_ms, (-w[1], w[0], w[2]), 0.0, 0.0, 0.0, accel)
+
+
+# --- the independent check ----------------------------------------------------------------------
+
+def check_contract(robot, datagrams, rate):
+    """Decode every datagram and check the contract; returns the decoded fields as arrays."""
+    assert datagrams, "no set-point received"
+    d = [P.decode_setpoint(x) for x in datagrams]           # magic, version, CRC, size
+    seq = np.array([x["seq"] for x in d])
+    assert seq[0] == 0 and np.all(np.diff(seq) == 1), "seq must be +1 per datagram from 0"
+    t = np.array([x["t"] for x in d])
+    assert np.all(np.diff(t) > 0)
+    # ticks are on the grid k / rate (skipped ones leave a multiple of the period)
+    k = t * rate
+    assert np.allclose(k, np.round(k), atol=1e-6)
+    f = {n: np.array([x[n] for x in d]) for n in ("q", "q_dot", "q_ddot", "Q", "pose")}
+    for n, v in f.items():
+        assert np.all(np.isfinite(v)), f"{n} not finite"
+    pose, q, qd, qdd, Q = f["pose"], f["q"], f["q_dot"], f["q_ddot"], f["Q"]
+    ev = evaluate(robot.params, pose)
+    bad = ~ev.admissible
+    assert not bad.any(), f"inadmissible pose at t = {t[bad][:3]}: {ev.violated(np.flatnonzero(bad)[0])}"
+    # q is the pose's inverse kinematics (theta_i up to whole turns, continuous)
+    q_ik = robot.inverse_kinematics(pose)
+    dq = q - q_ik
+    dq[:, 3:] -= 2 * np.pi * np.round(dq[:, 3:] / (2 * np.pi))
+    assert np.abs(dq).max() < 1e-9
+    L = robot.limits
+    acc = np.full(6, np.inf)
+    for j in range(6):
+        rec = L.actuator(j)
+        if rec is None:
+            continue
+        if j < 3 and rec["stroke"] is not None:
+            lo, hi = rec["stroke"]
+            assert np.all(q[:, j] >= lo) and np.all(q[:, j] <= hi), f"stroke {j}"
+        if rec["speed"] is not None:
+            assert np.abs(qd[:, j]).max() <= rec["speed"], f"speed {j}"
+        if rec["accel"] is not None:
+            acc[j] = rec["accel"]
+            assert np.abs(qdd[:, j]).max() <= rec["accel"], f"accel {j}"
+        e = rec["force" if j < 3 else "torque"]
+        if e is not None:
+            assert np.abs(Q[:, j]).max() <= e, f"effort {j}"
+    # Q is the model's inverse dynamics of the joint motion (the numpy reference, joint space)
+    Q_ref = robot.inverse_dynamics_joint(pose, qd, qdd)
+    assert np.allclose(Q, Q_ref, rtol=1e-7, atol=1e-7 * (1 + np.abs(Q_ref).max()))
+    # derivatives between ticks: with |q_ddot| <= A on the interval, the trapezoid rule on
+    # q_dot is exact to A dt^2 / 4; q_ddot is constant in the pose over an interval and varies
+    # in the joints only through the state's change (well below 5 % of the limit per tick)
+    dt = np.diff(t)[:, None]
+    A = np.where(np.isfinite(acc), acc, np.abs(qdd).max(axis=0) + 1.0)
+    e_q = np.abs(np.diff(q, axis=0) - dt * 0.5 * (qd[1:] + qd[:-1]))
+    assert np.all(e_q <= A * dt ** 2 / 4 * (1 + 1e-6) + 1e-12), "q_dot is not q's derivative"
+    e_qd = np.abs(np.diff(qd, axis=0) - dt * qdd[:-1])
+    assert np.all(e_qd <= 0.05 * A * dt + 1e-12), "q_ddot is not q_dot's derivative"
+    f["t"] = t
+    f["state"] = np.array([x["state"] for x in d])
+    f["flags"] = np.array([x["flags"] for x in d])
+    return f
+
+
+# --- a loop on a virtual clock -------------------------------------------------------------------
+
+class Bench:
+    """A Server with real sockets, ticked at t = k / rate by the test."""
+
+    def __init__(self, robot, rate=500.0, **serve_keys):
+        cue_cfg, serve_cfg = scfg.load(None)
+        serve_cfg.update(rate=rate, **serve_keys)
+        self.rate = rate
+        self.rx = receiver()
+        tel = OutSimInput("127.0.0.1", 0, serve_cfg)
+        self.srv = Server(robot, cue_cfg, serve_cfg, tel, self.rx.getsockname(),
+                          control=("127.0.0.1", 0))
+        self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.tel_addr = tel.address
+        self.ctl_addr = self.srv.control_address
+        self.got = []
+        self.k = 0
+
+    def send(self, data):
+        self.tx.sendto(data, self.tel_addr)
+
+    def control(self, data):
+        self.tx.sendto(P.encode_control(data) if isinstance(data, (str, int)) else data,
+                       self.ctl_addr)
+
+    def run(self, n, before=None):
+        T = 1.0 / self.rate
+        for _ in range(n):
+            if before is not None:
+                before(self.k)
+            self.srv.tick(self.k * T, T, 0.0)
+            self.k += 1
+            if self.k % 50 == 0:
+                drain(self.rx, self.got)
+        drain(self.rx, self.got)
+
+    def close(self):
+        self.srv.close()
+        self.tx.close()
+        self.rx.close()
+
+
+def test_datagram_codecs():
+    q, qd, qdd, Q, pose = (np.arange(6) + 10 * i for i in range(5))
+    b = P.encode_setpoint(P.RUNNING, P.FLAG_LIMITED | P.FLAG_LATE, 7, 1.25, q, qd, qdd, Q, pose)
+    assert len(b) == 268 and b[:4] == b"PP3S"
+    d = P.decode_setpoint(b)
+    assert (d["state"], d["flags"], d["seq"], d["t"]) == (2, 9, 7, 1.25)
+    assert np.array_equal(d["pose"], pose) and np.array_equal(d["q_ddot"], qdd)
+    for bad in (b[:-1], b + b"\0", b[:100] + bytes([b[100] ^ 1]) + b[101:], b"XXXX" + b[4:]):
+        with pytest.raises(P.ProtocolError):
+            P.decode_setpoint(bad)
+    for name, code in (("start", 1), ("stop", 2), ("e-stop", 3)):
+        c = P.encode_control(name)
+        assert len(c) == 12 and P.decode_control(c) == code
+    c = P.encode_control(1)
+    for bad in (c[:-1], c + b"\0", c[:8] + bytes(4), b"PP3S" + c[4:],
+                struct.pack("<4sHH", b"PP3C", 1, 9) + struct.pack("<I", 0)):
+        with pytest.raises(P.ProtocolError):
+            P.decode_control(bad)
+
+
+def test_print_config_round_trips(tmp_path):
+    text = scfg.to_toml()
+    assert "[serve]" in text and "stale = 0.1" in text and "rate = 1000.0" in text
+    path = tmp_path / "c.toml"
+    path.write_text(text.replace("stale = 0.1", "stale = 0.25"))
+    cue_cfg, serve_cfg = scfg.load(path)
+    assert serve_cfg["stale"] == 0.25 and serve_cfg["park"] is None
+    path.write_text("[serve]\nstail = 1\n")
+    with pytest.raises(scfg.ServeConfigError, match="serve.stail"):
+        scfg.load(path)
+
+
+def test_a_drive_streamed_as_outsim_keeps_the_contract(example):
+    """Start, the lane change as OutSim packets at 100 Hz, a stop: parked at the end."""
+    v = test_drive("lane-change", rate=100, duration=6.0, start=0.5, period=3.0)
+    b = Bench(example)
+    T = 1.0 / b.rate
+    t_run = 1.6                                  # the start ramp takes ramp_time (1 s)
+    b.control("start")
+
+    def before(k):
+        t = k * T - t_run
+        j = int(round(t * 100))
+        if 0 <= j < v.t.size and abs(t * 100 - j) < 1e-9 + 0.5 * T * 100 and k % 5 == 0:
+            b.send(outsim_of(v.f[j], v.omega[j], int(round(v.t[j] * 1000))))
+        if k == int((t_run + 6.0) / T):
+            b.control("stop")
+    b.run(int((t_run + 6.0 + 4.0) / T), before)
+    f = check_contract(example, b.got, b.rate)
+    st = f["state"]
+    assert set(st) >= {P.PARKED, P.STARTING, P.RUNNING, P.STOPPING}
+    assert st[-1] == P.PARKED and np.allclose(f["pose"][-1], example.home, atol=1e-6)
+    running = st == P.RUNNING
+    # the cue moved the platform (a lane change is a sway cue and a roll)
+    assert np.ptp(f["pose"][running, 1]) > 0.01
+    s = b.srv.stats()
+    assert s["telemetry"]["refused"] == 0 and s["safety"]["violations"] == 0
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def random_rig():
+    return Robot(random_limits(random_params(11), 11))
+
+
+def test_faults_never_break_the_contract(random_rig):
+    """Random bytes, truncated and oversized packets, NaN / inf / 3e38 fields, time running
+    backwards, duplicates, a burst, the sender silent for 2 s and back, control commands (and
+    garbage) at random ticks including mid-ramp, on a random robot with limits."""
+    rng = np.random.default_rng(5)
+    b = Bench(random_rig, rate=500.0, fade=0.5)
+    T = 1.0 / b.rate
+    n = int(9.0 / T)
+    silent = (int(3.0 / T), int(5.0 / T))
+    # a violent drive: random steps of specific force and rates
+    f_k = np.array([0.0, 0.0, 9.81])
+    w_k = np.zeros(3)
+    state = {"ms": 1000}
+    controls = {int(0.01 / T): "start"}
+    for k in sorted(rng.integers(int(5.5 / T), n - int(1.5 / T), 5)):
+        controls[int(k)] = str(rng.choice(["start", "stop", "e-stop"]))
+    controls[int(1.3 / T)] = "stop"            # mid start ramp ...
+    controls[int(1.4 / T)] = "start"           # ... and started again mid stop ramp
+    controls[n - int(1.2 / T)] = "start"
+
+    def before(k):
+        nonlocal f_k, w_k
+        if k in controls:
+            b.control(controls[k])
+        if k % 97 == 3:
+            b.tx.sendto(bytes(rng.integers(0, 256, 12, dtype=np.uint8)), b.ctl_addr)
+        if silent[0] <= k < silent[1]:
+            return
+        if k % 50 == 0:
+            f_k = np.array([rng.normal(0, 4), rng.normal(0, 4), 9.81 + rng.normal(0, 2)])
+            w_k = rng.normal(0, 0.5, 3)
+        if k % 2:
+            return
+        state["ms"] += 4
+        pkt = outsim_of(f_k, w_k, state["ms"])
+        b.send(pkt)
+        r = k % 40
+        if r == 0:
+            b.send(bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8)))
+        elif r == 2:
+            b.send(pkt[:63])                                      # truncated
+        elif r == 4:
+            b.send(pkt + bytes(40))                               # oversized
+        elif r == 6:
+            for bad in (float("nan"), float("inf"), 3e38):        # NaN, inf, 3e38 fields
+                b.send(pkt[:8] + struct.pack("<f", bad) + pkt[12:])
+        elif r == 8:
+            b.send(pkt)                                           # duplicate
+            b.send(outsim_of(f_k, w_k, state["ms"] - 200))        # time backwards
+        elif r == 10:
+            for _ in range(10):                                   # a burst at 10x the rate
+                state["ms"] += 1
+                b.send(outsim_of(f_k, w_k, state["ms"]))
+    b.run(n, before)
+    f = check_contract(random_rig, b.got, b.rate)
+    s = b.srv.stats()
+    tel = s["telemetry"]
+    assert tel["malformed"] > 50 and tel["implausible"] > 50
+    assert tel["duplicates"] > 10 and tel["out_of_order"] > 10
+    assert s["control"]["refused"] > 10
+    assert s["safety"]["violations"] == 0
+    flags, st, t = f["flags"], f["state"], f["t"]
+    assert np.any(flags & P.FLAG_REFUSED) and np.any(flags & P.FLAG_STALE)
+    assert P.FADING in set(st) and P.RUNNING in set(st)
+    # silent from 3 s: home (at the nearest whole turn of yaw) by 4.5 s and still there at 5 s
+    i = (t > 4.5) & (t < silent[1] * T)
+    home = random_rig.home
+    d = f["pose"][i] - home
+    d[:, 5] -= 2 * np.pi * np.round(d[:, 5] / (2 * np.pi))
+    if np.all(st[i] == P.FADING):
+        assert np.abs(d).max() < 1e-3
+    b.close()
+
+
+def test_real_time_loop_and_log(example, tmp_path):
+    """Server.run at 500 Hz for 1.2 s with a replay, started at once: the datagrams as
+    received, the stats and the log."""
+    from pp3rss.serve import serve
+    v = test_drive("lane-change", rate=100, duration=3.0, start=0.2, period=1.5)
+    cue_cfg, serve_cfg = scfg.load(None)
+    serve_cfg.update(rate=500.0, ramp_time=0.3)
+    rx = receiver()
+    out = {}
+    log = tmp_path / "log.csv"
+
+    def go():
+        out["stats"] = serve(example, cue_cfg, serve_cfg, rx.getsockname(), replay=v,
+                             start=True, duration=1.2, log=str(log), install_signals=False)
+    th = threading.Thread(target=go)
+    th.start()
+    got = []
+    while th.is_alive():
+        drain(rx, got)
+        time.sleep(0.01)
+    th.join()
+    drain(rx, got)
+    rx.close()
+    f = check_contract(example, got, 500.0)
+    s = out["stats"]
+    assert s["ticks"] == len(got) and s["final_state"] == "parked"
+    assert f["state"][-1] == P.PARKED
+    assert s["compute_us"]["p50"] > 0 and "limiter" in s["breakdown_us"]
+    import csv
+    with open(log) as fh:
+        rows = list(csv.reader(fh))
+    from pp3rss.serve.loop import LOG_COLUMNS
+    assert rows[0] == LOG_COLUMNS and len(rows) - 1 == s["ticks"]
+    assert rows[0][:19] == ["t", "q_x", "q_y", "q_z", "theta1", "theta2", "theta3",
+                            "q_x_dot", "q_y_dot", "q_z_dot", "theta1_dot", "theta2_dot",
+                            "theta3_dot", "q_x_ddot", "q_y_ddot", "q_z_ddot", "theta1_ddot",
+                            "theta2_ddot", "theta3_ddot"]
+    logged = np.array(rows[1:], dtype=float)
+    assert np.allclose(logged[:, 1:7], f["q"])
+
+
+def _cli(argv, capsys):
+    from pp3rss.cli import main
+    rc = main(argv)
+    return rc, capsys.readouterr().err
+
+
+def test_bad_input_is_one_clear_line(capsys, tmp_path):
+    v = tmp_path / "v.csv"
+    from pp3rss.cueing.vehicle import write_vehicle
+    write_vehicle(v, test_drive("rest", duration=1.0))
+    base = ["serve", "--replay", str(v), "--setpoints", "udp:127.0.0.1:5599"]
+    rc, err = _cli(base, capsys)           # the paper robot has no limits
+    assert rc == 1 and err.count("\n") == 1
+    assert "[limits.q_x] stroke" in err and "[limits.theta] accel" in err
+    for args, words in (
+            (["--setpoints", "udp:127.0.0.1"], "--setpoints"),
+            (["--setpoints", "tcp:127.0.0.1:5"], "--setpoints"),
+            (["--setpoints", "udp:no.such.host.invalid:5"], "unknown host"),
+            (["--telemetry", "outsim:127.0.0.1:99999"], "--telemetry"),
+            (["--control", "127.0.0.1:x"], "--control")):
+        rc, err = _cli(["serve", "--robot", EXAMPLE, "--replay", str(v),
+                        "--setpoints", "udp:127.0.0.1:5599"] + args, capsys)
+        assert rc == 1 and words in err and err.count("\n") == 1, err
+    busy = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    busy.bind(("127.0.0.1", 0))
+    port = busy.getsockname()[1]
+    rc, err = _cli(["serve", "--robot", EXAMPLE, "--replay", str(v), "--setpoints",
+                    "udp:127.0.0.1:5599", "--control", f"127.0.0.1:{port}"], capsys)
+    busy.close()
+    assert rc == 1 and "cannot listen" in err and err.count("\n") == 1, err
+    rc, err = _cli(["serve", "--robot", EXAMPLE, "--setpoints", "udp:127.0.0.1:5599"], capsys)
+    assert rc == 1 and "--telemetry" in err
+
+
+def test_signals_ramp_to_park_and_exit_0(tmp_path):
+    """The command line with a control port: SIGINT while running ramps to park (a second
+    SIGINT during the ramp does not skip it), exit status 0."""
+    from pp3rss.cueing.vehicle import write_vehicle
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("lane-change", rate=100, duration=30.0))
+    rx = receiver()
+    env = dict(os.environ)
+    src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pp3rss", "serve", "--robot", EXAMPLE, "--replay", str(v),
+         "--setpoints", f"udp:127.0.0.1:{rx.getsockname()[1]}", "--rate", "200", "--start",
+         "--stats", str(tmp_path / "s.json")], env=env, stderr=subprocess.PIPE, text=True)
+    got = []
+    t0 = time.monotonic()
+    sent = 0
+    while proc.poll() is None and time.monotonic() - t0 < 120:
+        drain(rx, got)
+        states = [x[6] for x in got[-5:]]
+        if sent == 0 and P.RUNNING in states and len(got) > 400:
+            proc.send_signal(signal.SIGINT)
+            sent = 1
+        elif sent == 1 and P.STOPPING in states:
+            proc.send_signal(signal.SIGINT)
+            sent = 2
+        time.sleep(0.01)
+    rc = proc.wait(timeout=30)
+    err = proc.stderr.read()
+    drain(rx, got)
+    rx.close()
+    assert rc == 0, err
+    assert sent == 2
+    f = check_contract(Robot.from_toml(EXAMPLE), got, 200.0)
+    st = f["state"]
+    stopping = np.flatnonzero(st == P.STOPPING)
+    assert st[-1] == P.PARKED and stopping.size * (1 / 200) >= 0.99   # the whole ramp (>= 1 s)
+    assert "stopping -> parked" in err
