@@ -110,15 +110,20 @@ def check_contract(robot, datagrams, rate):
     # derivatives between ticks: with |q_ddot| <= A on the interval, the trapezoid rule on
     # q_dot is exact to A dt^2 / 4; q_ddot is constant in the pose over an interval and varies
     # in the joints only through the state's change (well below 5 % of the limit per tick)
-    dt = np.diff(t)[:, None]
+    # (between ticks one period apart: after a stall the loop skips the ticks it missed and
+    # flags the late one; over the gap the receiver's trapezoid rule is not that accurate)
+    flags = np.array([x["flags"] for x in d])
+    on_time = np.abs(np.diff(t) * rate - 1.0) < 1e-6
+    dt = np.diff(t)[on_time, None]
     A = np.where(np.isfinite(acc), acc, np.abs(qdd).max(axis=0) + 1.0)
-    e_q = np.abs(np.diff(q, axis=0) - dt * 0.5 * (qd[1:] + qd[:-1]))
+    e_q = np.abs(np.diff(q, axis=0)[on_time] - dt * 0.5 * (qd[1:] + qd[:-1])[on_time])
     assert np.all(e_q <= A * dt ** 2 / 4 * (1 + 1e-6) + 1e-12), "q_dot is not q's derivative"
-    e_qd = np.abs(np.diff(qd, axis=0) - dt * qdd[:-1])
+    e_qd = np.abs(np.diff(qd, axis=0)[on_time] - dt * qdd[:-1][on_time])
     assert np.all(e_qd <= 0.05 * A * dt + 1e-12), "q_ddot is not q_dot's derivative"
+    assert on_time.mean() > 0.5
     f["t"] = t
     f["state"] = np.array([x["state"] for x in d])
-    f["flags"] = np.array([x["flags"] for x in d])
+    f["flags"] = flags
     return f
 
 

@@ -62,3 +62,21 @@ def test_reset_returns_to_rest_and_times_must_increase():
     oc.reset()
     p, v, a = oc.step(5.0, rest, np.zeros(3))
     assert np.array_equal(p, robot.home) and not v.any() and not a.any()
+
+
+def test_ramp_plan_is_homing_accel_whole():
+    """serve's ramp plan: its first row is rest.homing_accel, and following it lands at the
+    target at rest."""
+    from pp3rss.cueing.rest import homing_accel
+    from pp3rss.serve.loop import ramp_plan
+    rng = np.random.default_rng(2)
+    p0, v0, a0, target = (rng.normal(0, 0.3, 6) for _ in range(4))
+    t = 0.5 + 0.002 * np.arange(801)
+    A = ramp_plan(t, p0, v0, a0, target)
+    assert np.allclose(A[0], homing_accel(t, p0, v0, a0, target, np.ones(6, bool)),
+                       rtol=1e-12, atol=1e-12)
+    p, v = p0.copy(), v0.copy()
+    for k in range(A.shape[0]):
+        h = t[k + 1] - t[k]
+        p, v = p + v * h + 0.5 * h * h * A[k], v + A[k] * h
+    assert np.allclose(p, target, atol=1e-12) and np.allclose(v, 0.0, atol=1e-12)

@@ -29,8 +29,8 @@ States and transitions (robot-model.md, "Live loop"):
 The platform's state (pose, Euler-angle rates) is the loop's own: each tick's acceleration a_k
 is constant until the next tick, pose_{k+1} = pose_k + v_k dt + a_k dt^2 / 2, v_{k+1} = v_k +
 a_k dt, so q_dot and q_ddot of consecutive set-points are the derivatives of q.  A tick that
-starts more than one period late skips the ticks it missed (flag bit 3; the step is then the
-time since the previous tick): late work is never queued.
+starts more than one period late skips the ticks it missed (flag bit 3; the state is carried
+on over them under the acceleration it held): late work is never queued.
 
 Ramps and fades go through the limiter too.  Unlimited yaw: the home and park poses are reached
 at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; theta_i continue).
@@ -75,6 +75,27 @@ def missing_limits(robot):
         if rec is None or rec[key] is None:
             out.append(f"[limits.{act}] {key}")
     return out
+
+
+def ramp_plan(t_rem, pose, pose_dot, accel, target):
+    """The accelerations (m, 6) of every remaining sample of the rest-to-rest move of
+    :func:`pp3rss.cueing.rest.homing_accel` (its velocity plan, whole: homing_accel is its first
+    row), so that a ramp is planned once and followed while the limiter leaves it alone.
+    t_rem (m + 1,) the sample times from now to the end [s]."""
+    t_rem = np.asarray(t_rem, dtype=float)
+    dt = np.diff(t_rem)
+    if dt.size <= 1:
+        return (-pose_dot / dt[0])[None]
+    T = t_rem[-1] - t_rem[0]
+    s = ((t_rem - t_rem[0]) / T)[:, None]
+    base = pose_dot * (1 - s) ** 3 * (1 + 3 * s) + accel * T * s * (1 - s) ** 3
+    bump = 30.0 * s ** 2 * (1 - s) ** 2 / T
+
+    def trap(v):
+        return np.sum(0.5 * (v[1:] + v[:-1]) * dt[:, None], axis=0)
+    c = (np.asarray(target) - pose - trap(base)) / trap(bump)
+    V = base + c * bump
+    return np.diff(V, axis=0) / dt[:, None]
 
 
 def smoothstep(s):
@@ -243,6 +264,7 @@ class Server:
         self.hk = self.home.copy()       # home at the yaw turns in use
         self.target = None               # the ramp's target and end time
         self.t_end = None
+        self._plan = None                # [next tick time, dt, next row, accelerations]
         self.clean_since = None          # telemetry valid and nothing refused since then
         self.signalled = False
         self.exit = False
@@ -381,6 +403,7 @@ class Server:
         T = homing_time(self.pos, self.vel, self.target, np.ones(6, bool),
                         self.cfg["ramp_accel"], self.cfg["ramp_time"])
         self.t_end = t + T
+        self._plan = None
 
     def _cue_reset(self):
         self.cue.reset()
@@ -406,16 +429,22 @@ class Server:
         """(p_des, v_des, a_des, a_ref, used) for the limiter in the current state."""
         st = self.state
         if st in (P.STARTING, P.STOPPING):
-            from ..cueing.rest import homing_accel
             if t + dt >= self.t_end - 1e-12:
                 if (np.abs(self.pos - self.target).max() < 1e-6
                         and np.abs(self.vel).max() < 1e-6):
                     return None, None, None, -self.vel / dt, None
                 self._ramp(t, self.target)          # the limiter acted: plan again from here
-            m = max(1, int(math.ceil((self.t_end - t) / dt - 1e-9)))
-            t_rem = t + dt * np.arange(m + 1)
-            return None, None, None, homing_accel(t_rem, self.pos, self.vel, self.acc,
-                                                  self.target, np.ones(6, bool)), None
+            plan = self._plan
+            if plan is None or plan[0] != t or plan[1] != dt or plan[2] >= plan[3].shape[0]:
+                # (re)plan from the state: after a start or stop, a skipped tick, or a tick
+                # the limiter changed
+                m = max(1, int(math.ceil((self.t_end - t) / dt - 1e-9)))
+                t_rem = t + dt * np.arange(m + 1)
+                plan = self._plan = [t, dt, 0, ramp_plan(t_rem, self.pos, self.vel, self.acc,
+                                                        self.target)]
+            a_ref = plan[3][plan[2]]
+            plan[0], plan[2] = t + dt, plan[2] + 1
+            return None, None, None, a_ref, None
         if st in (P.ESTOP, P.PARKED):
             # e-stop: stop now, as hard as the limiter allows at this state (its projection of
             # -v / dt onto every limit, along which it keeps the stop admissible); parked: hold
@@ -426,7 +455,7 @@ class Server:
             smp = self.tel.sample
             f, w = (smp if smp is not None else (np.array([0.0, 0.0, 9.81]), np.zeros(3)))
             used = (f, w)
-            h = None if not self.cue_on else dt
+            h = None if not self.cue_on else self._h
             if not self.cue_on:
                 self.cue.reset()
                 self.cue_on = True
@@ -450,9 +479,16 @@ class Server:
             self._cue_reset()                # faded out: the next fade-in starts at rest
         return p_des, v_des, a_des, None, used
 
-    def tick(self, t, dt, late):
-        """One tick at time t [s] (dt since the previous one): returns the datagram."""
+    def tick(self, t, dt, late, gap=0.0):
+        """One tick at time t [s]; dt [s] the step to the next tick; late [s] how late it is
+        (0: on time); gap [s] the time of the ticks skipped since the previous one (the state
+        planned for the tick after that one is carried on over the gap under its constant
+        acceleration).  Returns the datagram."""
         c0 = self.clock()
+        if gap > 0:
+            self.pos = self.pos + self.vel * gap + 0.5 * gap * gap * self.acc
+            self.vel = self.vel + self.acc * gap
+        self._h = dt + gap                   # the cue's step: since its previous sample
         # read
         if self.ctl is not None:
             for _ in range(64):
@@ -503,6 +539,7 @@ class Server:
         limited = bool(act.braking[0] or act.infeasible[0]
                        or np.any(np.abs(delta) > 1e-9 * (1.0 + np.abs(a).max())))
         if limited:
+            self._plan = None                # a ramp is planned again from the new state
             self.n["limited"] += 1
             self.n["infeasible"] += int(act.infeasible[0])
             self.n["braking"] += int(act.braking[0])
@@ -517,6 +554,7 @@ class Server:
             # the limiter's answer breaks the contract: a straight-line stop instead
             fb = self._fallback(dt)
             limited = True
+            self._plan = None
             if fb is not None:
                 a, p1, v1, kin = fb
                 self.n["overrides"] += 1
@@ -595,8 +633,8 @@ class Server:
                     if k_new > k:
                         self.n["skipped"] += k_new - k
                         k = k_new
-                dt = T if k_prev < 0 else (k - k_prev) * T
-                self.tick(k * T, dt, behind if late else 0.0)
+                gap = 0.0 if k_prev < 0 else (k - k_prev - 1) * T
+                self.tick(k * T, T, behind if late else 0.0, gap)
                 k_prev = k
                 k += 1
             self.wall = clock() - t0
