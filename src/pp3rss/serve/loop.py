@@ -348,19 +348,21 @@ class Server:
         if not ok:
             return f"next pose: {why}"
         # viability, independent of the limiter's: the straight-line stop from the next state
-        # at half the accel limits (a = -v / T_s) ends at an admissible pose
+        # at a quarter of the accel limits (a = -v / T_s) ends at an admissible pose, so that
+        # a stop at up to the whole limits (the fallback's) still can
         with np.errstate(divide="ignore", invalid="ignore"):
-            T_s = float(np.max(np.where(self.accel > 0, np.abs(qd1) / (0.5 * self.accel), 0.0)))
+            T_s = float(np.max(np.where(self.accel > 0, np.abs(qd1) / (0.25 * self.accel),
+                                        0.0)))
         ok, why = self._admissible(p1 + 0.5 * T_s * (v1 if np.isfinite(T_s) else 0.0))
         return "" if ok else f"stop pose: {why}"
 
     def _fallback(self, dt):
-        """The first straight-line stop a = -v / T, T = dt, 2 dt, 4 dt, .. (up to 2^14 dt), whose
-        set-point and next state pass :meth:`_check`: (a, p1, v1, kin), or None.  Straight
-        lines because the limiter's viability keeps the platform able to stop along one
-        (its stop pose admissible)."""
-        for i in range(15):
-            a = -self.vel / (dt * 2.0 ** i)
+        """The first straight-line stop a = -v / T, T = dt, 1.25 dt, 1.25^2 dt, .. (to ~10^4 dt),
+        whose set-point and next state pass :meth:`_check`: (a, p1, v1, kin), or None.
+        Straight lines because the limiter's viability keeps the platform able to stop along
+        one (its stop pose admissible)."""
+        for i in range(42):
+            a = -self.vel / (dt * 1.25 ** i)
             p1 = self.pos + self.vel * dt + 0.5 * dt * dt * a
             v1 = self.vel + a * dt
             kin = self._kin(self.pos, self.vel, a, p1, v1)
@@ -521,8 +523,8 @@ class Server:
         elif self.clean_since is None:
             self.clean_since = t
         fresh_ok = (self.clean_since is not None
-                    and t - self.clean_since >= (self.cfg["resume"] if self.s == 0.0
-                                                 and self.state == P.FADING else 0.0))
+                    and t - self.clean_since >= (self.cfg["resume"] if self.state == P.FADING
+                                                 else 0.0))
         if self.state == P.RUNNING and (not fresh or refused):
             self._event("stale", t)
         elif self.state == P.FADING and fresh_ok:
