@@ -231,6 +231,8 @@ class Server:
             if j < 3 and rec["stroke"] is not None:
                 self.stroke[j] = rec["stroke"]
         self.keep = self.limiter.keep
+        self._lims = (self.stroke[:, 0].tolist(), self.stroke[:, 1].tolist(),
+                      self.speed.tolist(), self.accel.tolist(), self.effort.tolist())
         # compiled kernels, called with preallocated buffers (no allocation on the hot path
         # beyond numpy's small temporaries)
         self._cst = constants(self.p)
@@ -242,11 +244,16 @@ class Server:
         self._meas, self._more = np.empty((2, 5)), np.empty((0, 4))
         self._adm = (api.kernels.admissibility, adm.constants(self.p), adm.columns(self.p))
         K = self._adm[2].shape[0]
-        self._am = tuple(np.empty((1, K)) for _ in range(3)) + (
-            np.empty((1, 3), dtype=np.bool_), np.empty((1, 6)), np.empty((1, 3)), np.empty(1),
-            np.empty(1))
-        self._a1 = np.zeros((1, 6))
-        ok, why = self._admissible(self.park)
+        self._am = tuple(np.empty((2, K)) for _ in range(3)) + (
+            np.empty((2, 3), dtype=np.bool_), np.empty((2, 6)), np.empty((2, 3)), np.empty(2),
+            np.empty(2))
+        self._am1 = tuple(np.empty((1,) + x.shape[1:], dtype=x.dtype) for x in
+                          (np.empty((2, K)),) * 3 + (np.empty((2, 3), dtype=np.bool_),
+                                                     np.empty((2, 6)), np.empty((2, 3)),
+                                                     np.empty(2), np.empty(2)))
+        self._a1 = np.zeros((2, 6))
+        self._P2 = np.zeros((2, 6))
+        ok, why = self._admissible(self.park[None])
         if not ok:
             raise Pp3rssError(f"serve.park {self.park.tolist()}: not an admissible pose ({why})")
         q = self._kin(self.park, np.zeros(6), np.zeros(6), self.park, np.zeros(6))
@@ -307,54 +314,60 @@ class Server:
         q, qd, qdd, Q = self._q, self._qd, self._qdd, self._Q
         ref = getattr(self, "theta", None)
         if ref is not None:
+            # theta_i continuous: the 2 pi-equivalent nearest to the previous set-point's
             for r in range(2):
-                q[r, 3:6] += TAU * np.round((ref - q[r, 3:6]) / TAU)
+                for i in range(3, 6):
+                    x = q[r, i]
+                    q[r, i] = x + TAU * round((ref[i - 3] - x) / TAU)
                 ref = q[r, 3:6]
         return q[0].copy(), qd[0].copy(), qdd[0].copy(), Q[0].copy(), q[1].copy(), qd[1].copy()
 
-    def _admissible(self, pose):
-        """(ok, reason) of the admissibility of a pose (every margin >= 0, robot-model.md)."""
+    def _admissible(self, poses):
+        """(ok, reason): every margin >= 0 (robot-model.md) at the poses (M, 6), M <= 2."""
         kern, cst, cols = self._adm
-        X = self._a1
-        X[0] = pose
-        if not np.all(np.isfinite(pose)):
+        M = poses.shape[0]
+        X = self._a1[:M]
+        X[:] = poses
+        if not np.all(np.isfinite(X)):
             return False, "not finite"
-        margin = self._am[0]
-        kern(cst, cols, self._tol, X, X, False, *self._am)
-        if np.all(margin[0] >= 0.0):
+        buf = self._am if M == 2 else self._am1
+        kern(cst, cols, self._tol, X, X, False, *buf)
+        margin = buf[0]
+        if margin.min() >= 0.0:
             return True, ""
         from ..names import constraint_names
-        j = int(np.argmin(margin[0]))
-        return False, " ".join(constraint_names(self.p)[j])
+        r, j = np.unravel_index(int(np.argmin(margin)), margin.shape)
+        return False, ("next pose: " if r == 0 and M == 2 else "stop pose: " if M == 2
+                       else "") + " ".join(constraint_names(self.p)[j])
 
     def _check(self, kin, p1, v1):
         """The contract at the set-point and the state it leads to, independent of the limiter:
         '' when every limit holds, else the first violated one."""
         if kin is None:
             return "unreachable, singular or not finite"
-        q, qd, qdd, Q, q1, qd1 = kin
-        for name, x, lo, hi in (("stroke", q[:3], self.stroke[:3, 0], self.stroke[:3, 1]),
-                                ("stroke (next)", q1[:3], self.stroke[:3, 0],
-                                 self.stroke[:3, 1])):
-            if np.any(x < lo) or np.any(x > hi):
-                return name
-        if np.any(np.abs(qd) > self.speed) or np.any(np.abs(qd1) > self.speed):
-            return "speed"
-        if np.any(np.abs(qdd) > self.accel):
-            return "accel"
-        if np.any(np.abs(Q) > self.effort):
-            return "force/torque"
-        ok, why = self._admissible(p1)
-        if not ok:
-            return f"next pose: {why}"
-        # viability, independent of the limiter's: the straight-line stop from the next state
-        # at a quarter of the accel limits (a = -v / T_s) ends at an admissible pose, so that
-        # a stop at up to the whole limits (the fallback's) still can
-        with np.errstate(divide="ignore", invalid="ignore"):
-            T_s = float(np.max(np.where(self.accel > 0, np.abs(qd1) / (0.25 * self.accel),
-                                        0.0)))
-        ok, why = self._admissible(p1 + 0.5 * T_s * (v1 if np.isfinite(T_s) else 0.0))
-        return "" if ok else f"stop pose: {why}"
+        q, qd, qdd, Q, q1, qd1 = (x.tolist() for x in kin)
+        lo, hi, speed, accel, effort = self._lims
+        for j in range(3):
+            if not (lo[j] <= q[j] <= hi[j] and lo[j] <= q1[j] <= hi[j]):
+                return "stroke"
+        T_s = 0.0
+        for j in range(6):
+            if not (abs(qd[j]) <= speed[j] and abs(qd1[j]) <= speed[j]):
+                return "speed"
+            if not abs(qdd[j]) <= accel[j]:
+                return "accel"
+            if not abs(Q[j]) <= effort[j]:
+                return "force/torque"
+            if accel[j] < math.inf:
+                T_s = max(T_s, abs(qd1[j]) / (0.25 * accel[j]))
+        # the next pose, and viability independent of the limiter's: the straight-line stop
+        # from the next state at a quarter of the accel limits (a = -v / T_s) ends at an
+        # admissible pose, so that a stop at up to the whole limits (the fallback's) still can
+        P2 = self._P2
+        P2[0] = p1
+        P2[1] = p1 + (0.5 * T_s) * v1
+        ok, why = self._admissible(P2)
+        return why
 
     def _fallback(self, dt):
         """The first straight-line stop a = -v / T, T = dt, 1.25 dt, 1.25^2 dt, .. (to ~10^4 dt),
