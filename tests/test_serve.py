@@ -204,8 +204,8 @@ def test_print_config_round_trips(tmp_path):
 
 def test_a_drive_streamed_as_outsim_keeps_the_contract(example):
     """Start, the lane change as OutSim packets at 100 Hz, a stop: parked at the end."""
-    v = test_drive("lane-change", rate=100, duration=6.0, start=0.5, period=3.0)
-    b = Bench(example)
+    v = test_drive("lane-change", rate=100, duration=4.0, start=0.3, period=2.0)
+    b = Bench(example, rate=250.0)
     T = 1.0 / b.rate
     t_run = 1.6                                  # the start ramp takes ramp_time (1 s)
     b.control("start")
@@ -213,11 +213,11 @@ def test_a_drive_streamed_as_outsim_keeps_the_contract(example):
     def before(k):
         t = k * T - t_run
         j = int(round(t * 100))
-        if 0 <= j < v.t.size and abs(t * 100 - j) < 1e-9 + 0.5 * T * 100 and k % 5 == 0:
+        if 0 <= j < v.t.size and k % 2 == 0:
             b.send(outsim_of(v.f[j], v.omega[j], int(round(v.t[j] * 1000))))
-        if k == int((t_run + 6.0) / T):
+        if k == int((t_run + 4.0) / T):
             b.control("stop")
-    b.run(int((t_run + 6.0 + 4.0) / T), before)
+    b.run(int((t_run + 4.0 + 3.5) / T), before)
     f = check_contract(example, b.got, b.rate)
     st = f["state"]
     assert set(st) >= {P.PARKED, P.STARTING, P.RUNNING, P.STOPPING}
@@ -254,6 +254,8 @@ def test_faults_never_break_the_contract(random_rig):
     controls[int(1.3 / T)] = "stop"            # mid start ramp ...
     controls[int(1.4 / T)] = "start"           # ... and started again mid stop ramp
     controls[n - int(1.2 / T)] = "start"
+    controls[int(2.2 / T)] = "e-stop"          # while running: stop at once and hold ...
+    controls[int(2.7 / T)] = "start"           # ... until the next start
 
     def before(k):
         nonlocal f_k, w_k
@@ -299,6 +301,9 @@ def test_faults_never_break_the_contract(random_rig):
     flags, st, t = f["flags"], f["state"], f["t"]
     assert np.any(flags & P.FLAG_REFUSED) and np.any(flags & P.FLAG_STALE)
     assert P.FADING in set(st) and P.RUNNING in set(st)
+    held = np.flatnonzero((st == P.ESTOP) & (t > 2.2) & (t < 2.7))
+    assert held.size > 0.4 / T and np.abs(f["q_dot"][held[-20:]]).max() < 1e-9
+    assert np.ptp(f["q"][held[-20:]], axis=0).max() < 1e-12
     # silent from 3 s: home (at the nearest whole turn of yaw) by 4.5 s and still there at 5 s
     i = (t > 4.5) & (t < silent[1] * T)
     home = random_rig.home
@@ -422,3 +427,23 @@ def test_signals_ramp_to_park_and_exit_0(tmp_path):
     stopping = np.flatnonzero(st == P.STOPPING)
     assert st[-1] == P.PARKED and stopping.size * (1 / 200) >= 0.99   # the whole ramp (>= 1 s)
     assert "stopping -> parked" in err
+
+
+@pytest.mark.parametrize("name", ["log.csv", "log.parquet"])
+def test_log_is_written_in_blocks(tmp_path, name):
+    """The tick log: the header and every row, CSV or Parquet, in blocks (here 7 rows)."""
+    from pp3rss.serve.loop import LOG_COLUMNS, _Log
+    log = _Log(tmp_path / name, 7)
+    rows = np.arange(23 * len(LOG_COLUMNS), dtype=float).reshape(23, -1) / 7
+    for r in rows:
+        log.add(r)
+    log.close()
+    if name.endswith(".csv"):
+        back = np.loadtxt(tmp_path / name, delimiter=",", skiprows=1)
+        assert open(tmp_path / name).readline().strip().split(",") == LOG_COLUMNS
+    else:
+        import pyarrow.parquet as pq
+        tab = pq.read_table(tmp_path / name)
+        assert tab.column_names == LOG_COLUMNS
+        back = np.column_stack([tab.column(c).to_numpy() for c in LOG_COLUMNS])
+    assert np.array_equal(back, rows)
