@@ -29,8 +29,9 @@ States and transitions (robot-model.md, "Live loop"):
 The platform's state (pose, Euler-angle rates) is the loop's own: each tick's acceleration a_k
 is constant until the next tick, pose_{k+1} = pose_k + v_k dt + a_k dt^2 / 2, v_{k+1} = v_k +
 a_k dt, so q_dot and q_ddot of consecutive set-points are the derivatives of q.  A tick that
-starts more than one period late skips the ticks it missed (flag bit 3; the state is carried
-on over them under the acceleration it held): late work is never queued.
+starts more than one period late is sent with its own time and flag bit 3, and the ticks
+missed meanwhile are skipped (the state is carried on over them under the acceleration the
+last set-point held): late work is never queued.
 
 Ramps and fades go through the limiter too.  Unlimited yaw: the home and park poses are reached
 at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; theta_i continue).
@@ -644,14 +645,17 @@ class Server:
                 late = behind > T
                 if late:
                     self.n["late"] += 1
-                    k_new = int((now - t0) / T)
-                    if k_new > k:
-                        self.n["skipped"] += k_new - k
-                        k = k_new
                 gap = 0.0 if k_prev < 0 else (k - k_prev - 1) * T
                 self.tick(k * T, T, behind if late else 0.0, gap)
                 k_prev = k
                 k += 1
+                if late:
+                    # sent late (flagged), the ticks missed meanwhile are not queued: the next
+                    # one is the next on the grid
+                    k_next = int((clock() - t0) / T) + 1
+                    if k_next > k:
+                        self.n["skipped"] += k_next - k
+                        k = k_next
             self.wall = clock() - t0
         finally:
             for sig, h in old.items():
