@@ -80,6 +80,10 @@ def main():
         print(f"{name:28s} p50 {x['p50']:8.1f}  p99 {x['p99']:8.1f}  max {x['max']:9.1f}  us")
     print(f"serve at {args.rate:g} Hz, {s['ticks']} ticks, {s['deadline_misses']} late "
           f"({s['skipped_ticks']} skipped){' , CPU load on the other core' if args.load else ''}")
+    print("time per state [s]: " + ", ".join(f"{k} {v:.2f}" for k, v in s["state_time"].items()
+                                             if v) + f"; limiter acted on "
+          f"{s['limiter']['fraction'] * 100:.1f} % of the ticks "
+          f"({', '.join(list(s['limiter']['binding'])[:3])})")
     row("compute per tick", s["compute_us"])
     for k, x in s["breakdown_us"].items():
         row(f"  {k}", x)
