@@ -237,19 +237,19 @@ def random_rig():
 
 def test_faults_never_break_the_contract(random_rig):
     """Random bytes, truncated and oversized packets, NaN / inf / 3e38 fields, time running
-    backwards, duplicates, a burst, the sender silent for 2 s and back, control commands (and
+    backwards, duplicates, a burst (in every other second), the sender silent for 2 s and back, control commands (and
     garbage) at random ticks including mid-ramp, on a random robot with limits."""
     rng = np.random.default_rng(5)
     b = Bench(random_rig, rate=500.0, fade=0.5)
     T = 1.0 / b.rate
-    n = int(9.0 / T)
-    silent = (int(3.0 / T), int(5.0 / T))
+    n = int(10.0 / T)
+    silent = (int(5.0 / T), int(7.0 / T))
     # a violent drive: random steps of specific force and rates
     f_k = np.array([0.0, 0.0, 9.81])
     w_k = np.zeros(3)
     state = {"ms": 1000}
     controls = {int(0.01 / T): "start"}
-    for k in sorted(rng.integers(int(5.5 / T), n - int(1.5 / T), 5)):
+    for k in sorted(rng.integers(int(7.5 / T), n - int(1.5 / T), 5)):
         controls[int(k)] = str(rng.choice(["start", "stop", "e-stop"]))
     controls[int(1.3 / T)] = "stop"            # mid start ramp ...
     controls[int(1.4 / T)] = "start"           # ... and started again mid stop ramp
@@ -273,7 +273,7 @@ def test_faults_never_break_the_contract(random_rig):
         state["ms"] += 4
         pkt = outsim_of(f_k, w_k, state["ms"])
         b.send(pkt)
-        r = k % 40
+        r = k % 40 if (k * T) % 2.0 < 1.0 else -1      # faults in every other second
         if r == 0:
             b.send(bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8)))
         elif r == 2:
@@ -301,16 +301,25 @@ def test_faults_never_break_the_contract(random_rig):
     flags, st, t = f["flags"], f["state"], f["t"]
     assert np.any(flags & P.FLAG_REFUSED) and np.any(flags & P.FLAG_STALE)
     assert P.FADING in set(st) and P.RUNNING in set(st)
-    held = np.flatnonzero((st == P.ESTOP) & (t > 2.2) & (t < 2.7))
-    assert held.size > 0.4 / T and np.abs(f["q_dot"][held[-20:]]).max() < 1e-9
-    assert np.ptp(f["q"][held[-20:]], axis=0).max() < 1e-12
-    # silent from 3 s: home (at the nearest whole turn of yaw) by 4.5 s and still there at 5 s
-    i = (t > 4.5) & (t < silent[1] * T)
-    home = random_rig.home
-    d = f["pose"][i] - home
+    # the e-stop holds until the start and brakes as hard as this rig's limits let the limiter
+    # (here the piston's small force reserve: a slow stop), monotonically
+    held = np.flatnonzero((t > 2.21) & (t < 2.7))
+    assert np.all(st[held] == P.ESTOP)
+    speed = np.linalg.norm(f["q_dot"][held], axis=1)
+    assert speed[-1] < 0.9 * speed[0] and np.all(np.diff(speed) <= 1e-9 * (1 + speed[0]))
+    # silent from 5 s: faded out and home (at the nearest whole turn of yaw) by 6.8 s, at
+    # rest, and the contract all along
+    i = (t > 6.8) & (t < silent[1] * T)
+    assert np.all(st[i] == P.FADING) and np.all(flags[i] & P.FLAG_STALE)
+    d = f["pose"][i] - random_rig.home
     d[:, 5] -= 2 * np.pi * np.round(d[:, 5] / (2 * np.pi))
-    if np.all(st[i] == P.FADING):
-        assert np.abs(d).max() < 1e-3
+    assert np.abs(d).max() < 1e-3 and np.abs(f["q_dot"][i]).max() < 1e-2
+    # and back: the cue fades in again (running) after serve.resume s of clean telemetry
+    back = (t > silent[1] * T) & (st == P.RUNNING)
+    assert back.any() and t[back][0] >= silent[1] * T + 0.5
+    # the cue ran (faded in) between the faults: the platform moved while running
+    run = st == P.RUNNING
+    assert np.ptp(f["pose"][run, :3], axis=0).max() > 5e-3
     b.close()
 
 
