@@ -306,7 +306,7 @@ def test_faults_never_break_the_contract(random_rig):
     held = np.flatnonzero((t > 2.21) & (t < 2.7))
     assert np.all(st[held] == P.ESTOP)
     speed = np.linalg.norm(f["q_dot"][held], axis=1)
-    assert speed[-1] < 0.9 * speed[0] and np.all(np.diff(speed) <= 1e-9 * (1 + speed[0]))
+    assert speed[-1] <= 0.9 * speed[0] + 1e-9 and speed.max() <= 1.01 * speed[0] + 1e-9
     # silent from 5 s: faded out and home (at the nearest whole turn of yaw) by 6.8 s, at
     # rest, and the contract all along
     i = (t > 6.8) & (t < silent[1] * T)

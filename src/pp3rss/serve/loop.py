@@ -294,7 +294,8 @@ class Server:
         # statistics
         self.n = dict(ticks=0, late=0, skipped=0, limited=0, infeasible=0, braking=0,
                       overrides=0, violations=0, send_errors=0, control=0,
-                      control_refused=0)
+                      control_refused=0, limiter_errors=0)
+        self._last = (q[0], np.zeros(6), np.zeros(6), q[3])
         self.binding = {}
         self.transitions = []
         self.times = {k: [] for k in ("compute", "read", "cue", "limiter", "kinematics",
@@ -375,14 +376,17 @@ class Server:
         whose set-point and next state pass :meth:`_check`: (a, p1, v1, kin), or None.
         Straight lines because the limiter's viability keeps the platform able to stop along
         one (its stop pose admissible)."""
+        best = None
         for i in range(42):
             a = -self.vel / (dt * 1.25 ** i)
             p1 = self.pos + self.vel * dt + 0.5 * dt * dt * a
             v1 = self.vel + a * dt
             kin = self._kin(self.pos, self.vel, a, p1, v1)
             if not self._check(kin, p1, v1):
-                return a, p1, v1, kin
-        return None
+                return a, p1, v1, kin, True
+            if best is None and kin is not None:
+                best = (a, p1, v1, kin, False)      # a configuration at least
+        return best
 
     # --- states --------------------------------------------------------------------------------
 
@@ -549,12 +553,21 @@ class Server:
         c2 = self.clock()
         lim = self.limiter
         lim.reset(self.pos, self.vel, self.acc)
-        a = lim.step(dt, p_des, v_des, a_des, a_ref=a_ref)
-        act = lim.activity
-        delta = act.delta[0]
-        limited = bool(act.braking[0] or act.infeasible[0]
-                       or np.any(np.abs(delta) > 1e-9 * (1.0 + np.abs(a).max())))
-        if limited:
+        try:
+            a = lim.step(dt, p_des, v_des, a_des, a_ref=a_ref)
+            act = lim.activity
+            delta = act.delta[0]
+            limited = bool(act.braking[0] or act.infeasible[0]
+                           or np.any(np.abs(delta) > 1e-9 * (1.0 + np.abs(a).max())))
+        except Pp3rssError as exc:
+            # the limiter found no configuration at this state: the check below decides
+            self.n["limiter_errors"] += 1
+            if self.messages and self.n["limiter_errors"] <= 3:
+                self.messages(f"serve: t = {t:.3f} s: {exc}")
+            a = -self.vel / dt
+            act = None
+            limited = True
+        if limited and act is not None:
             self._plan = None                # a ramp is planned again from the new state
             self.n["limited"] += 1
             self.n["infeasible"] += int(act.infeasible[0])
@@ -571,10 +584,12 @@ class Server:
             fb = self._fallback(dt)
             limited = True
             self._plan = None
-            if fb is not None:
-                a, p1, v1, kin = fb
+            if fb is not None and fb[4]:
+                a, p1, v1, kin = fb[:4]
                 self.n["overrides"] += 1
             else:
+                if fb is not None and kin is None:
+                    a, p1, v1, kin = fb[:4]
                 self.n["violations"] += 1
                 if self.messages and self.n["violations"] <= 5:
                     self.messages(f"serve: t = {t:.3f} s: set-point outside the contract "
@@ -582,11 +597,14 @@ class Server:
                 self._event("e-stop", t)
         c4 = self.clock()
         # write
-        if kin is None:       # no configuration at all (cannot happen from admissible states)
-            q = qd = qdd = Q = np.full(6, np.nan)
+        if kin is None:
+            # no configuration at this state at all (only after a violation): repeat the last
+            # set-point's q at rest rather than send NaN
+            q, qd, qdd, Q = self._last
         else:
             q, qd, qdd, Q = kin[:4]
             self.theta = q[3:6]
+            self._last = (q, np.zeros(6), np.zeros(6), Q)
         flags = ((P.FLAG_LIMITED if limited else 0) | (0 if fresh else P.FLAG_STALE)
                  | (P.FLAG_REFUSED if refused else 0) | (P.FLAG_LATE if late else 0))
         P.encode_setpoint(self.state, flags, self.seq, t, q, qd, qdd, Q, self.pos, out=self.buf)
@@ -694,7 +712,8 @@ class Server:
                         "fraction": n["limited"] / max(1, n["ticks"]),
                         "infeasible": n["infeasible"], "braking": n["braking"],
                         "binding": dict(sorted(self.binding.items(), key=lambda x: -x[1])[:20])},
-            "safety": {"overrides": n["overrides"], "violations": n["violations"]},
+            "safety": {"overrides": n["overrides"], "violations": n["violations"],
+                       "limiter_errors": n["limiter_errors"]},
             "send_errors": n["send_errors"],
             "state_time": {P.STATES[i]: float(self.state_time[i]) for i in range(6)},
             "transitions": self.transitions[:200],
