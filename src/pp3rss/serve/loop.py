@@ -239,10 +239,12 @@ class Server:
         self._cst = constants(self.p)
         self._tol = float(robot.singularity_tol)
         self._bf = api.kernels.batch_full
-        self._X, self._Xd, self._Xdd = np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6))
-        self._Q, self._q, self._qd, self._qdd = (np.empty((2, 6)) for _ in range(4))
-        self._st = np.empty(2, dtype=np.int8)
-        self._meas, self._more = np.empty((2, 5)), np.empty((0, 4))
+        # rows: the set-point (p, v, a), the next state (p1, v1, a), and (p1, v1, v1), (p1, v1, 0)
+        # whose Q differ by D v1 (the efforts of a straight-line stop, _check)
+        self._X, self._Xd, self._Xdd = np.zeros((4, 6)), np.zeros((4, 6)), np.zeros((4, 6))
+        self._Q, self._q, self._qd, self._qdd = (np.empty((4, 6)) for _ in range(4))
+        self._st = np.empty(4, dtype=np.int8)
+        self._meas, self._more = np.empty((4, 5)), np.empty((0, 4))
         self._adm = (api.kernels.admissibility, adm.constants(self.p), adm.columns(self.p))
         K = self._adm[2].shape[0]
         self._am = tuple(np.empty((2, K)) for _ in range(3)) + (
@@ -310,6 +312,8 @@ class Server:
         X, Xd, Xdd = self._X, self._Xd, self._Xdd
         X[0], Xd[0], Xdd[0] = p0, v0, a0
         X[1], Xd[1], Xdd[1] = p1, v1, a0
+        X[2], Xd[2], Xdd[2] = p1, v1, v1
+        X[3], Xd[3], Xdd[3] = p1, v1, 0.0
         if self._bf(self._cst, X, Xd, Xdd, self._tol, True, self._Q, self._st, self._q,
                     self._qd, self._qdd, self._meas, self._more):
             return None
@@ -322,7 +326,8 @@ class Server:
                     x = q[r, i]
                     q[r, i] = x + TAU * round((ref[i - 3] - x) / TAU)
                 ref = q[r, 3:6]
-        return q[0].copy(), qd[0].copy(), qdd[0].copy(), Q[0].copy(), q[1].copy(), qd[1].copy()
+        return (q[0].copy(), qd[0].copy(), qdd[0].copy(), Q[0].copy(), q[1].copy(), qd[1].copy(),
+                Q[2] - Q[3], Q[3].copy())
 
     def _admissible(self, poses):
         """(ok, reason): every margin >= 0 (robot-model.md) at the poses (M, 6), M <= 2."""
@@ -347,7 +352,7 @@ class Server:
         '' when every limit holds, else the first violated one."""
         if kin is None:
             return "unreachable, singular or not finite"
-        q, qd, qdd, Q, q1, qd1 = (x.tolist() for x in kin)
+        q, qd, qdd, Q, q1, qd1, Dv, h1 = (x.tolist() for x in kin)
         lo, hi, speed, accel, effort = self._lims
         for j in range(3):
             if not (lo[j] <= q[j] <= hi[j] and lo[j] <= q1[j] <= hi[j]):
@@ -362,11 +367,19 @@ class Server:
                 return "force/torque"
             if accel[j] < math.inf:
                 T_s = max(T_s, abs(qd1[j]) / (0.25 * accel[j]))
+            if effort[j] < math.inf:
+                # the stop a = -v1 / T needs Q = h1 - D v1 / T: at most half the effort
+                # reserve beyond h1 (gravity and velocity terms) for D v1 / T
+                room = 0.5 * (effort[j] - abs(h1[j]))
+                T_s = max(T_s, abs(Dv[j]) / room if room > 0 else math.inf)
         # the next pose, and viability independent of the limiter's: the straight-line stop
-        # from the next state at a quarter of the accel limits (a = -v / T_s) ends at an
-        # admissible pose, so that a stop at up to the whole limits (the fallback's) still can
+        # from the next state at a quarter of the accel limits and half the effort reserve
+        # (a = -v / T_s) ends at an admissible pose, so that a harder stop (the fallback's) still
+        # can
         P2 = self._P2
         P2[0] = p1
+        if not T_s < math.inf:
+            return "stop: no effort reserve"
         P2[1] = p1 + (0.5 * T_s) * v1
         ok, why = self._admissible(P2)
         return why
