@@ -456,3 +456,16 @@ def test_log_is_written_in_blocks(tmp_path, name):
         assert tab.column_names == LOG_COLUMNS
         back = np.column_stack([tab.column(c).to_numpy() for c in LOG_COLUMNS])
     assert np.array_equal(back, rows)
+
+
+def test_one_file_configures_cue_and_serve(tmp_path):
+    """The file serve --print-config writes is a valid cue --config too: cue ignores the
+    [serve] table (it failed with 'unknown table [serve]'), serve reads it."""
+    from pp3rss.cueing.config import load
+    from pp3rss.serve.config import load as load_both, to_toml
+    f = tmp_path / "live.toml"
+    text = to_toml()
+    assert "stale = 0.1 " in text
+    f.write_text(text.replace("stale = 0.1 ", "stale = 0.25 "))
+    assert load(f)["limiter"]["enabled"]
+    assert load_both(f)[1]["stale"] == 0.25

@@ -288,6 +288,8 @@ def from_mapping(data, source="<mapping>") -> dict:
         raise CueConfigError(f"{source}: a cueing configuration must be a TOML table")
     cfg = defaults()
     for name, value in data.items():
+        if name == "serve" and isinstance(value, dict):
+            continue            # the live loop's table, in the same file (pp3rss.serve.config)
         if isinstance(value, dict):
             if name not in SCHEMA or name == "":
                 raise CueConfigError(f"{source}: unknown table [{name}] (expected one of "

@@ -98,7 +98,7 @@ def load(path=None):
 def to_toml(cue_cfg=None, serve_cfg=None):
     """The whole configuration file: the cueing tables and the [serve] table, commented."""
     serve_cfg = defaults() if serve_cfg is None else serve_cfg
-    lines = ["# The live loop's table: pp3rss serve reads it (pp3rss cue --config does not).",
+    lines = ["# The live loop's table: pp3rss serve reads it (pp3rss cue --config ignores it).",
              "[serve]"]
     for key, (_d, _kind, doc) in SCHEMA.items():
         v = serve_cfg[key]
