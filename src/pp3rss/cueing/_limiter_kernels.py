@@ -15,6 +15,7 @@ import numpy as np
 
 from ..fast.admissibility import evaluate as _adm_evaluate
 from ..fast.jit import jit
+from ..fast.legs import rotation
 from ..fast.task import batch_full as _batch_full
 
 #: the kinds of rows, in the order of their name codes
@@ -490,17 +491,10 @@ def metric_inverse(head_on, head, sw, pos, Si):
     cf, sf = math.cos(pos[3]), math.sin(pos[3])
     ct, st = math.cos(pos[4]), math.sin(pos[4])
     cp, sp = math.cos(pos[5]), math.sin(pos[5])
-    R = np.empty((3, 3))
-    R[0, 0] = cp * ct
-    R[0, 1] = cp * st * sf - sp * cf
-    R[0, 2] = cp * st * cf + sp * sf
-    R[1, 0] = sp * ct
-    R[1, 1] = sp * st * sf + cp * cf
-    R[1, 2] = sp * st * cf - cp * sf
-    R[2, 0] = -st
-    R[2, 1] = ct * sf
-    R[2, 2] = ct * cf
-    r = R @ head
+    R = rotation(cf, sf, ct, st, cp, sp)
+    r = np.array([R.r00 * head[0] + R.r01 * head[1] + R.r02 * head[2],
+                  R.r10 * head[0] + R.r11 * head[1] + R.r12 * head[2],
+                  R.r20 * head[0] + R.r21 * head[1] + R.r22 * head[2]])
     # the roll and pitch columns of the Euler-rate matrix: Rz Ry e1 and Rz e2
     E = np.array([[cp * ct, -sp], [sp * ct, cp], [-st, 0.0]])
     rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])

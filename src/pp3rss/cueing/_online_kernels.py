@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from ..fast.jit import jit
+from ..fast.legs import rotation
 from .vehicle import G_VEHICLE
 
 
@@ -83,18 +84,11 @@ def _output(C, D, x, u, y):
 @jit()
 def _rot(eta, R):
     """R = Rz(yaw) Ry(pitch) Rx(roll) (rotation.rotation_matrix) into R (3, 3)."""
-    cf, sf = math.cos(eta[0]), math.sin(eta[0])
-    ct, st = math.cos(eta[1]), math.sin(eta[1])
-    cp, sp = math.cos(eta[2]), math.sin(eta[2])
-    R[0, 0] = cp * ct
-    R[0, 1] = cp * st * sf - sp * cf
-    R[0, 2] = cp * st * cf + sp * sf
-    R[1, 0] = sp * ct
-    R[1, 1] = sp * st * sf + cp * cf
-    R[1, 2] = sp * st * cf - cp * sf
-    R[2, 0] = -st
-    R[2, 1] = ct * sf
-    R[2, 2] = ct * cf
+    r = rotation(math.cos(eta[0]), math.sin(eta[0]), math.cos(eta[1]), math.sin(eta[1]),
+                 math.cos(eta[2]), math.sin(eta[2]))
+    R[0, 0], R[0, 1], R[0, 2] = r.r00, r.r01, r.r02
+    R[1, 0], R[1, 1], R[1, 2] = r.r10, r.r11, r.r12
+    R[2, 0], R[2, 1], R[2, 2] = r.r20, r.r21, r.r22
 
 
 @jit()
