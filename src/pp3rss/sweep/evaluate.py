@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ..errors import Pp3rssError
 from ..names import ACTUATORS as JOINTS
@@ -81,6 +81,9 @@ class Context:
     columns: dict
     source: str = ""
     sockets: str = "file"
+    vehicles: list = field(default_factory=list)
+    vehicle_names: list = field(default_factory=list)
+    cueing: dict | None = None
 
 
 def context_of(sw) -> Context:
@@ -89,7 +92,9 @@ def context_of(sw) -> Context:
                    motions=list(sw.motions), motion_names=list(sw.motion_names), rate=sw.rate,
                    singularity_tol=sw.singularity_tol, limits=sw.limits, envelope=sw.envelope,
                    workspace=sw.workspace, workspace_resolution=sw.workspace_resolution,
-                   columns=metric_columns(sw), source=sw.source, sockets=sw.sockets)
+                   columns=metric_columns(sw), source=sw.source, sockets=sw.sockets,
+                   vehicles=list(sw.vehicles), vehicle_names=list(sw.vehicle_names),
+                   cueing=sw.cueing)
 
 
 def one_line(exc):
@@ -146,9 +151,11 @@ def evaluate_design(ctx: Context, item):
     errors = []
     from ..robot import Robot
     robot = Robot(params, singularity_tol=ctx.singularity_tol)
+    cued = []
+    _cue(ctx, robot, row, cued, errors)
     for stage in (_motions, _envelope, _workspace):
         try:
-            stage(ctx, robot, row)
+            stage(ctx, robot, row, cued)
         except Pp3rssError as exc:
             errors.append(one_line(exc))
         except Exception as exc:        # noqa: BLE001
@@ -164,11 +171,47 @@ def _motion_list(ctx, robot):
             for name, m in zip(ctx.motion_names, ctx.motions)]
 
 
-def _motions(ctx, robot, row):
-    """Sizing figures over the motions, and with limits their feasibility."""
-    if not ctx.motions:
+def _cue(ctx, robot, row, cued, errors):
+    """Each vehicle drive cued for the design (:func:`pp3rss.cueing.cue`, classical mode: one
+    pass through the causal limiter), its felt-cue metrics into ``row`` and its platform motion
+    appended to ``cued`` as ``(name, motion)``; a drive that cannot be cued adds its error to
+    ``errors`` (prefixed by ``vehicle LABEL:``) and the others go on."""
+    if not ctx.vehicles:
         return
-    motions = _motion_list(ctx, robot)
+    from ..cueing import cue
+    from ..cueing.perception import AXES
+    over, false = [], 0.0
+    for label, vehicle in zip(ctx.vehicle_names, ctx.vehicles):
+        try:
+            res = cue(vehicle, robot, config=ctx.cueing, mode="classical")
+        except Pp3rssError as exc:
+            errors.append(f"vehicle {label}: {one_line(exc)}")
+            continue
+        except Exception as exc:        # noqa: BLE001 (a design never crashes the sweep)
+            errors.append(f"vehicle {label}: internal error ({type(exc).__name__}): "
+                          f"{one_line(exc)}")
+            continue
+        felt = res.metrics["felt"]
+        for a in AXES:
+            row[f"felt_rmse_{label}_{a}"] = float(felt[a]["rmse"])
+            c = felt[a]["correlation"]
+            row[f"felt_corr_{label}_{a}"] = None if c is None else float(c)
+        s = res.metrics["summary"]["felt"]
+        row[f"felt_rmse_over_threshold_{label}"] = float(s["rmse_over_threshold"])
+        over.append(float(s["rmse_over_threshold"]))
+        false += float(s["false_cue_duration"])
+        cued.append((f"cued {label}", res.motion))
+    if len(over) == len(ctx.vehicles):
+        row["felt_rmse_over_threshold"] = float(sum(over) / len(over))
+        row["felt_false_cue_duration"] = false
+
+
+def _motions(ctx, robot, row, cued=()):
+    """Sizing figures over the motions (and the cued vehicle drives), and with limits their
+    feasibility."""
+    if not ctx.motions and not cued:
+        return
+    motions = _motion_list(ctx, robot) + list(cued)
     if ctx.limits:
         from ..rig import check
         feasible, violated, usage = True, [], {}
@@ -215,7 +258,7 @@ def _motions(ctx, robot, row):
     row["max_cond"] = max(m["cond"]["max"] for m in g)
 
 
-def _envelope(ctx, robot, row):
+def _envelope(ctx, robot, row, cued=()):
     if not ctx.envelope:
         return
     from ..rig import envelope
@@ -229,7 +272,7 @@ def _envelope(ctx, robot, row):
         row[f"accel_max_{d}"] = _finite_or_inf(a["max"], a["binding_max"], 1)
 
 
-def _workspace(ctx, robot, row):
+def _workspace(ctx, robot, row, cued=()):
     if not ctx.workspace:
         return
     from ..rig import workspace

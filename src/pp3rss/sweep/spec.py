@@ -89,6 +89,11 @@ TOP_KEYS = {
     "motions": "Table 1 names about each design's home, or motion files relative to the sweep "
                "file (default [\"yaw\", \"roll\"]; [] for none)",
     "rate": "sample rate of the Table 1 motions [Hz] (default 1000)",
+    "vehicles": "vehicle drives each design is cued with: `pp3rss vehicle` names, vehicle "
+                "files relative to the sweep file, or tables {drive = NAME, label = ..., "
+                "rate = ..., ...} (default [] for none)",
+    "cueing": "cueing configuration file (TOML, as for pp3rss cue) relative to the sweep file "
+              "(default: the defaults); classical mode, one pass through the limiter",
     "singularity_tol": "singularity tolerance of every check (default 1e-3)",
     "envelope": "compute the datasheet envelope per design (default: when there are limits)",
     "workspace": "compute the workspace volume per design (default: when there are limits)",
@@ -293,6 +298,9 @@ class Sweep:
     objectives: dict = field(default_factory=dict)
     pareto: dict = field(default_factory=dict)
     limits: bool = False
+    vehicles: list = field(default_factory=list)
+    vehicle_names: list = field(default_factory=list)
+    cueing: dict | None = None
     raw: dict = field(default_factory=dict)
 
     @property
@@ -352,6 +360,10 @@ class Sweep:
                 "parameters": [[p.name, float(lo), float(hi)]
                                for p, lo, hi in zip(self.params, self.low, self.high)],
                 "motions": list(self.motion_names)}
+        if self.vehicles:
+            from ..cueing.config import as_json
+            keep["vehicles"] = list(self.vehicle_names)
+            keep["cueing"] = as_json(self.cueing)
         h.update(json.dumps(keep, sort_keys=True).encode())
         h.update(self.base.to_toml().encode())
         for m in self.motions:
@@ -360,6 +372,9 @@ class Sweep:
             else:
                 for a in (m.t, m.pose, m.pose_dot, m.pose_ddot):
                     h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+        for v in self.vehicles:
+            for a in (v.t, v.f, v.omega):
+                h.update(np.ascontiguousarray(a, dtype=float).tobytes())
         return h.hexdigest()
 
 
@@ -533,6 +548,8 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
                                  f"({', '.join(TABLE1)}) nor a file ({mp} does not exist)")
     if len(set(labels)) != len(labels):
         raise SweepFileError(f"{where}: key 'motions' lists a motion twice: {motions_raw}")
+    vehicles, vehicle_names = _vehicles(raw, where, base_dir)
+    cueing = _cueing(raw, where, base_dir, vehicles)
     rate = _number(raw, "rate", where, 1000.0)
     tol = _number(raw, "singularity_tol", where, 1e-3, positive=False)
     if not 0 <= tol < 1:
@@ -565,14 +582,14 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
                low=np.array(low), high=np.array(high), seed=seed, motions=motions,
                motion_names=labels, rate=rate, singularity_tol=tol, envelope=envelope,
                workspace=workspace, workspace_resolution=res, chunk=chunk, sockets=sockets,
-               limits=limits,
+               limits=limits, vehicles=vehicles, vehicle_names=vehicle_names, cueing=cueing,
                raw=raw, **kw)
     if sw.size > MAX_DESIGNS:
         raise SweepFileError(f"{where}: {sw.size} designs is too many (limit {MAX_DESIGNS}); "
                              "use fewer levels or samples")
-    if not motions and not (envelope or workspace):
-        raise SweepFileError(f"{where}: nothing to compute: no motions, no envelope and no "
-                             "workspace")
+    if not motions and not vehicles and not (envelope or workspace):
+        raise SweepFileError(f"{where}: nothing to compute: no motions, no vehicles, no "
+                             "envelope and no workspace")
     # objectives and the Pareto figure
     sw.objectives = _directions(raw, "objectives", where)
     if method == "nsga2" and not sw.objectives:
@@ -589,13 +606,98 @@ def from_dict(raw, where="<sweep>", base_dir=".") -> Sweep:
     return sw
 
 
+def _vehicles(raw, where, base_dir):
+    """The vehicle motions of key ``vehicles`` (read or generated once, here) and their labels:
+    a string is a vehicle file relative to the sweep file if one exists, else a ``pp3rss
+    vehicle`` drive name; a table ``{drive = NAME, label = LABEL, OPTION = value, ...}`` is a
+    drive with :func:`~pp3rss.cueing.test_drive`'s options (label: default the drive name)."""
+    from ..cueing.vehicle import DRIVES, read_vehicle, test_drive
+    entries = raw.get("vehicles", [])
+    w = f"{where}: key 'vehicles'"
+    if not isinstance(entries, list) or not all(isinstance(e, (str, dict)) for e in entries):
+        raise SweepFileError(f"{w} must be a list of drive names, vehicle files or tables "
+                             f"{{drive = NAME, ...}}, got {entries!r}")
+    vehicles, labels = [], []
+    for e in entries:
+        if isinstance(e, str):
+            vp = Path(e) if Path(e).is_absolute() else base_dir / e
+            if vp.is_file():
+                try:
+                    v = read_vehicle(vp)
+                except Pp3rssError as exc:
+                    raise SweepFileError(f"{w}: {one_line(exc)}") from None
+                label = Path(e).stem
+            elif e in DRIVES:
+                v, label = test_drive(e), e
+            else:
+                hint = _did_you_mean(e, DRIVES)
+                raise SweepFileError(f"{w}: '{e}' is neither a vehicle drive{hint} ("
+                                     f"{', '.join(DRIVES)}; `pp3rss vehicle --help`) nor a "
+                                     f"vehicle file ({vp} does not exist)")
+        else:
+            opts = dict(e)
+            name = opts.pop("drive", None)
+            label = opts.pop("label", name)
+            if not isinstance(name, str) or name not in DRIVES:
+                hint = _did_you_mean(name, DRIVES) if isinstance(name, str) else ""
+                raise SweepFileError(f"{w}: a table needs drive = one of {', '.join(DRIVES)}"
+                                     f"{hint}, got {name!r}")
+            if not isinstance(label, str) or not label:
+                raise SweepFileError(f"{w}: 'label' must be a non-empty string, got {label!r}")
+            try:
+                v = test_drive(name, **opts)
+            except Pp3rssError as exc:
+                raise SweepFileError(f"{w}: {one_line(exc)}") from None
+        v.name = label
+        vehicles.append(v)
+        labels.append(label)
+    if len(set(labels)) != len(labels):
+        raise SweepFileError(f"{w} lists a vehicle twice (give each table its own label): "
+                             f"{labels}")
+    return vehicles, labels
+
+
+def _cueing(raw, where, base_dir, vehicles):
+    """The cueing configuration of key ``cueing`` (a TOML file, :mod:`pp3rss.cueing.config`),
+    the defaults without it; None without vehicles.  A sweep cues in the classical mode with
+    one pass through the causal limiter: a configuration asking otherwise is refused."""
+    from ..cueing import config as cue_config
+    w = f"{where}: key 'cueing'"
+    if "cueing" not in raw:
+        return cue_config.defaults() if vehicles else None
+    if not vehicles:
+        raise SweepFileError(f"{w} given but no 'vehicles' to cue")
+    if not isinstance(raw["cueing"], str):
+        raise SweepFileError(f"{w} must be a file name, got {raw['cueing']!r}")
+    cp = Path(raw["cueing"])
+    cp = cp if cp.is_absolute() else base_dir / cp
+    if not cp.is_file():
+        raise SweepFileError(f"{w}: the cueing configuration {cp} does not exist")
+    try:
+        cfg = cue_config.load(cp)
+    except Pp3rssError as exc:
+        raise SweepFileError(f"{w}: {one_line(exc)}") from None
+    for bad, why in ((cfg[""]["mode"] != "classical", f"mode = {cfg['']['mode']!r}"),
+                     (not cfg["limiter"]["enabled"], "limiter.enabled = false"),
+                     (cfg["adaptive"]["enabled"], "adaptive.enabled = true")):
+        if bad:
+            raise SweepFileError(f"{w}: {cp} sets {why}; a sweep cues in the classical mode "
+                                 "with one pass through the limiter")
+    return cfg
+
+
+def one_line(exc):
+    """An error message on one line."""
+    return " ".join(str(exc).split())
+
+
 # --- the results' columns -----------------------------------------------------------------------
 
 def metric_columns(sw):
     """{column: kind} of the metrics of a sweep (module doc), kind "float", "bool" or "str";
     the order of the results file."""
     cols = {}
-    if sw.motions:
+    if sw.motions or sw.vehicles:
         for f in FORCES:
             cols[f"peak_{f}"] = "float"
         for f in FORCES:
@@ -620,6 +722,16 @@ def metric_columns(sw):
             from ..rig.feasibility import usage_kinds
             for k in usage_kinds(sw.base):
                 cols[f"usage_{k}"] = "float"
+    if sw.vehicles:
+        from ..cueing.perception import AXES
+        for label in sw.vehicle_names:
+            for a in AXES:
+                cols[f"felt_rmse_{label}_{a}"] = "float"
+            for a in AXES:
+                cols[f"felt_corr_{label}_{a}"] = "float"
+            cols[f"felt_rmse_over_threshold_{label}"] = "float"
+        cols["felt_rmse_over_threshold"] = "float"
+        cols["felt_false_cue_duration"] = "float"
     if sw.envelope:
         for d in DOF_NAMES:
             cols[f"excursion_min_{d}"] = "float"
@@ -650,8 +762,12 @@ def metric_unit(name):
     sp = spellings()
     if name in sp:
         return sp[name].unit
-    if name.startswith("usage_"):
+    if name.startswith(("usage_", "felt_corr_", "felt_rmse_over_threshold")):
         return ""
+    if name == "felt_false_cue_duration":
+        return "s"
+    if name.startswith("felt_rmse_"):
+        return "rad/s" if "_omega_" in name else "m/s^2"
     for prefix, unit in (("motor_peak_torque_", "N m"), ("motor_rms_torque_", "N m"),
                          ("motor_peak_speed_", "rad/s"), ("motor_peak_power_", "W")):
         if name.startswith(prefix):
