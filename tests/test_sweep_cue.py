@@ -1,0 +1,157 @@
+"""Sweeps with vehicle drives as the workload (issue 24, item 3): each design cued (classical
+mode, one pass through the limiter), its cued motion checked and sized, the felt-cue metrics
+as columns; the same rows from this process, a Dask LocalCluster and a resume; the columns
+against ``cue`` on the design's robot file; bad keys refused in one line.
+
+Small on purpose: 2 designs, one lane change at 20 Hz (201 samples), no Table 1 motion, no
+envelope, no workspace.
+"""
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from pp3rss import Robot
+from pp3rss.cueing import cue, test_drive, write_vehicle
+from pp3rss.cueing.perception import AXES
+from pp3rss.params import load_toml
+from pp3rss.pipeline import sizing_of
+from pp3rss.rig import check
+from pp3rss.sweep import SerialExecutor, SweepFileError, load_sweep, read_results, run_sweep
+from pp3rss.sweep.spec import TOP_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
+RIG = ROOT / "src" / "pp3rss" / "data" / "example_rig_drives.toml"
+DOCS = ROOT / "docs" / "sweep.md"
+
+SWEEP = f"""
+robot = "{RIG}"
+method = "grid"
+levels = 2
+motions = []
+envelope = false
+workspace = false
+vehicles = ["lane.csv"]
+chunk = 1
+[parameters]
+"drives.theta.ratio" = [40.0, 60.0]
+[pareto]
+felt_rmse_over_threshold = "min"
+motor_peak_power_total = "min"
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cue")
+    write_vehicle(d / "lane.csv", test_drive("lane-change", rate=20))
+    (d / "sweep.toml").write_text(SWEEP)
+    return d / "sweep.toml"
+
+
+@pytest.fixture(scope="module")
+def serial_run(sweep_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial") / "out"
+    res = run_sweep(load_sweep(sweep_file), out, executor=SerialExecutor(), progress=False,
+                    figures=False)
+    return res, out
+
+
+def test_rows_are_cue_check_and_sizing_of_the_design(serial_run, sweep_file):
+    res, out = serial_run
+    assert [r["status"] for r in res.rows] == ["ok", "ok"]
+    vehicle = test_drive("lane-change", rate=20)
+    for row in res.rows:
+        robot = Robot(load_toml(out / "robots" / f"design-{row['design']}.toml"))
+        c = cue(vehicle, robot, mode="classical")
+        felt = c.metrics["felt"]
+        for a in AXES:
+            assert row[f"felt_rmse_lane_{a}"] == felt[a]["rmse"]
+            assert row[f"felt_corr_lane_{a}"] == felt[a]["correlation"]
+        s = c.metrics["summary"]["felt"]["rmse_over_threshold"]
+        assert row["felt_rmse_over_threshold_lane"] == row["felt_rmse_over_threshold"] == s
+        assert row["felt_false_cue_duration"] == \
+            c.metrics["summary"]["felt"]["false_cue_duration"]
+        sz = sizing_of(robot, c.motion)
+        assert row["peak_tau"] == max(sz["peak"][f] for f in ("tau1", "tau2", "tau3"))
+        assert row["motor_peak_power_total"] == sz["motor"]["total"]["peak_power"]
+        assert row["feasible"] == check(robot, c.motion).feasible
+    # the drives' ratio changes the motor cost, not the cue (the limits bind nowhere here)
+    assert res.rows[0]["motor_peak_power_total"] != res.rows[1]["motor_peak_power_total"]
+    assert set(res.pareto) == {"felt_rmse_over_threshold", "motor_peak_power_total"}
+
+
+def test_dask_cluster_and_resume_give_the_same_rows(serial_run, sweep_file, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, ref = serial_run
+    expected = read_results(ref / "results.parquet")
+    sw = load_sweep(sweep_file)
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cl:
+        run_sweep(sw, tmp_path / "dask", scheduler=cl.scheduler_address, progress=False,
+                  figures=False)
+    assert read_results(tmp_path / "dask" / "results.parquet") == expected
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == (ref / "results.csv").read_bytes()
+    # a lost chunk: only its design again, the same rows
+    out = tmp_path / "dask"
+    chunks = sorted((out / "chunks").iterdir())
+    lost = [r["design"] for r in json.loads(chunks[-1].read_text())["rows"]]
+    chunks[-1].unlink()
+    res = run_sweep(sw, out, executor=SerialExecutor(), progress=False, figures=False)
+    assert res.evaluated == len(lost) == 1 and res.reused == 1
+    assert read_results(out / "results.parquet") == expected
+
+
+def test_a_drive_name_with_options_and_the_fingerprint(sweep_file):
+    """A table {drive, label, options} is the drive test_drive gives; the same drive as a
+    file gives the same fingerprint's vehicle data, another config another fingerprint."""
+    base = sweep_file.read_text()
+    d = sweep_file.parent
+    (d / "by_name.toml").write_text(base.replace(
+        'vehicles = ["lane.csv"]', 'vehicles = [{drive = "lane-change", rate = 20, '
+                                   'label = "lane"}]'))
+    a, b = load_sweep(sweep_file), load_sweep(d / "by_name.toml")
+    assert a.vehicle_names == b.vehicle_names == ["lane"]
+    assert a.fingerprint() == b.fingerprint()
+    (d / "cue.toml").write_text("[scale]\nf = [0.4, 0.4, 0.4]\n")
+    (d / "scaled.toml").write_text(base.replace('workspace = false',
+                                                'workspace = false\ncueing = "cue.toml"'))
+    assert load_sweep(d / "scaled.toml").fingerprint() != a.fingerprint()
+
+
+BAD = [
+    ('vehicles = ["lane-chang"]', r"key 'vehicles': 'lane-chang' is neither a vehicle drive "
+                                  r"\(did you mean lane-change"),
+    ('vehicles = ["nowhere.csv"]', r"key 'vehicles': 'nowhere.csv' is neither .* nor a vehicle "
+                                   r"file \(.*nowhere.csv does not exist\)"),
+    ('vehicles = [{drive = "lane-change", speeed = 3}]',
+     r"key 'vehicles': vehicle drive 'lane-change' takes no option 'speeed'"),
+    ('vehicles = ["lane-change", "lane-change"]', r"key 'vehicles' lists a vehicle twice"),
+    ('vehicles = ["lane-change"]\ncueing = "missing.toml"',
+     r"key 'cueing': the cueing configuration .*missing.toml does not exist"),
+    ('vehicles = ["lane-change"]\ncueing = "bad.toml"', r"key 'cueing': .*bad.toml.*bogus"),
+    ('vehicles = ["lane-change"]\ncueing = "optimal.toml"',
+     r"key 'cueing': .*optimal.toml sets mode = 'optimal'; a sweep cues in the classical mode"),
+    ('cueing = "optimal.toml"', r"key 'cueing' given but no 'vehicles'"),
+]
+
+
+@pytest.mark.parametrize("line, message", BAD, ids=[f"bad{i}" for i in range(len(BAD))])
+def test_bad_vehicle_keys_are_one_line_naming_the_file_and_key(tmp_path, line, message):
+    (tmp_path / "bad.toml").write_text("bogus = 1\n")
+    (tmp_path / "optimal.toml").write_text('mode = "optimal"\n')
+    f = tmp_path / "sweep.toml"
+    f.write_text(f'method = "grid"\nlevels = 2\nmotions = []\n{line}\n[parameters]\n'
+                 '"geometry.platform_radius" = [0.2, 0.3]\n')
+    with pytest.raises(SweepFileError, match=message) as exc:
+        load_sweep(f)
+    assert str(exc.value).startswith(str(f)) and "\n" not in str(exc.value)
+
+
+def test_docs_key_table_is_the_sweep_file_keys():
+    """docs/sweep.md's table of keys holds every key of a sweep file with TOP_KEYS' text."""
+    text = DOCS.read_text()
+    section = text.split("## The sweep file", 1)[1].split("\n## ", 1)[0]
+    rows = dict(re.findall(r"^\| `([a-z_]+)` \| (.*) \|$", section, re.M))
+    assert rows == TOP_KEYS
