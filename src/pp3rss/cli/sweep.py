@@ -12,6 +12,8 @@ sweep file (TOML; paths relative to it):
   samples = 256                # random / sobol
   seed = 0
   motions = ["yaw", "roll"]    # Table 1 names about each design's home, or motion files
+  vehicles = ["lane-change"]   # optional: vehicle drives (pp3rss vehicle names or files),
+  cueing = "cue.toml"          #   cued per design (classical, one pass), felt_* columns
   [parameters]                 # dotted keys of the robot file -> [low, high]
   "geometry.rotary_link_length" = [0.36, 0.44]
   "assembly.home.z" = [0.45, 0.55]

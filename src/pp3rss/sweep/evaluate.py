@@ -8,6 +8,12 @@ file) and computes its row of metrics with the library's own functions, nothing 
   :func:`pp3rss.pipeline.sizing_of`, the figures of ``pp3rss sizing`` (Gibbs-Appell inverse
   dynamics, eq. 16, compiled kernel; inverse kinematics eqs. 4-8; rates eqs. 9-13);
 - with limits, :func:`pp3rss.rig.check` per motion (``feasible``, ``violated``);
+- per vehicle drive (``vehicles``): :func:`pp3rss.cueing.cue` in the classical mode (one pass
+  through the causal limiter) with the sweep's cueing configuration; the cued platform motion
+  then joins the motions above (sizing and check, as ``cued LABEL``), and its felt-cue metrics
+  give ``felt_rmse_<label>_<axis>``, ``felt_corr_<label>_<axis>`` (``metrics["felt"]``),
+  ``felt_rmse_over_threshold_<label>`` (``metrics["summary"]["felt"]``), their mean over the
+  drives ``felt_rmse_over_threshold`` and the summed ``felt_false_cue_duration`` [s];
 - the datasheet envelope :func:`pp3rss.rig.envelope` (``pp3rss envelope``);
 - the workspace volume :func:`pp3rss.rig.workspace` (``pp3rss workspace``; its slices and tilt
   rays are not computed, they do not enter the volume).

@@ -270,7 +270,9 @@ class Sweep:
 
     params : list of :class:`Parameter`; low, high : (d,) bounds in the robot file's units;
     base : the base :class:`~pp3rss.params.RobotParams`; motions : list of Table 1 names (str)
-    or :class:`~pp3rss.trajectory.Motion` (files, read at load); objectives, pareto :
+    or :class:`~pp3rss.trajectory.Motion` (files, read at load); vehicles, vehicle_names : the
+    :class:`~pp3rss.cueing.VehicleMotion` of each drive (read or generated at load) and its
+    label; cueing : the resolved cueing configuration (None without vehicles); objectives, pareto :
     {metric: "min" | "max"}; source : the sweep file's path.
     """
 
