@@ -125,6 +125,9 @@ BAD = [
                                   r"\(did you mean lane-change"),
     ('vehicles = ["nowhere.csv"]', r"key 'vehicles': 'nowhere.csv' is neither .* nor a vehicle "
                                    r"file \(.*nowhere.csv does not exist\)"),
+    ('vehicles = [{drive = "brake-tunr"}]',
+     r"key 'vehicles': a table's 'drive' must be a vehicle drive, got 'brake-tunr' \(did you "
+     r"mean brake-turn\?\)"),
     ('vehicles = [{drive = "lane-change", speeed = 3}]',
      r"key 'vehicles': vehicle drive 'lane-change' takes no option 'speeed'"),
     ('vehicles = ["lane-change", "lane-change"]', r"key 'vehicles' lists a vehicle twice"),
@@ -155,3 +158,15 @@ def test_docs_key_table_is_the_sweep_file_keys():
     section = text.split("## The sweep file", 1)[1].split("\n## ", 1)[0]
     rows = dict(re.findall(r"^\| `([a-z_]+)` \| (.*) \|$", section, re.M))
     assert rows == TOP_KEYS
+
+
+def test_a_bad_vehicle_on_the_command_line_is_one_line(tmp_path, capsys):
+    from pp3rss.cli import main
+    f = tmp_path / "sweep.toml"
+    f.write_text('method = "grid"\nlevels = 2\nmotions = []\nvehicles = ["lane.csv"]\n'
+                 '[parameters]\n"geometry.platform_radius" = [0.2, 0.3]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(f), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"pp3rss: error: {f}: key 'vehicles': ")
+    assert not out.exists()

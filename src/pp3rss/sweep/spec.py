@@ -642,8 +642,8 @@ def _vehicles(raw, where, base_dir):
             label = opts.pop("label", name)
             if not isinstance(name, str) or name not in DRIVES:
                 hint = _did_you_mean(name, DRIVES) if isinstance(name, str) else ""
-                raise SweepFileError(f"{w}: a table needs drive = one of {', '.join(DRIVES)}"
-                                     f"{hint}, got {name!r}")
+                raise SweepFileError(f"{w}: a table's 'drive' must be a vehicle drive, got "
+                                     f"{name!r}{hint} (expected one of {', '.join(DRIVES)})")
             if not isinstance(label, str) or not label:
                 raise SweepFileError(f"{w}: 'label' must be a non-empty string, got {label!r}")
             try:
