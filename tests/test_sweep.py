@@ -296,6 +296,21 @@ def test_local_pool_and_dask_cluster_give_identical_results(grid_file, serial_ru
                 (ref / "robots" / f"design-{i}.toml").read_text()
 
 
+def test_vehicle_drives_on_the_dask_cluster_equal_this_process(cluster, tmp_path):
+    """The vehicle-drive workload of test_sweep_cue (2 designs, a lane change at 20 Hz, issue
+    24 item 3) on this module's LocalCluster: the same results as in this process."""
+    from test_sweep_cue import write_sweep
+    sw = load_sweep(write_sweep(tmp_path))
+    run_sweep(sw, tmp_path / "serial", executor=SerialExecutor(), progress=False, figures=False)
+    run_sweep(sw, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
+              figures=False)
+    assert read_results(tmp_path / "dask" / "results.parquet") == \
+        read_results(tmp_path / "serial" / "results.parquet")
+    assert (tmp_path / "dask" / "results.csv").read_bytes() == \
+        (tmp_path / "serial" / "results.csv").read_bytes()
+    assert "felt_rmse_over_threshold" in sw.metrics()
+
+
 def test_dask_unreachable_scheduler_is_a_clear_error(grid_file, tmp_path, capsys):
     pytest.importorskip("distributed")
     from pp3rss.sweep.executors import DaskExecutor

@@ -1,6 +1,7 @@
 """Sweeps with vehicle drives as the workload (issue 24, item 3): each design cued (classical
 mode, one pass through the limiter), its cued motion checked and sized, the felt-cue metrics
-as columns; the same rows from this process, a Dask LocalCluster and a resume; the columns
+as columns; the same rows from this process and a resume (and a Dask LocalCluster, in
+test_sweep.py where the cluster is); the columns
 against ``cue`` on the design's robot file; bad keys refused in one line.
 
 Small on purpose: 2 designs, one lane change at 20 Hz (201 samples), no Table 1 motion, no
@@ -42,12 +43,16 @@ motor_peak_power_total = "min"
 """
 
 
-@pytest.fixture(scope="module")
-def sweep_file(tmp_path_factory):
-    d = tmp_path_factory.mktemp("cue")
+def write_sweep(d):
+    """The sweep file SWEEP and its vehicle file in folder ``d``."""
     write_vehicle(d / "lane.csv", test_drive("lane-change", rate=20))
     (d / "sweep.toml").write_text(SWEEP)
     return d / "sweep.toml"
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    return write_sweep(tmp_path_factory.mktemp("cue"))
 
 
 @pytest.fixture(scope="module")
@@ -82,24 +87,22 @@ def test_rows_are_cue_check_and_sizing_of_the_design(serial_run, sweep_file):
     assert set(res.pareto) == {"felt_rmse_over_threshold", "motor_peak_power_total"}
 
 
-def test_dask_cluster_and_resume_give_the_same_rows(serial_run, sweep_file, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    _, ref = serial_run
+def test_resume_gives_the_same_rows(serial_run, tmp_path):
+    """A lost chunk: only its design again, the same rows (the Dask LocalCluster run is
+    test_sweep.py's test_vehicle_drives_on_the_dask_cluster_equal_this_process, on that
+    module's cluster)."""
+    import shutil
+    res, ref = serial_run
     expected = read_results(ref / "results.parquet")
-    sw = load_sweep(sweep_file)
-    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                  dashboard_address=None) as cl:
-        run_sweep(sw, tmp_path / "dask", scheduler=cl.scheduler_address, progress=False,
-                  figures=False)
-    assert read_results(tmp_path / "dask" / "results.parquet") == expected
-    assert (tmp_path / "dask" / "results.csv").read_bytes() == (ref / "results.csv").read_bytes()
-    # a lost chunk: only its design again, the same rows
-    out = tmp_path / "dask"
+    out = tmp_path / "out"
+    shutil.copytree(ref, out)
     chunks = sorted((out / "chunks").iterdir())
     lost = [r["design"] for r in json.loads(chunks[-1].read_text())["rows"]]
     chunks[-1].unlink()
-    res = run_sweep(sw, out, executor=SerialExecutor(), progress=False, figures=False)
-    assert res.evaluated == len(lost) == 1 and res.reused == 1
+    (out / "results.parquet").unlink()
+    again = run_sweep(load_sweep(res.source), out, executor=SerialExecutor(), progress=False,
+                      figures=False)
+    assert again.evaluated == len(lost) == 1 and again.reused == 1
     assert read_results(out / "results.parquet") == expected
 
 
@@ -170,3 +173,34 @@ def test_a_bad_vehicle_on_the_command_line_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"pp3rss: error: {f}: key 'vehicles': ")
     assert not out.exists()
+
+
+def test_a_drive_that_cannot_be_cued_is_the_status_and_the_rest_goes_on(tmp_path,
+                                                                        monkeypatch):
+    """A drive cue() refuses (CueingInfeasibleError) makes the status ``vehicle LABEL: ...``;
+    its felt columns and the summary stay empty, the other drive's are computed, and its cued
+    motion is sized and checked."""
+    import pp3rss.cueing as cueing
+    from pp3rss.cueing import CueingInfeasibleError
+    from pp3rss.sweep import from_dict
+    real = cueing.cue
+
+    def cue_or_fail(vehicle, robot, **kw):
+        if vehicle.name == "bad":
+            raise CueingInfeasibleError("no admissible motion at t = 1 s (limits: stroke q_y)")
+        return real(vehicle, robot, **kw)
+    monkeypatch.setattr(cueing, "cue", cue_or_fail)
+    sw = from_dict({"robot": str(RIG), "method": "random", "samples": 1, "motions": [],
+                    "envelope": False, "workspace": False,
+                    "vehicles": [{"drive": "lane-change", "rate": 20, "label": "good"},
+                                 {"drive": "lane-change", "rate": 20, "label": "bad"}],
+                    "parameters": {"drives.theta.ratio": [40.0, 50.0]}},
+                   where=str(tmp_path / "s.toml"))
+    res = run_sweep(sw, tmp_path / "out", executor=SerialExecutor(), progress=False,
+                    figures=False)
+    for row in res.rows:
+        assert row["status"] == "vehicle bad: no admissible motion at t = 1 s (limits: stroke q_y)"
+        assert row["felt_rmse_good_f_y"] > 0 and row["felt_rmse_bad_f_y"] is None
+        assert row["felt_rmse_over_threshold"] is None
+        assert row["peak_tau"] > 0 and "usage_stroke" in row and row["feasible"] is not None
+    assert res.front == []
