@@ -159,9 +159,13 @@ def test_the_request_and_error_detectors_can_fail(browser, tmp_path):
     bad.write_text('<!DOCTYPE html><img src="http://127.0.0.1:9/x.png">'
                    '<script>console.error("boom")</script>')
     _open(browser, bad, hook=False)
-    time.sleep(0.3)
-    assert "http://127.0.0.1:9/x.png" in _requests(browser)
-    assert any("boom" in e["message"] for e in _errors(browser))
+    requests, errors, t0 = [], [], time.monotonic()
+    while not ("http://127.0.0.1:9/x.png" in requests
+               and any("boom" in e["message"] for e in errors)):
+        assert time.monotonic() - t0 < 15, (requests, errors)   # seen within 15 s, or it fails
+        time.sleep(0.02)
+        requests += _requests(browser)       # the logs are drained by each read: keep them
+        errors += _errors(browser)
 
 
 def test_canvas_is_drawn_and_changes_with_time(browser, page):
@@ -181,23 +185,45 @@ def test_canvas_is_drawn_and_changes_with_time(browser, page):
     assert _errors(browser) == []
 
 
+def _wait(driver, condition, what, timeout=20):
+    """Wait until the page's script `condition` (a JS expression) is true: conditions, not
+    fixed sleeps, so that a loaded machine only makes the test slower."""
+    from selenium.webdriver.support.ui import WebDriverWait
+    WebDriverWait(driver, timeout, poll_frequency=0.02).until(
+        lambda d: d.execute_script(f"return !!({condition})"), message=what)
+
+
+def _after_frames(driver, n, expr):
+    """The value of the JS expression `expr` after n more animation frames of the page (frames
+    in which a playing viewer would have moved on)."""
+    return driver.execute_async_script(
+        "var done = arguments[arguments.length - 1], n = arguments[0];"
+        "function f() { if (--n <= 0) done(" + expr + "); else requestAnimationFrame(f); }"
+        "requestAnimationFrame(f);", n)
+
+
 def test_play_and_pause(browser, page):
     _open(browser, page["path"])
     js = browser.execute_script
+    t0 = time.monotonic()
     js("window.pp3rss.setTime(0.2); window.pp3rss.setSpeed(1); window.pp3rss.play()")
-    time.sleep(0.8)
-    assert js("return window.pp3rss.playing") is True
+    # it runs: the time passes 0.45 (0.25 s of play), and at speed 1 no faster than the clock
+    _wait(browser, "window.pp3rss.time() > 0.45", "play did not advance the time past 0.45 s")
     t1 = js("return window.pp3rss.time()")
-    assert t1 > 0.45, t1                    # it ran (at least ~0.25 of the 0.6 s slept)
+    assert js("return window.pp3rss.playing") is True
+    assert t1 - 0.2 <= time.monotonic() - t0 + 0.02, t1     # speed 1: real time, not faster
     js("window.pp3rss.pause()")
     t2 = js("return window.pp3rss.time()")
-    time.sleep(0.4)
     assert js("return window.pp3rss.playing") is False
-    assert js("return window.pp3rss.time()") == t2
+    # ten animation frames later (each would have moved a playing viewer on) it stands still
+    assert _after_frames(browser, 10, "window.pp3rss.time()") == t2
+    assert js("return window.pp3rss.playing") is False
     # the play button toggles too, and the displayed sample follows the time
     js("document.getElementById('play').click()")
-    time.sleep(0.3)
+    assert js("return window.pp3rss.playing") is True
+    _wait(browser, f"window.pp3rss.time() > {t2!r}", "the play button did not play")
     js("document.getElementById('play').click()")
+    assert js("return window.pp3rss.playing") is False
     t3, k3 = js("return [window.pp3rss.time(), window.pp3rss.sample()]")
     assert t3 > t2 and k3 == round(t3 * 100)
     assert _errors(browser) == []
