@@ -219,13 +219,17 @@ def test_play_and_pause(browser, page):
     assert _after_frames(browser, 10, "window.pp3rss.time()") == t2
     assert js("return window.pp3rss.playing") is False
     # the play button toggles too, and the displayed sample follows the time
+    t0 = time.monotonic()
     js("document.getElementById('play').click()")
     assert js("return window.pp3rss.playing") is True
-    _wait(browser, f"window.pp3rss.time() > {t2!r}", "the play button did not play")
+    _wait(browser, f"window.pp3rss.time() != {t2!r}", "the play button did not play")
     js("document.getElementById('play').click()")
     assert js("return window.pp3rss.playing") is False
     t3, k3 = js("return [window.pp3rss.time(), window.pp3rss.sample()]")
-    assert t3 > t2 and k3 == round(t3 * 100)
+    # forward: the viewer loops over the 3 s, so a slow machine may have wrapped past the end
+    ahead = (t3 - t2) % js("return window.pp3rss.duration")
+    assert 0 < ahead <= time.monotonic() - t0 + 0.02, (t2, t3)
+    assert k3 == round(t3 * 100)
     assert _errors(browser) == []
 
 
