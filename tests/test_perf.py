@@ -396,9 +396,11 @@ def test_dynamics_to_stdout_that_fails_part_way(tmp_path, capfd):
     assert sent[0].startswith("t,q_x") and 1 < len(sent) <= 18001
     assert main(["dynamics", str(f), "--out", str(tmp_path / "a.csv")]) == 1
     assert not (tmp_path / "a.csv").exists()
-    r = subprocess.run([sys.executable, "-m", "pp3rss", "dynamics", "--help"],
-                       capture_output=True, text=True)
-    assert "standard output cannot be taken back" in " ".join(r.stdout.split())
+    capfd.readouterr()
+    with pytest.raises(SystemExit) as e:          # the help in-process (no interpreter start)
+        main(["dynamics", "--help"])
+    assert e.value.code == 0
+    assert "standard output cannot be taken back" in " ".join(capfd.readouterr().out.split())
 
 
 @pytest.mark.parametrize("robot_file", ["example_rig.toml", "example_drives.toml"])

@@ -737,9 +737,10 @@ def test_simulate_states_its_open_loop_accuracy(tmp_path, capsys):
     pio.write_actuators(f, d["t"][:n], d["q"][:n], d["qdot"][:n], d["qddot"][:n], d["Q"][:n])
     assert main(["simulate", "--forces", str(f), "--out", str(tmp_path / "s.csv")]) == 0
     assert "O(dt) where forces jump between samples and O(dt^2)" in capsys.readouterr().err
-    r = subprocess.run([sys.executable, "-m", "pp3rss", "simulate", "--help"],
-                       capture_output=True, text=True)
-    assert "O(dt^2)" in r.stdout.replace("\n", " ") and "exit status is 3" in r.stdout
+    with pytest.raises(SystemExit) as e:          # the help in-process (no interpreter start)
+        main(["simulate", "--help"])
+    out = " ".join(capsys.readouterr().out.split())   # as wrapped at any terminal width
+    assert e.value.code == 0 and "O(dt^2)" in out and "exit status is 3" in out
 
 
 def _save(tmp_path, m, name="m.csv"):
