@@ -345,7 +345,10 @@ def test_report_has_the_drives_section(tmp_path):
     from pp3rss.report import build_report
     rf = resources.files("pp3rss").joinpath("data/example_drives.toml")
     robot = Robot.from_toml(str(rf))
-    summary = build_report(robot, out=tmp_path / "r", engines=(), rate=100.0, log=lambda m: None)
+    # two motions (the figures of all six cost ~5 s): yaw, where the curve is used most, and
+    # heave, so that the sentence's maximum is still taken over motions
+    summary = build_report(robot, out=tmp_path / "r", engines=(), rate=100.0,
+                           motions=["heave", "yaw"], log=lambda m: None)
     md = (tmp_path / "r" / "report.md").read_text()
     assert "## Drives: motor torque, speed, power and energy" in md
     assert "The motors stay within their torque-speed curves on every motion: " in md
