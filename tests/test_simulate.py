@@ -259,7 +259,8 @@ def test_singular_mass_matrix_in_the_compiled_loop(monkeypatch):
         for name, n in (("m_x", 1), ("m_y", 1), ("m_z", 1), ("m_a", 1), ("I_aG", 1),
                         ("m_l", 1), ("I_lt", 1), ("dI_l", 1), ("m_P", 1), ("I_P", 9)):
             c[getattr(OFF, name):getattr(OFF, name) + n] = 0.0
-        return c
+        c.setflags(write=False)     # read-only as fast.constants' own: the kernels compiled for
+        return c                    # those serve (a writable one compiles the loop anew: ~85 s)
     monkeypatch.setattr(fast, "constants", massless)
     with pytest.raises(SingularityError, match=r"simulation stopped between t = 0 s and "
                                                r"0\.001 s: the mass matrix M\(q\) is singular"):
