@@ -1,13 +1,16 @@
 """The live loop at 1000 Hz (issue 23): `pp3rss serve` as its own process for ~20 s on a
 replayed lane change (example rig), a receiver in this process.
 
-    .venv/bin/python benchmarks/serve_bench.py [--seconds S] [--rate HZ] [--load]
+    .venv/bin/python benchmarks/serve_bench.py [--seconds S] [--rate HZ] [--load] [--outsim HZ]
 
 Prints serve's per-tick compute time (p50, p99, max) and its parts (read: control and
 telemetry; cue: the online washout and fade; limiter: MotionLimiter.step; kinematics: IK,
 rates, Q and the independent check; write: encode, send, log row), its deadline misses, and the
 receiver's view: the intervals between datagrams (p50, p99, share within 0.5 ms of the period).
---load runs a CPU-bound process on the other core meanwhile.
+--load runs a CPU-bound process on the other core meanwhile.  --outsim HZ streams the drive
+as OutSim packets at HZ from a thread of this process instead of the replay.  Both print the
+latency from a packet's arrival (stamped by serve when it reads it) to the first set-point that
+uses it (p50, p99, max, in ms and in ticks).
 """
 from __future__ import annotations
 
@@ -18,6 +21,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from importlib import resources
 
@@ -32,6 +36,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--load", action="store_true")
+    ap.add_argument("--outsim", type=float, metavar="HZ")
     args = ap.parse_args()
     from pp3rss.serve.protocol import decode_setpoint
     rig = str(resources.files("pp3rss").joinpath("data/example_rig.toml"))
@@ -49,8 +54,17 @@ def main():
     load = None
     if args.load:
         load = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    source = ["--replay", v]
+    stop = threading.Event()
+    if args.outsim:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s0:
+            s0.bind(("127.0.0.1", 0))
+            tel_port = s0.getsockname()[1]
+        source = ["--telemetry", f"outsim:127.0.0.1:{tel_port}"]
+        threading.Thread(target=_outsim, args=(v, tel_port, args.outsim, stop),
+                         daemon=True).start()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "pp3rss", "serve", "--robot", rig, "--replay", v, "--setpoints",
+        [sys.executable, "-m", "pp3rss", "serve", "--robot", rig] + source + ["--setpoints",
          f"udp:127.0.0.1:{rx.getsockname()[1]}", "--rate", str(args.rate), "--start",
          "--duration", str(args.seconds), "--stats", stats], env=env)
     arrivals, states = [], []
@@ -67,6 +81,7 @@ def main():
                 rx.settimeout(0.2)
     finally:
         proc.wait()
+        stop.set()
         if load is not None:
             load.kill()
     s = json.load(open(stats))
@@ -87,9 +102,37 @@ def main():
     row("compute per tick", s["compute_us"])
     for k, x in s["breakdown_us"].items():
         row(f"  {k}", x)
+    lat = s["latency"]
+    if lat["packets"]:
+        print(f"latency packet -> set-point ({lat['packets']} packets used): p50 "
+              f"{lat['s']['p50'] * 1e3:.3f} ms, p99 {lat['s']['p99'] * 1e3:.3f} ms, max "
+              f"{lat['s']['max'] * 1e3:.3f} ms = {lat['ticks']['p50']:.2f} / "
+              f"{lat['ticks']['p99']:.2f} / {lat['ticks']['max']:.2f} ticks")
     print(f"receiver: {a.size} datagrams; intervals while running p50 {np.median(dtr) * 1e6:.1f} "
           f"us, p99 {np.percentile(dtr, 99) * 1e6:.1f} us; within 0.5 ms of the period: "
           f"{np.mean(np.abs(dtr - T) <= 5e-4) * 100:.2f} %")
+
+
+def _outsim(path, port, rate, stop):
+    """The vehicle file as OutSim packets at ``rate`` Hz (resampled), in real time."""
+    from pp3rss.cueing.telemetry import outsim_packet
+    from pp3rss.cueing.vehicle import read_vehicle
+    veh = read_vehicle(path)
+    t = np.asarray(veh.t) - veh.t[0]
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.perf_counter()
+    k = 0
+    while not stop.is_set():
+        due = t0 + k / rate
+        d = due - time.perf_counter()
+        if d > 0:
+            time.sleep(d)
+        j = min(int(np.searchsorted(t, k / rate)), t.size - 1)
+        f, w = veh.f[j], veh.omega[j]
+        tx.sendto(outsim_packet(int(1000 + k * 1000 / rate) if rate <= 1000 else 1000 + k,
+                                (-w[1], w[0], w[2]), 0.0, 0.0, 0.0,
+                                (-f[1], f[0], f[2] - 9.81)), ("127.0.0.1", port))
+        k += 1
 
 
 if __name__ == "__main__":

@@ -132,14 +132,14 @@ def check_contract(robot, datagrams, rate):
 class Bench:
     """A Server with real sockets, ticked at t = k / rate by the test."""
 
-    def __init__(self, robot, rate=500.0, **serve_keys):
+    def __init__(self, robot, rate=500.0, clock=time.perf_counter, **serve_keys):
         cue_cfg, serve_cfg = scfg.load(None)
         serve_cfg.update(rate=rate, **serve_keys)
         self.rate = rate
         self.rx = receiver()
         tel = OutSimInput("127.0.0.1", 0, serve_cfg)
         self.srv = Server(robot, cue_cfg, serve_cfg, tel, self.rx.getsockname(),
-                          control=("127.0.0.1", 0))
+                          control=("127.0.0.1", 0), clock=clock)
         self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.tel_addr = tel.address
         self.ctl_addr = self.srv.control_address
@@ -323,6 +323,53 @@ def test_faults_never_break_the_contract(random_rig):
     b.close()
 
 
+def test_latency_from_packet_to_set_point(example):
+    """The latency from a packet's arrival (stamped when the loop reads it: while waiting for
+    the tick, or at the tick) to the first set-point that uses it, on a virtual clock whose
+    ticks take no time: a packet read just after tick k's read (at k T + 0.1 T, as the wait
+    would) is used by tick k + 1 (0.9 ticks); one waiting at the tick's read is used at once
+    (0); of two read in one wait only the newer is used; packets before running are not
+    counted.  At most 2 ticks."""
+    b = Bench(example, rate=250.0, clock=lambda: 0.0)
+    T = 1.0 / b.rate
+    tel = b.srv.tel
+    b.control("start")
+    ms = [1000]
+
+    def pkt():
+        ms[0] += 4
+        return outsim_of(np.array([0.5, 0.2, 9.81]), np.zeros(3), ms[0])
+    states = []
+    b.run(int(1.6 / T), lambda k: (b.send(pkt()), states.append(b.srv.state)))
+    assert b.srv.state == P.RUNNING
+    n0 = len(b.srv.latency)        # one a tick since running, none before
+    assert n0 == len(states) - states.index(P.RUNNING) and np.all(np.array(b.srv.latency) == 0)
+    expect = []
+    for i in range(60):
+        # after tick k, for tick k + 1
+        t_read = (b.k - 1) * T
+        kind = i % 3
+        b.send(pkt())
+        if kind == 0:                             # waiting at the tick's read: used now
+            expect.append(0.0)
+        elif kind == 1:                           # just after tick k's read: by tick k + 1
+            tel.receive(t_read + 0.1 * T)
+            expect.append(0.9 * T)
+        else:                                     # two in one wait: the newer, at 0.7 T
+            tel.receive(t_read + 0.3 * T)
+            b.send(pkt())
+            tel.receive(t_read + 0.7 * T)
+            expect.append(0.3 * T)
+        b.run(1)
+    lat = np.array(b.srv.latency[n0:])
+    assert lat.size == len(expect) and np.allclose(lat, expect, atol=1e-12)
+    s = b.srv.stats()["latency"]
+    assert s["packets"] == n0 + 60 and s["ticks"]["max"] <= 2.0
+    assert abs(s["ticks"]["max"] - 0.9) < 1e-9 and abs(s["s"]["max"] - 0.9 * T) < 1e-12
+    assert set(s["s"]) == {"p50", "p99", "max"}
+    b.close()
+
+
 def test_real_time_loop_and_log(example, tmp_path):
     """Server.run at 500 Hz for 1.2 s with a replay, started at once: the datagrams as
     received, the stats and the log."""
@@ -351,6 +398,8 @@ def test_real_time_loop_and_log(example, tmp_path):
     assert s["ticks"] == len(got) and s["final_state"] == "parked"
     assert f["state"][-1] == P.PARKED
     assert s["compute_us"]["p50"] > 0 and "limiter" in s["breakdown_us"]
+    # the replay's rows arrive at their own times: used by the next tick
+    assert s["latency"]["packets"] > 10 and s["latency"]["ticks"]["p50"] <= 2.0
     import csv
     with open(log) as fh:
         rows = list(csv.reader(fh))

@@ -3,7 +3,10 @@
 Every tick k (time t_k = k / rate on the monotonic clock from the start):
 
 1. **read**: the control port's datagrams (start, stop, e-stop; anything else refused and
-   counted) and the telemetry (:mod:`pp3rss.serve.telemetry`: the newest valid packet);
+   counted) and the telemetry (:mod:`pp3rss.serve.telemetry`: the newest valid packet; while
+   the loop waits for the tick it reads each datagram as it arrives and stamps it with the
+   loop's clock, and the latency from that stamp to the send of the first set-point that uses
+   the packet is measured);
 2. **update**: the state machine (:data:`TRANSITIONS`); the desired platform state of the state
    (the online classical washout, :class:`pp3rss.cueing.online.OnlineClassical`, blended with
    the fade gain; or a ramp; or a stop); the **safety layer**: the causal limiter
@@ -303,6 +306,7 @@ class Server:
         self.times = {k: [] for k in ("compute", "read", "cue", "limiter", "kinematics",
                                       "write")}
         self.state_time = np.zeros(6)
+        self.latency = []                # [s] per packet used, arrival to its first set-point
 
     # --- kinematics and checks --------------------------------------------------------------
 
@@ -512,12 +516,14 @@ class Server:
             self._cue_reset()                # faded out: the next fade-in starts at rest
         return p_des, v_des, a_des, None, used
 
-    def tick(self, t, dt, late, gap=0.0):
+    def tick(self, t, dt, late, gap=0.0, now=None):
         """One tick at time t [s]; dt [s] the step to the next tick; late [s] how late it is
         (0: on time); gap [s] the time of the ticks skipped since the previous one (the state
         planned for the tick after that one is carried on over the gap under its constant
-        acceleration).  Returns the datagram."""
+        acceleration); now [s] the loop's clock at the tick's start, on the time base of t
+        (default t: a virtual clock).  Returns the datagram."""
         c0 = self.clock()
+        now = t if now is None else now
         if gap > 0:
             self.pos = self.pos + self.vel * gap + 0.5 * gap * gap * self.acc
             self.vel = self.vel + self.acc * gap
@@ -546,7 +552,7 @@ class Server:
                                           and np.abs(self.vel).max() < 1e-6):
                 self.exit = True
         tel = self.tel
-        tel.poll(t)
+        tel.poll(now + (self.clock() - c0))
         refused = tel.refused_new > 0
         fresh = tel.t_valid is not None and t - tel.t_valid <= self.cfg["stale"]
         if not fresh or refused:
@@ -627,6 +633,12 @@ class Server:
             self.n["send_errors"] += 1
         self.seq += 1
         c5 = self.clock()
+        if tel.unused:
+            # the first set-point since the newest packet arrived: from its arrival to the
+            # send, when the set-point uses it (the cue; not counted in the other states)
+            tel.unused = False
+            if used is not None:
+                self.latency.append(now + (c5 - c0) - tel.arrival)
         if self.log is not None:
             u = used if used is not None else (np.full(3, np.nan), np.full(3, np.nan))
             self.log.add(np.concatenate([[t], q, qd, qdd, Q, [self.state, flags, self.seq - 1],
@@ -668,7 +680,8 @@ class Server:
                 due = t0 + k * T
                 now = clock()
                 if due - now > spin:
-                    time.sleep(due - now - spin)
+                    # the telemetry's datagrams are read (and stamped) as they arrive
+                    self.tel.wait(due - now - spin, lambda: clock() - t0)
                 while clock() < due:
                     pass
                 now = clock()
@@ -677,7 +690,7 @@ class Server:
                 if late:
                     self.n["late"] += 1
                 gap = 0.0 if k_prev < 0 else (k - k_prev - 1) * T
-                self.tick(k * T, T, behind if late else 0.0, gap)
+                self.tick(k * T, T, behind if late else 0.0, gap, now=now - t0)
                 k_prev = k
                 k += 1
                 if late:
@@ -705,7 +718,8 @@ class Server:
 
     def stats(self):
         """JSON-ready statistics: per-tick compute time (p50, p99, max) and its parts [us],
-        deadline misses, refused and dropped telemetry, control datagrams, the limiter's and
+        deadline misses, the latency from a packet's arrival to the first set-point that uses
+        it (p50, p99, max in s and in ticks: packets used by the cue only), refused and dropped telemetry, control datagrams, the limiter's and
         the independent check's activity, the states' times and transitions."""
         def pct(x):
             x = np.asarray(x, float) * 1e6
@@ -714,11 +728,20 @@ class Server:
             return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
                     "max": float(x.max()), "mean": float(x.mean())}
         n = self.n
+        lat = np.asarray(self.latency, float)
+
+        def lat_pct(x):
+            if x.size == 0:
+                return {"p50": None, "p99": None, "max": None}
+            return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
+                    "max": float(x.max())}
         return {
             "rate": self.rate, "ticks": n["ticks"], "period_us": self.T * 1e6,
             "compute_us": pct(self.times["compute"]),
             "breakdown_us": {k: pct(v) for k, v in self.times.items() if k != "compute"},
             "deadline_misses": n["late"], "skipped_ticks": n["skipped"],
+            "latency": {"packets": int(lat.size), "s": lat_pct(lat),
+                        "ticks": lat_pct(lat * self.rate)},
             "telemetry": self.tel.counts(),
             "control": {"accepted": n["control"], "refused": n["control_refused"]},
             "limiter": {"ticks_acted": n["limited"],

@@ -16,11 +16,20 @@ else its bytes for a packet without a time) repeats the newest accepted one (a d
 is older (out of order).  A sender whose times run behind, increasing, for ``serve.resync`` s
 has restarted: its clock is taken (``resyncs``).  Of a burst only the newest valid packet is
 used (the loop takes the newest telemetry, not a queue).
+
+Arrival times: the loop waits for its next tick in :meth:`OutSimInput.wait`, which reads each
+datagram as it arrives and stamps it with the loop's clock (the datagrams that arrive during the
+loop's last spin before the tick are read, and stamped, by the tick's :meth:`poll`);
+:attr:`arrival` is the stamp of the newest valid packet and :attr:`unused` says that no set-point
+has used it yet (the loop's latency from a packet's arrival to the first set-point that uses it).
+A replayed row arrives at its own time (the replay's start plus its time in the file).
 """
 from __future__ import annotations
 
 import math
+import select
 import socket
+import time
 
 import numpy as np
 
@@ -74,6 +83,8 @@ class _Validator:
         self.resync = float(cfg["resync"])
         self.sample = None                  # (f (3,), omega (3,)) of the newest valid packet
         self.t_valid = None                 # arrival [s, loop clock] of the newest valid packet
+        self.arrival = None                 # the same, for the latency
+        self.unused = False                 # no set-point has used the newest valid packet yet
         self.t_refused = None               # arrival of the newest refused packet
         self.refused_new = 0                # refusals since the previous poll
         self._last_key = None               # time [ms] (or bytes) of the newest accepted
@@ -127,6 +138,8 @@ class _Validator:
         self._last_key = key
         self.sample = (f, w)
         self.t_valid = now
+        self.arrival = now
+        self.unused = True
         self.n["accepted"] += 1
 
     def counts(self):
@@ -145,19 +158,47 @@ class OutSimInput(_Validator):
         self.sock = udp_listener(host, port, option)
         self.address = self.sock.getsockname()
         self._last_bytes = None
+        self._pending = []                  # (datagram, arrival) read, not yet validated
 
-    def poll(self, now):
-        """Read every pending packet (at most :data:`MAX_PER_TICK`); the newest valid one
-        becomes :attr:`sample`.  now : the loop's clock [s]."""
-        self.refused_new = 0
-        newest = None
-        for _ in range(MAX_PER_TICK):
+    def receive(self, now):
+        """Read the datagrams waiting on the socket (up to :data:`MAX_PER_TICK` held), each
+        stamped with ``now`` [s, the loop's clock], for the next :meth:`poll`."""
+        pend = self._pending
+        while len(pend) < MAX_PER_TICK:
             try:
                 data = self.sock.recv(2048)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                break
+            except (BlockingIOError, InterruptedError, OSError):
+                return
+            pend.append((data, now))
+
+    def wait(self, timeout, now):
+        """Sleep for ``timeout`` [s], reading (:meth:`receive`) each datagram as it arrives,
+        stamped with ``now()`` (the loop's clock [s])."""
+        end = time.perf_counter() + timeout
+        while True:
+            rem = end - time.perf_counter()
+            if rem <= 0:
+                return
+            if len(self._pending) >= MAX_PER_TICK:
+                time.sleep(rem)              # a flood: the rest waits in the socket's buffer
+                return
+            try:
+                ready = select.select([self.sock], [], [], rem)[0]
+            except (OSError, ValueError):
+                time.sleep(max(0.0, end - time.perf_counter()))
+                return
+            if ready:
+                self.receive(now())
+
+    def poll(self, now):
+        """Validate the datagrams read since the previous poll and those pending now (at most
+        :data:`MAX_PER_TICK`); the newest valid one becomes :attr:`sample`.  now : the loop's
+        clock [s]."""
+        self.refused_new = 0
+        newest = None
+        self.receive(now)
+        pend, self._pending = self._pending, []
+        for data, now in pend:
             self.n["received"] += 1
             try:
                 p = parse_outsim(data, self.opts)
@@ -215,8 +256,12 @@ class ReplayInput(_Validator):
                 continue
             self.accept(float(self.t[j]), np.array(f, float), np.array(w, float), now)
             fresh = True
+            self.arrival = self.start + float(self.t[j])     # the row's own time
         self.k = max(self.k, k)
         return fresh
+
+    def wait(self, timeout, now):
+        time.sleep(timeout)
 
     @property
     def finished(self):
