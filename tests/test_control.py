@@ -278,3 +278,30 @@ def test_track_cli(tmp_path, capsys):
     assert "--controller: unknown controller 'lqr'" in capsys.readouterr().err
     assert main(["track", str(f), "--gains", "1", "2", "3", "--out", str(out)]) == 1
     assert "gains: give 2 numbers" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("controller", ["ctc", "pd"])
+def test_stepping_is_the_whole_motion_run(controller):
+    """ClosedLoop (control at t_k, advance to t_k+1; what serve --plant steps each tick) on
+    track's control instants is track's run: the same plant states, forces and saturation
+    (a rotary torque limit that binds, a heavier plant)."""
+    from pp3rss.analysis import joint_motion
+    from pp3rss.control.track import ClosedLoop
+    robot = Robot.paper()
+    m = test_motion("yaw", robot.home, rate=1000)
+    n = 400
+    m = Motion(m.t[:n], m.pose[:n], m.pose_dot[:n], m.pose_ddot[:n])
+    need = track(robot, m).metrics["effort"]["theta1"]["peak"]
+    plant = heavier(Robot(_limited(robot.params, 0.9 * need)))
+    res = track(robot, m, plant=plant, controller=controller, rate=1000.0)
+    qr, qdr, qddr = joint_motion(robot, m)
+    cl = ClosedLoop(robot, plant, controller=controller, t0=m.t[0], q0=qr[0], qd0=qdr[0])
+    q, u, sat = [cl.q.copy()], [], []
+    for k in range(n - 1):
+        u.append(cl.control(qr[k], qdr[k], qddr[k]).copy())
+        sat.append(cl.saturated.copy())
+        cl.advance(m.t[k + 1])
+        q.append(cl.q.copy())
+    assert np.abs(np.array(q) - res.q).max() <= 1e-12
+    assert np.abs(np.array(u) - res.u).max() <= 1e-9 * np.abs(res.u).max()
+    assert np.array_equal(np.array(sat), res.saturated) and res.saturated.any()

@@ -526,3 +526,137 @@ def _result(plant, motion, t, y, pose, qdd, qs, tc, U, Uc, S, notes, state_from_
                      name=motion.name, source=motion.source)
     return TrackResult(t, q, qd, sim, desired, qs[:n], tc[:kmax + 1], U[:kmax], Uc[:kmax],
                        S[:kmax], notes=list(notes), stats=stats, qddot=np.array(qdd))
+
+
+# --- one control period at a time ---------------------------------------------------------------
+
+class ClosedLoop:
+    """The closed loop of :func:`track` one control period at a time, for a loop that gets its
+    reference live (``pp3rss serve --plant``): the same controller (:mod:`pp3rss.control.laws`,
+    the model's M and h, the PD's decoupled inertias at home), saturation (:class:`_Saturation`)
+    and plant integration (the compiled RK45 with the drives' reflected rotor inertia), without
+    measurement noise or delay.
+
+    :meth:`control` at time t_k: the force u_k from the plant's state and the reference
+    (q_r, q_r-dot, q_r-ddot), saturated; :meth:`advance` to t_k+1: the plant under u_k held
+    (zero-order hold).  The plant starts at q0, qd0 (default the model's home at rest) at t0.
+    Repeating ``control(r(t_k)); advance(t_k+1)`` on track's control instants is track's run
+    (tests/test_control.py).  A plant that reaches a singularity or leaves its workspace raises
+    :class:`SingularityError`.
+    """
+
+    def __init__(self, model, plant=None, controller="ctc", gains=None, saturate=True,
+                 rtol=1e-9, atol=1e-12, t0=0.0, q0=None, qd0=None):
+        from ..robot import backend_module
+        if controller not in CONTROLLERS:
+            raise InputError(f"unknown controller {controller!r} (expected one of "
+                             f"{', '.join(CONTROLLERS)})")
+        if isinstance(gains, tuple) and len(gains) == 2 and np.shape(gains[0]) == (6,):
+            self.kp, self.kd = (np.asarray(g, dtype=float) for g in gains)
+            parse_gains(np.concatenate([self.kp, self.kd]))
+        else:
+            self.kp, self.kd = parse_gains(gains)
+        from .laws import ctc, pd
+        self.model = model
+        self.plant = model if plant is None else plant
+        self.controller = controller
+        self._law = ctc if controller == "ctc" else pd
+        fast = backend_module("numba")
+        self._integ = fast.integrate
+        self._cst_p = _constants(fast, self.plant.params)
+        self._cst_m = _constants(fast, model.params)
+        self.rtol, self.atol = float(rtol), float(atol)
+        self._tol = float(self.plant.singularity_tol)
+        home = np.array(model.home, dtype=float)
+        q0 = model.inverse_kinematics(home) if q0 is None else np.asarray(q0, dtype=float)
+        qd0 = np.zeros(6) if qd0 is None else np.asarray(qd0, dtype=float)
+        pose, st = fast.forward_kinematics(self.plant.params, np.ascontiguousarray(q0), home)
+        if st:
+            raise Pp3rssError(f"the plant ({self.plant.params.source}) cannot assemble at the "
+                              f"start: its forward kinematics has no pose for the joint "
+                              f"coordinates {np.round(q0, 6).tolist()}")
+        self._pose_p = np.array(pose)
+        self._pose_m = np.array(pose)
+        self._Mw, self._hw, self._u = np.empty((6, 6)), np.empty(6), np.empty(6)
+        self._D = None
+        if controller == "pd":
+            home_q = model.inverse_kinematics(model.home)
+            if fast.joint.mass_bias(self._cst_m, np.ascontiguousarray(home_q), np.zeros(6),
+                                    home.copy(), self._Mw, self._hw):
+                raise Pp3rssError("the model's mass matrix at home cannot be evaluated")  # pragma: no cover
+            self._D = np.ascontiguousarray(1.0 / np.diag(np.linalg.inv(self._Mw)))
+        self.sat = _Saturation(self.plant.params, saturate)
+        self.t = float(t0)
+        self.y = np.zeros((2, 12))
+        self.y[0, :6], self.y[0, 6:] = q0, qd0
+        self.qdd = np.zeros(6)            # the plant's q-ddot at t under the force held before
+        self.u = np.zeros(6)              # the force held from t (after control)
+        self.u_command = np.zeros(6)
+        self.saturated = np.zeros(6, dtype=bool)
+        self._T = np.zeros(2)
+        self._Q0, self._dQ = np.zeros((1, 6)), np.zeros((1, 6))
+        self._jump = np.ones(1, dtype=np.bool_)
+        self._f, self._h, self._ev = np.zeros(12), np.zeros(2), np.zeros(13)
+        self._info = np.zeros(4, dtype=np.int64)
+        self._poses, self._qdd2 = np.zeros((2, 6)), np.zeros((2, 6))
+
+    @property
+    def q(self):
+        """The plant's joint coordinates at :attr:`t` (6,) [m, rad]."""
+        return self.y[0, :6]
+
+    @property
+    def qdot(self):
+        return self.y[0, 6:]
+
+    @property
+    def pose(self):
+        """The plant's pose at :attr:`t` (forward kinematics) (6,)."""
+        return self._pose_p
+
+    def control(self, qr, qdr, qddr):
+        """u (6,) [N, N m] at :attr:`t` for the reference (q_r, q_r-dot, q_r-ddot) (6,) each,
+        saturated at the plant's bounds (:attr:`saturated`: which were clipped)."""
+        qm = np.ascontiguousarray(self.y[0, :6])
+        qdm = np.ascontiguousarray(self.y[0, 6:])
+        qr, qdr, qddr = (np.ascontiguousarray(x, dtype=float) for x in (qr, qdr, qddr))
+        u = self._u
+        if self.controller == "ctc":
+            st = self._law(self._cst_m, qm, qdm, qr, qdr, qddr, self.kp, self.kd, self._pose_m,
+                           u, self._Mw, self._hw)
+        else:
+            st = self._law(self._cst_m, qm, qdm, qr, qdr, self.kp, self.kd, self._D,
+                           self._pose_m, u, self._Mw, self._hw)
+        if st:
+            raise SingularityError(f"controller at t = {self.t:.6g} s: the model's forward "
+                                   "kinematics has no pose for the measured joint coordinates")
+        self.u_command = u.copy()
+        if self.sat.active:
+            lo, hi = self.sat.bounds(self.y[0, 6:], self.qdd)
+            ua = np.clip(u, lo, hi)
+            self.saturated = ua != u
+        else:
+            ua = u.copy()
+            self.saturated = np.zeros(6, dtype=bool)
+        self.u = ua
+        return ua
+
+    def advance(self, t1):
+        """Integrate the plant to time t1 > :attr:`t` under the force :attr:`u` held."""
+        integ = self._integ
+        self._T[0], self._T[1] = self.t, float(t1)
+        self._Q0[0] = self.u
+        code = integ.rk45(self._cst_p, self._T, self._Q0, self._dQ, self._jump, 0, 1, self.y,
+                          self._f, self._h, self.rtol, self.atol, self._tol, self._pose_p,
+                          self._ev, self._info, self._poses, self._qdd2)
+        if code != integ.OK:
+            what = {integ.EVENT: f"reached a configuration within {self._tol:g} of a "
+                                 f"singularity at t = {self._ev[0]:.6g} s",
+                    integ.FAIL_FK: "left its workspace (forward kinematics has no solution)",
+                    integ.FAIL_SINGULAR: "reached a singular mass matrix"}.get(
+                code, "could not be integrated (step size too small)")
+            raise SingularityError(f"the plant {what} (between t = {self.t:.6g} s and "
+                                   f"{float(t1):.6g} s)")
+        self.y[0] = self.y[1]
+        self.qdd = self._qdd2[1].copy()
+        self.t = float(t1)
