@@ -518,3 +518,48 @@ def test_one_file_configures_cue_and_serve(tmp_path):
     f.write_text(text.replace("stale = 0.1 ", "stale = 0.25 "))
     assert load(f)["limiter"]["enabled"]
     assert load_both(f)[1]["stale"] == 0.25
+
+
+def test_plant_closes_the_loop_on_a_simulated_rig(tmp_path, capsys):
+    """Test mode without hardware: serve --plant (the example rig itself) --controller ctc on a
+    short replay at 250 Hz: the plant tracks the set-points (small, finite error), the stats
+    have the tracking error and saturation per actuator, the log the plant's q; a bad plant
+    file or controller is one clear line, exit 1."""
+    import csv
+    import json
+    from pp3rss.cueing.vehicle import write_vehicle
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("lane-change", rate=100, duration=3.0, start=0.2, period=1.0))
+    rx = receiver()
+    base = ["serve", "--robot", EXAMPLE, "--replay", str(v), "--setpoints",
+            f"udp:127.0.0.1:{rx.getsockname()[1]}"]
+    rc, err = _cli(base + ["--rate", "250", "--start", "--duration", "1.6", "--plant", EXAMPLE,
+                           "--controller", "ctc", "--stats", str(tmp_path / "s.json"),
+                           "--log", str(tmp_path / "log.csv")], capsys)
+    got = drain(rx, [])
+    rx.close()
+    assert rc == 0, err
+    assert "simulated rig: tracking error" in err
+    s = json.load(open(tmp_path / "s.json"))
+    pl = s["plant"]
+    assert pl["controller"] == "ctc" and pl["error"] is None and pl["ticks"] == s["ticks"]
+    from pp3rss.names import ACTUATORS
+    assert set(pl["tracking_error"]) == set(ACTUATORS) == set(pl["saturation"])
+    e = np.array([[x["rms"], x["max"]] for x in pl["tracking_error"].values()])
+    assert np.all(np.isfinite(e)) and e.max() < 2e-3 and e[:, 1].max() > 0
+    assert all(0 <= x <= 1 for x in pl["saturation"].values())
+    assert "plant" in s["breakdown_us"]
+    with open(tmp_path / "log.csv") as fh:
+        rows = list(csv.reader(fh))
+    from pp3rss.serve.loop import LOG_COLUMNS, PLANT_COLUMNS
+    assert rows[0] == LOG_COLUMNS + PLANT_COLUMNS and len(rows) - 1 == s["ticks"]
+    logged = np.array(rows[1:], dtype=float)
+    q, qp = logged[:, 1:7], logged[:, len(LOG_COLUMNS):]
+    assert np.abs(qp - q).max() <= e[:, 1].max() + 1e-12
+    f = check_contract(Robot.from_toml(EXAMPLE), got, 250.0)   # the set-points as always
+    assert f["state"][-1] == P.PARKED
+    for args, words in ((["--plant", str(tmp_path / "nope.toml")], "nope.toml"),
+                        (["--plant", EXAMPLE, "--controller", "pid"], "--controller"),
+                        (["--controller", "pd"], "--controller")):
+        rc, err = _cli(base + args, capsys)
+        assert rc == 1 and words in err and err.count("\n") == 1, err

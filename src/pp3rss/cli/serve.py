@@ -44,6 +44,14 @@ def cmd_serve(args):
     except ValueError:
         raise Pp3rssError(f"--outsim-opts: not a hexadecimal number: {args.outsim_opts!r}") \
             from None
+    if args.controller is not None and not args.plant:
+        raise Pp3rssError("--controller: only with --plant P.toml (the simulated rig it "
+                          "controls)")
+    controller = args.controller or "ctc"
+    from ..control import CONTROLLERS
+    if controller not in CONTROLLERS:
+        raise Pp3rssError(f"--controller: unknown controller {controller!r} (expected one "
+                          f"of {', '.join(CONTROLLERS)})")
     if args.log:
         _writable_data(args.log)
     _writable(args.stats)
@@ -52,6 +60,10 @@ def cmd_serve(args):
         serve_cfg = dict(serve_cfg)
         serve_cfg["rate"] = scfg.from_mapping({"rate": args.rate}, "--rate")["rate"]
     robot = _robot(args)
+    plant = None
+    if args.plant:
+        from ..robot import Robot
+        plant = Robot.from_toml(args.plant, singularity_tol=robot.singularity_tol)
     replay = None
     if args.replay:
         from ..cueing.vehicle import read_vehicle
@@ -63,10 +75,13 @@ def cmd_serve(args):
         ctl = (f", control on UDP {server.control_address[0]}:{server.control_address[1]}"
                if control else "")
         _info(f"serve: {server.rate:g} Hz, telemetry {where}, set-points to udp:"
-              f"{setpoints[0]}:{setpoints[1]}{ctl}; Ctrl-C ramps to park and exits")
+              f"{setpoints[0]}:{setpoints[1]}{ctl}"
+              f"{f'; simulated rig {args.plant} under {controller}' if plant else ''}; "
+              f"Ctrl-C ramps to park and exits")
     stats = serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=telemetry, replay=replay,
                   control=control, start=args.start, duration=args.duration, log=args.log,
-                  messages=_info, on_ready=ready, opts=opts, frame=args.frame)
+                  messages=_info, on_ready=ready, opts=opts, frame=args.frame, plant=plant,
+                  controller=controller)
     if args.stats:
         stats["robot"] = str(robot.params.source)
         write_json(args.stats, stats)
@@ -79,6 +94,13 @@ def cmd_serve(args):
           f"limiter acted on {stats['limiter']['ticks_acted']} ticks; "
           f"{stats['safety']['violations']} contract violations; final state "
           f"{stats['final_state']}")
+    if "plant" in stats:
+        pl = stats["plant"]
+        err = pl["tracking_error"]
+        _info("serve: simulated rig: tracking error max " + ", ".join(
+            f"{a} {v['max']:.3g}" for a, v in err.items()) + "; saturated "
+            + (", ".join(f"{a} {100 * v:.3g} %" for a, v in pl["saturation"].items() if v)
+               or "never") + (f"; stopped: {pl['error']}" if pl["error"] else ""))
     return 0 if stats["safety"]["violations"] == 0 else 3
 
 
@@ -122,6 +144,12 @@ def register(sub):
     p.add_argument("--stats", metavar="FILE.json",
                    help="statistics: per-tick compute p50/p99/max and its parts, deadline "
                         "misses, refused packets, limiter activity")
+    p.add_argument("--plant", metavar="P.toml",
+                   help="test mode without hardware: close the loop on this robot file's "
+                        "simulated rig (drives included), the plant of pp3rss track; --stats "
+                        "gains its tracking error and saturation, --log its q")
+    p.add_argument("--controller", metavar="ctc|pd",
+                   help="the controller of the simulated rig (default ctc; pp3rss track's)")
     p.add_argument("--duration", type=float, metavar="S",
                    help="stop after S seconds as after a signal (ramp to park, exit)")
     p.add_argument("--print-config", action="store_true",

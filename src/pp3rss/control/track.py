@@ -599,6 +599,10 @@ class ClosedLoop:
         self._f, self._h, self._ev = np.zeros(12), np.zeros(2), np.zeros(13)
         self._info = np.zeros(4, dtype=np.int64)
         self._poses, self._qdd2 = np.zeros((2, 6)), np.zeros((2, 6))
+        # one call of the law first (its compiled code loaded), on a scratch output
+        u0, self._u = self._u, np.empty(6)
+        self.control(self.y[0, :6].copy(), self.y[0, 6:].copy(), np.zeros(6))
+        self._u, self.u, self.saturated = u0, np.zeros(6), np.zeros(6, dtype=bool)
 
     @property
     def q(self):

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, control=None,
           start=False, duration=None, log=None, messages=None, on_ready=None, opts=0,
-          frame="world", install_signals=True):
+          frame="world", install_signals=True, plant=None, controller="ctc"):
     """Run the live loop until it has parked after a signal or ``duration`` [s]; returns its
     statistics (:meth:`pp3rss.serve.loop.Server.stats`).
 
@@ -31,7 +31,9 @@ def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, con
     replay : a :class:`~pp3rss.cueing.vehicle.VehicleMotion` streamed in real time; control :
     (host, port) to listen on for control datagrams; start : start at once; log : path of the
     tick log; messages : callable for progress lines; on_ready(server) : called once the
-    sockets are bound, before the first tick.
+    sockets are bound, before the first tick; plant : a :class:`~pp3rss.Robot` to simulate the
+    rig with (test mode without hardware), under ``controller`` ("ctc" or "pd", as ``pp3rss
+    track``).
     """
     from .loop import Server
     from .telemetry import OutSimInput, ReplayInput
@@ -43,7 +45,8 @@ def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, con
            else OutSimInput(telemetry[0], telemetry[1], serve_cfg, opts=opts, frame=frame))
     try:
         server = Server(robot, cue_cfg, serve_cfg, tel, setpoints, control=control, start=start,
-                        duration=duration, log=log, messages=messages)
+                        duration=duration, log=log, messages=messages, plant=plant,
+                        controller=controller)
     except BaseException:
         tel.close()
         raise

@@ -114,16 +114,19 @@ LOG_COLUMNS = (["t"] + list(ACTUATORS) + [f"{a}_dot" for a in ACTUATORS]
                + ["state", "flags", "seq"] + list(DOF_NAMES)
                + ["f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "fade",
                   "compute_us", "late_us"])
+#: the extra log columns of a simulated rig (--plant): the plant's joint coordinates
+PLANT_COLUMNS = [f"plant_{a}" for a in ACTUATORS]
 
 
 class _Log:
     """Rows handed in blocks of about a second to a writer thread (CSV or Parquet); each
     block is written and flushed as it comes, so a crash loses at most the block in hand."""
 
-    def __init__(self, path, rows):
+    def __init__(self, path, rows, columns=LOG_COLUMNS):
         self.path = str(path)
+        self.columns = list(columns)
         self.rows = max(1, int(rows))
-        self.block = np.empty((self.rows, len(LOG_COLUMNS)))
+        self.block = np.empty((self.rows, len(self.columns)))
         self.n = 0
         self.q = queue.Queue()
         self.error = None
@@ -137,11 +140,11 @@ class _Log:
             if self.parquet:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
-                self.schema = pa.schema([(c, pa.float64()) for c in LOG_COLUMNS])
+                self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
                 self.fh = pq.ParquetWriter(self.path, self.schema)
             else:
                 self.fh = open(self.path, "w", newline="")
-                self.fh.write(",".join(LOG_COLUMNS) + "\n")
+                self.fh.write(",".join(self.columns) + "\n")
                 self.fh.flush()
         except OSError as exc:
             raise Pp3rssError(f"--log {self.path}: cannot write ({exc.strerror or exc})") \
@@ -190,12 +193,16 @@ class Server:
     setpoints : (host, port) of the receiver; control : (host, port) to listen on, or None;
     start : start at once (as a start command at t = 0); duration : stop (as a signal) after
     this many seconds [s] (None: run until a signal); log : path of the tick log (CSV or
-    .parquet) or None; clock : the monotonic clock [s] (default time.perf_counter).
+    .parquet) or None; clock : the monotonic clock [s] (default time.perf_counter); plant : a
+    :class:`~pp3rss.Robot` to close the loop on (a simulated rig: each tick it advances to the
+    tick's time under the force held since the previous one, then ``controller``, "ctc" or
+    "pd", tracks the set-point's q, q_dot, q_ddot: :class:`pp3rss.control.track.ClosedLoop`,
+    the closed loop of ``pp3rss track``), or None.
     """
 
     def __init__(self, robot, cue_cfg, serve_cfg, telemetry, setpoints, control=None,
                  start=False, duration=None, log=None, clock=time.perf_counter,
-                 messages=None):
+                 messages=None, plant=None, controller="ctc"):
         missing = missing_limits(robot)
         if missing:
             raise Pp3rssError(f"{robot.params.source}: serve needs the limits "
@@ -267,6 +274,18 @@ class Server:
                 np.any(q[0][:3] > self.stroke[:3, 1]):
             raise Pp3rssError(f"serve.park {self.park.tolist()}: outside the strokes")
         self.theta = q[0][3:6].copy()
+        # the simulated rig, starting at rest on the first set-point
+        self.cl = None
+        self.plant_error = None
+        if plant is not None:
+            from ..control.track import ClosedLoop
+            self.cl = ClosedLoop(robot, plant, controller=controller, t0=0.0, q0=q[0].copy(),
+                                 qd0=np.zeros(6))
+            self.plant_source = str(plant.params.source)
+            self._controller = controller
+        self._e2, self._emax = np.zeros(6), np.zeros(6)
+        self._nsat, self._nplant = np.zeros(6), 0
+        self._plant_q = np.full(6, np.nan)
         # state
         self.tel = telemetry
         self.state = P.PARKED
@@ -294,7 +313,8 @@ class Server:
             self.ctl = udp_listener(control[0], control[1], "--control")
             self.control_address = self.ctl.getsockname()
         self.buf = bytearray(P.SETPOINT_SIZE)
-        self.log = None if log is None else _Log(log, int(round(self.rate)))
+        self.log = None if log is None else _Log(
+            log, int(round(self.rate)), LOG_COLUMNS + (PLANT_COLUMNS if self.cl else []))
         self.clock = clock
         # statistics
         self.n = dict(ticks=0, late=0, skipped=0, limited=0, infeasible=0, braking=0,
@@ -304,7 +324,7 @@ class Server:
         self.binding = {}
         self.transitions = []
         self.times = {k: [] for k in ("compute", "read", "cue", "limiter", "kinematics",
-                                      "write")}
+                                      "write") + (("plant",) if self.cl else ())}
         self.state_time = np.zeros(6)
         self.latency = []                # [s] per packet used, arrival to its first set-point
 
@@ -639,12 +659,16 @@ class Server:
             tel.unused = False
             if used is not None:
                 self.latency.append(now + (c5 - c0) - tel.arrival)
+        if self.cl is not None:
+            self._plant_step(t, q, qd, qdd)
+            self.times["plant"].append(self.clock() - c5)
         if self.log is not None:
             u = used if used is not None else (np.full(3, np.nan), np.full(3, np.nan))
             self.log.add(np.concatenate([[t], q, qd, qdd, Q, [self.state, flags, self.seq - 1],
                                          self.pos, u[0], u[1],
                                          [smoothstep(self.s)[0], (c5 - c0) * 1e6,
-                                          late * 1e6]]))
+                                          late * 1e6]]
+                                        + ([self._plant_q] if self.cl else [])))
         tm = self.times
         tm["compute"].append(c5 - c0)
         tm["read"].append(c1 - c0)
@@ -660,6 +684,48 @@ class Server:
                 np.abs(p1 - self.target).max() < 1e-6 and np.abs(v1).max() < 1e-6:
             self._event("arrived", t + dt)
         return self.buf
+
+    def _plant_step(self, t, q, qd, qdd):
+        """The simulated rig at tick time t: the plant to t under the force held since the
+        previous tick, its error from the set-point q there, then the controller's force for
+        the set-point (q, qd, qdd) (saturation counted).  A plant that fails (a singularity,
+        out of its workspace) ends the simulation, said once, not the loop."""
+        from ..errors import SingularityError
+        cl = self.cl
+        try:
+            if t > cl.t:
+                cl.advance(t)
+            e = cl.q - q
+            e[3:] -= TAU * np.round(e[3:] / TAU)
+            if not np.all(np.isfinite(e)):
+                raise SingularityError("the plant's state is not finite")
+            self._e2 += e * e
+            np.maximum(self._emax, np.abs(e), out=self._emax)
+            self._nplant += 1
+            self._plant_q = cl.q.copy()
+            cl.control(q, qd, qdd)
+            self._nsat += cl.saturated
+        except Pp3rssError as exc:
+            self.plant_error = f"t = {t:.3f} s: {exc}"
+            if self.messages:
+                self.messages(f"serve: --plant: {self.plant_error}; the simulation stops here")
+            self.cl = None
+            self._plant_q = np.full(6, np.nan)
+
+    def plant_stats(self):
+        """The simulated rig's statistics: tracking error {q_x ..: {rms, max}} [m, rad] of the
+        plant's q from the set-point's at the ticks, saturation {q_x ..: fraction of the
+        ticks}; None without --plant."""
+        if not hasattr(self, "plant_source"):
+            return None
+        n = max(1, self._nplant)
+        rms = np.sqrt(self._e2 / n)
+        return {"robot": self.plant_source, "controller": self._controller, "ticks":
+                self._nplant, "tracking_error": {a: {"rms": float(rms[i]),
+                                                     "max": float(self._emax[i])}
+                                                 for i, a in enumerate(ACTUATORS)},
+                "saturation": {a: float(self._nsat[i] / n) for i, a in enumerate(ACTUATORS)},
+                "error": self.plant_error}
 
     # --- the loop ------------------------------------------------------------------------------
 
@@ -754,4 +820,5 @@ class Server:
             "state_time": {P.STATES[i]: float(self.state_time[i]) for i in range(6)},
             "transitions": self.transitions[:200],
             "final_state": P.STATES[self.state], "seq": self.seq,
+            **({"plant": self.plant_stats()} if hasattr(self, "plant_source") else {}),
         }
