@@ -563,3 +563,32 @@ def test_plant_closes_the_loop_on_a_simulated_rig(tmp_path, capsys):
                         (["--controller", "pd"], "--controller")):
         rc, err = _cli(base + args, capsys)
         assert rc == 1 and words in err and err.count("\n") == 1, err
+
+
+def test_a_failing_plant_ends_the_simulation_not_the_loop(example, tmp_path):
+    """A plant that fails (here: its integration raises, as at a singularity) is said once in
+    the stats; the loop goes on and the log keeps its columns (NaN for the plant's q)."""
+    from pp3rss.errors import SingularityError
+    cue_cfg, serve_cfg = scfg.load(None)
+    serve_cfg.update(rate=250.0)
+    rx = receiver()
+    tel = OutSimInput("127.0.0.1", 0, serve_cfg)
+    log = tmp_path / "log.csv"
+    srv = Server(example, cue_cfg, serve_cfg, tel, rx.getsockname(), log=str(log),
+                 plant=example, controller="pd", start=True)
+
+    def fail(t1):
+        raise SingularityError("the plant reached a singular mass matrix")
+    for k in range(20):
+        if k == 10:
+            srv.cl.advance = fail
+        srv.tick(k / 250.0, 1 / 250.0, 0.0)
+    s = srv.stats()
+    srv.close()
+    rx.close()
+    assert s["ticks"] == 20 and s["plant"]["ticks"] == 10
+    assert "singular mass matrix" in s["plant"]["error"]
+    rows = np.loadtxt(log, delimiter=",", skiprows=1)
+    from pp3rss.serve.loop import LOG_COLUMNS, PLANT_COLUMNS
+    assert rows.shape == (20, len(LOG_COLUMNS + PLANT_COLUMNS)) and np.all(np.isnan(rows[10:, -6:]))
+    assert np.all(np.isfinite(rows[:10, -6:]))

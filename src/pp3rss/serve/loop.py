@@ -277,6 +277,7 @@ class Server:
         # the simulated rig, starting at rest on the first set-point
         self.cl = None
         self.plant_error = None
+        self.has_plant = plant is not None
         if plant is not None:
             from ..control.track import ClosedLoop
             self.cl = ClosedLoop(robot, plant, controller=controller, t0=0.0, q0=q[0].copy(),
@@ -668,7 +669,7 @@ class Server:
                                          self.pos, u[0], u[1],
                                          [smoothstep(self.s)[0], (c5 - c0) * 1e6,
                                           late * 1e6]]
-                                        + ([self._plant_q] if self.cl else [])))
+                                        + ([self._plant_q] if self.has_plant else [])))
         tm = self.times
         tm["compute"].append(c5 - c0)
         tm["read"].append(c1 - c0)
@@ -716,7 +717,7 @@ class Server:
         """The simulated rig's statistics: tracking error {q_x ..: {rms, max}} [m, rad] of the
         plant's q from the set-point's at the ticks, saturation {q_x ..: fraction of the
         ticks}; None without --plant."""
-        if not hasattr(self, "plant_source"):
+        if not self.has_plant:
             return None
         n = max(1, self._nplant)
         rms = np.sqrt(self._e2 / n)
@@ -820,5 +821,5 @@ class Server:
             "state_time": {P.STATES[i]: float(self.state_time[i]) for i in range(6)},
             "transitions": self.transitions[:200],
             "final_state": P.STATES[self.state], "seq": self.seq,
-            **({"plant": self.plant_stats()} if hasattr(self, "plant_source") else {}),
+            **({"plant": self.plant_stats()} if self.has_plant else {}),
         }
