@@ -143,7 +143,9 @@ def register(sub):
                         "written in blocks of a second")
     p.add_argument("--stats", metavar="FILE.json",
                    help="statistics: per-tick compute p50/p99/max and its parts, deadline "
-                        "misses, refused packets, limiter activity")
+                        "misses, latency from a packet's arrival to the first set-point that "
+                        "uses it, refused packets, limiter activity (with --plant: tracking "
+                        "error and saturation)")
     p.add_argument("--plant", metavar="P.toml",
                    help="test mode without hardware: close the loop on this robot file's "
                         "simulated rig (drives included), the plant of pp3rss track; --stats "
