@@ -3,7 +3,10 @@
 Every tick k (time t_k = k / rate on the monotonic clock from the start):
 
 1. **read**: the control port's datagrams (start, stop, e-stop; anything else refused and
-   counted) and the telemetry (:mod:`pp3rss.serve.telemetry`: the newest valid packet);
+   counted) and the telemetry (:mod:`pp3rss.serve.telemetry`: the newest valid packet; while
+   the loop waits for the tick it reads each datagram as it arrives and stamps it with the
+   loop's clock, and the latency from that stamp to the send of the first set-point that uses
+   the packet is measured);
 2. **update**: the state machine (:data:`TRANSITIONS`); the desired platform state of the state
    (the online classical washout, :class:`pp3rss.cueing.online.OnlineClassical`, blended with
    the fade gain; or a ramp; or a stop); the **safety layer**: the causal limiter
@@ -111,16 +114,19 @@ LOG_COLUMNS = (["t"] + list(ACTUATORS) + [f"{a}_dot" for a in ACTUATORS]
                + ["state", "flags", "seq"] + list(DOF_NAMES)
                + ["f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z", "fade",
                   "compute_us", "late_us"])
+#: the extra log columns of a simulated rig (--plant): the plant's joint coordinates
+PLANT_COLUMNS = [f"plant_{a}" for a in ACTUATORS]
 
 
 class _Log:
     """Rows handed in blocks of about a second to a writer thread (CSV or Parquet); each
     block is written and flushed as it comes, so a crash loses at most the block in hand."""
 
-    def __init__(self, path, rows):
+    def __init__(self, path, rows, columns=LOG_COLUMNS):
         self.path = str(path)
+        self.columns = list(columns)
         self.rows = max(1, int(rows))
-        self.block = np.empty((self.rows, len(LOG_COLUMNS)))
+        self.block = np.empty((self.rows, len(self.columns)))
         self.n = 0
         self.q = queue.Queue()
         self.error = None
@@ -134,11 +140,11 @@ class _Log:
             if self.parquet:
                 import pyarrow as pa
                 import pyarrow.parquet as pq
-                self.schema = pa.schema([(c, pa.float64()) for c in LOG_COLUMNS])
+                self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
                 self.fh = pq.ParquetWriter(self.path, self.schema)
             else:
                 self.fh = open(self.path, "w", newline="")
-                self.fh.write(",".join(LOG_COLUMNS) + "\n")
+                self.fh.write(",".join(self.columns) + "\n")
                 self.fh.flush()
         except OSError as exc:
             raise Pp3rssError(f"--log {self.path}: cannot write ({exc.strerror or exc})") \
@@ -187,12 +193,16 @@ class Server:
     setpoints : (host, port) of the receiver; control : (host, port) to listen on, or None;
     start : start at once (as a start command at t = 0); duration : stop (as a signal) after
     this many seconds [s] (None: run until a signal); log : path of the tick log (CSV or
-    .parquet) or None; clock : the monotonic clock [s] (default time.perf_counter).
+    .parquet) or None; clock : the monotonic clock [s] (default time.perf_counter); plant : a
+    :class:`~pp3rss.Robot` to close the loop on (a simulated rig: each tick it advances to the
+    tick's time under the force held since the previous one, then ``controller``, "ctc" or
+    "pd", tracks the set-point's q, q_dot, q_ddot: :class:`pp3rss.control.track.ClosedLoop`,
+    the closed loop of ``pp3rss track``), or None.
     """
 
     def __init__(self, robot, cue_cfg, serve_cfg, telemetry, setpoints, control=None,
                  start=False, duration=None, log=None, clock=time.perf_counter,
-                 messages=None):
+                 messages=None, plant=None, controller="ctc"):
         missing = missing_limits(robot)
         if missing:
             raise Pp3rssError(f"{robot.params.source}: serve needs the limits "
@@ -264,6 +274,19 @@ class Server:
                 np.any(q[0][:3] > self.stroke[:3, 1]):
             raise Pp3rssError(f"serve.park {self.park.tolist()}: outside the strokes")
         self.theta = q[0][3:6].copy()
+        # the simulated rig, starting at rest on the first set-point
+        self.cl = None
+        self.plant_error = None
+        self.has_plant = plant is not None
+        if plant is not None:
+            from ..control.track import ClosedLoop
+            self.cl = ClosedLoop(robot, plant, controller=controller, t0=0.0, q0=q[0].copy(),
+                                 qd0=np.zeros(6))
+            self.plant_source = str(plant.params.source)
+            self._controller = controller
+        self._e2, self._emax = np.zeros(6), np.zeros(6)
+        self._nsat, self._nplant = np.zeros(6), 0
+        self._plant_q = np.full(6, np.nan)
         # state
         self.tel = telemetry
         self.state = P.PARKED
@@ -291,7 +314,8 @@ class Server:
             self.ctl = udp_listener(control[0], control[1], "--control")
             self.control_address = self.ctl.getsockname()
         self.buf = bytearray(P.SETPOINT_SIZE)
-        self.log = None if log is None else _Log(log, int(round(self.rate)))
+        self.log = None if log is None else _Log(
+            log, int(round(self.rate)), LOG_COLUMNS + (PLANT_COLUMNS if self.cl else []))
         self.clock = clock
         # statistics
         self.n = dict(ticks=0, late=0, skipped=0, limited=0, infeasible=0, braking=0,
@@ -301,8 +325,9 @@ class Server:
         self.binding = {}
         self.transitions = []
         self.times = {k: [] for k in ("compute", "read", "cue", "limiter", "kinematics",
-                                      "write")}
+                                      "write") + (("plant",) if self.cl else ())}
         self.state_time = np.zeros(6)
+        self.latency = []                # [s] per packet used, arrival to its first set-point
 
     # --- kinematics and checks --------------------------------------------------------------
 
@@ -512,12 +537,14 @@ class Server:
             self._cue_reset()                # faded out: the next fade-in starts at rest
         return p_des, v_des, a_des, None, used
 
-    def tick(self, t, dt, late, gap=0.0):
+    def tick(self, t, dt, late, gap=0.0, now=None):
         """One tick at time t [s]; dt [s] the step to the next tick; late [s] how late it is
         (0: on time); gap [s] the time of the ticks skipped since the previous one (the state
         planned for the tick after that one is carried on over the gap under its constant
-        acceleration).  Returns the datagram."""
+        acceleration); now [s] the loop's clock at the tick's start, on the time base of t
+        (default t: a virtual clock).  Returns the datagram."""
         c0 = self.clock()
+        now = t if now is None else now
         if gap > 0:
             self.pos = self.pos + self.vel * gap + 0.5 * gap * gap * self.acc
             self.vel = self.vel + self.acc * gap
@@ -546,7 +573,7 @@ class Server:
                                           and np.abs(self.vel).max() < 1e-6):
                 self.exit = True
         tel = self.tel
-        tel.poll(t)
+        tel.poll(now + (self.clock() - c0))
         refused = tel.refused_new > 0
         fresh = tel.t_valid is not None and t - tel.t_valid <= self.cfg["stale"]
         if not fresh or refused:
@@ -627,12 +654,22 @@ class Server:
             self.n["send_errors"] += 1
         self.seq += 1
         c5 = self.clock()
+        if tel.unused:
+            # the first set-point since the newest packet arrived: from its arrival to the
+            # send, when the set-point uses it (the cue; not counted in the other states)
+            tel.unused = False
+            if used is not None:
+                self.latency.append(now + (c5 - c0) - tel.arrival)
+        if self.cl is not None:
+            self._plant_step(t, q, qd, qdd)
+            self.times["plant"].append(self.clock() - c5)
         if self.log is not None:
             u = used if used is not None else (np.full(3, np.nan), np.full(3, np.nan))
             self.log.add(np.concatenate([[t], q, qd, qdd, Q, [self.state, flags, self.seq - 1],
                                          self.pos, u[0], u[1],
                                          [smoothstep(self.s)[0], (c5 - c0) * 1e6,
-                                          late * 1e6]]))
+                                          late * 1e6]]
+                                        + ([self._plant_q] if self.has_plant else [])))
         tm = self.times
         tm["compute"].append(c5 - c0)
         tm["read"].append(c1 - c0)
@@ -648,6 +685,48 @@ class Server:
                 np.abs(p1 - self.target).max() < 1e-6 and np.abs(v1).max() < 1e-6:
             self._event("arrived", t + dt)
         return self.buf
+
+    def _plant_step(self, t, q, qd, qdd):
+        """The simulated rig at tick time t: the plant to t under the force held since the
+        previous tick, its error from the set-point q there, then the controller's force for
+        the set-point (q, qd, qdd) (saturation counted).  A plant that fails (a singularity,
+        out of its workspace) ends the simulation, said once, not the loop."""
+        from ..errors import SingularityError
+        cl = self.cl
+        try:
+            if t > cl.t:
+                cl.advance(t)
+            e = cl.q - q
+            e[3:] -= TAU * np.round(e[3:] / TAU)
+            if not np.all(np.isfinite(e)):
+                raise SingularityError("the plant's state is not finite")
+            self._e2 += e * e
+            np.maximum(self._emax, np.abs(e), out=self._emax)
+            self._nplant += 1
+            self._plant_q = cl.q.copy()
+            cl.control(q, qd, qdd)
+            self._nsat += cl.saturated
+        except Pp3rssError as exc:
+            self.plant_error = f"t = {t:.3f} s: {exc}"
+            if self.messages:
+                self.messages(f"serve: --plant: {self.plant_error}; the simulation stops here")
+            self.cl = None
+            self._plant_q = np.full(6, np.nan)
+
+    def plant_stats(self):
+        """The simulated rig's statistics: tracking error {q_x ..: {rms, max}} [m, rad] of the
+        plant's q from the set-point's at the ticks, saturation {q_x ..: fraction of the
+        ticks}; None without --plant."""
+        if not self.has_plant:
+            return None
+        n = max(1, self._nplant)
+        rms = np.sqrt(self._e2 / n)
+        return {"robot": self.plant_source, "controller": self._controller, "ticks":
+                self._nplant, "tracking_error": {a: {"rms": float(rms[i]),
+                                                     "max": float(self._emax[i])}
+                                                 for i, a in enumerate(ACTUATORS)},
+                "saturation": {a: float(self._nsat[i] / n) for i, a in enumerate(ACTUATORS)},
+                "error": self.plant_error}
 
     # --- the loop ------------------------------------------------------------------------------
 
@@ -668,7 +747,8 @@ class Server:
                 due = t0 + k * T
                 now = clock()
                 if due - now > spin:
-                    time.sleep(due - now - spin)
+                    # the telemetry's datagrams are read (and stamped) as they arrive
+                    self.tel.wait(due - now - spin, lambda: clock() - t0)
                 while clock() < due:
                     pass
                 now = clock()
@@ -677,7 +757,7 @@ class Server:
                 if late:
                     self.n["late"] += 1
                 gap = 0.0 if k_prev < 0 else (k - k_prev - 1) * T
-                self.tick(k * T, T, behind if late else 0.0, gap)
+                self.tick(k * T, T, behind if late else 0.0, gap, now=now - t0)
                 k_prev = k
                 k += 1
                 if late:
@@ -705,7 +785,8 @@ class Server:
 
     def stats(self):
         """JSON-ready statistics: per-tick compute time (p50, p99, max) and its parts [us],
-        deadline misses, refused and dropped telemetry, control datagrams, the limiter's and
+        deadline misses, the latency from a packet's arrival to the first set-point that uses
+        it (p50, p99, max in s and in ticks: packets used by the cue only), refused and dropped telemetry, control datagrams, the limiter's and
         the independent check's activity, the states' times and transitions."""
         def pct(x):
             x = np.asarray(x, float) * 1e6
@@ -714,11 +795,20 @@ class Server:
             return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
                     "max": float(x.max()), "mean": float(x.mean())}
         n = self.n
+        lat = np.asarray(self.latency, float)
+
+        def lat_pct(x):
+            if x.size == 0:
+                return {"p50": None, "p99": None, "max": None}
+            return {"p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99)),
+                    "max": float(x.max())}
         return {
             "rate": self.rate, "ticks": n["ticks"], "period_us": self.T * 1e6,
             "compute_us": pct(self.times["compute"]),
             "breakdown_us": {k: pct(v) for k, v in self.times.items() if k != "compute"},
             "deadline_misses": n["late"], "skipped_ticks": n["skipped"],
+            "latency": {"packets": int(lat.size), "s": lat_pct(lat),
+                        "ticks": lat_pct(lat * self.rate)},
             "telemetry": self.tel.counts(),
             "control": {"accepted": n["control"], "refused": n["control_refused"]},
             "limiter": {"ticks_acted": n["limited"],
@@ -731,4 +821,5 @@ class Server:
             "state_time": {P.STATES[i]: float(self.state_time[i]) for i in range(6)},
             "transitions": self.transitions[:200],
             "final_state": P.STATES[self.state], "seq": self.seq,
+            **({"plant": self.plant_stats()} if self.has_plant else {}),
         }
