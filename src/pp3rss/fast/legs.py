@@ -48,6 +48,23 @@ def rotation(cf, sf, ct, st, cp, sp):
 
 
 @jit(inline="always")
+def angular_velocity(ct, st, cp, sp, rolld, pitchd, yawd, rolldd, pitchdd, yawdd):
+    """(Omega, Omega-dot) of the platform in {F} [rad/s, rad/s^2] from cos, sin of pitch and
+    yaw and the Euler-angle rates and accelerations: Omega = E eta-dot (the columns of E:
+    Rz Ry e1, Rz e2, e3) and Omega-dot = E eta-ddot + E-dot eta-dot
+    (:func:`pp3rss.rotation.omega_from_euler_rates`)."""
+    Ox = cp * ct * rolld - sp * pitchd
+    Oy = sp * ct * rolld + cp * pitchd
+    Oz = yawd - st * rolld
+    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
+                                               - cp * yawd * pitchd)
+    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
+                                               - sp * yawd * pitchd)
+    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+    return Ox, Oy, Oz, Odx, Ody, Odz
+
+
+@jit(inline="always")
 def leg_p(c, i, R):
     """p_i = R b v'_i [m] (v'_i has no z component): (p_ix, p_iy, p_iz)."""
     pvx, pvy = c[OFF.pvx + i], c[OFF.pvy + i]

@@ -20,7 +20,7 @@ import numpy as np
 
 from .jit import NONFINITE, SINGULAR, UNREACHABLE, jit
 from .layout import OFF, constants
-from .legs import adjugate, leg_frame, leg_ik, leg_p, leg_vel, rotation
+from .legs import adjugate, angular_velocity, leg_frame, leg_ik, leg_p, leg_vel, rotation
 from .record import unpack
 from .trig import sincos_any
 
@@ -105,14 +105,8 @@ def sample_loads(c, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
     st, ct = sincos_any(pitch)
     sp, cp = sincos_any(yaw)
     R = rotation(cf, sf, ct, st, cp, sp)
-    Ox = cp * ct * rolld - sp * pitchd
-    Oy = sp * ct * rolld + cp * pitchd
-    Oz = yawd - st * rolld
-    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
-                                               - cp * yawd * pitchd)
-    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
-                                               - sp * yawd * pitchd)
-    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+    Ox, Oy, Oz, Odx, Ody, Odz = angular_velocity(ct, st, cp, sp, rolld, pitchd, yawd, rolldd,
+                                                 pitchdd, yawdd)
     L1 = leg_loads(c, 0, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)
     L2 = leg_loads(c, 1, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)
     L3 = leg_loads(c, 2, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)

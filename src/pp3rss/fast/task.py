@@ -26,7 +26,8 @@ import numpy as np
 from .layout import OFF
 from .record import unpack
 from .jit import NONFINITE, SINGULAR, UNREACHABLE, jit
-from .legs import assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel, rotation
+from .legs import (angular_velocity, assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel,
+                   rotation)
 from .trig import SINCOS_MAX, sincos, sincos_any
 
 #: leg i along a task-space state: ``bad`` (the leg cannot close), its :class:`LegGeometry`,
@@ -66,16 +67,8 @@ def core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     samples can be vectorised.
     """
     R = rotation(cf, sf, ct, st, cp, sp)
-    # Omega = E eta-dot, columns of E: Rz Ry e1, Rz e2, e3
-    Ox = cp * ct * rolld - sp * pitchd
-    Oy = sp * ct * rolld + cp * pitchd
-    Oz = yawd - st * rolld
-    # Omega-dot = E eta-ddot + E-dot eta-dot
-    Odx = (cp * ct * rolldd - sp * pitchdd) + ((-sp * yawd * ct - cp * st * pitchd) * rolld
-                                               - cp * yawd * pitchd)
-    Ody = (sp * ct * rolldd + cp * pitchdd) + ((cp * yawd * ct - sp * st * pitchd) * rolld
-                                               - sp * yawd * pitchd)
-    Odz = (rolldd * -st + yawdd) - ct * pitchd * rolld
+    Ox, Oy, Oz, Odx, Ody, Odz = angular_velocity(ct, st, cp, sp, rolld, pitchd, yawd, rolldd,
+                                                 pitchdd, yawdd)
 
     L1 = leg_task(c, 0, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)
     L2 = leg_task(c, 1, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)
