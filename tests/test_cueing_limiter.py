@@ -421,3 +421,48 @@ def test_compiled_step_equals_the_numpy_step(rigs, kind):
     assert fast.activity.binding == ref.activity.binding
     assert fast.activity.braking == ref.activity.braking
     assert any(fast.activity.binding)
+
+
+def test_a_nearly_empty_set_is_empty_for_both_routes(rigs):
+    """The review's states (seeds 4 and 7, head metric, dt 5 ms): the dual's residual passed
+    the emptiness test on a nearly empty set while its point missed the rows (the compiled
+    step kept the viability rows it broke by 2.7 %); both routes now check the point, and
+    agree."""
+    rng = np.random.default_rng(5)
+    for seed in (4, 7):
+        robot = rigs[seed]
+        home = np.asarray(robot.home, float)
+        for _ in range(150):
+            v0 = rng.normal(0, [0.6] * 3 + [1.5] * 3)
+            a_ref = rng.normal(0, 50, 6)
+            p0 = home + rng.normal(0, 0.03, 6)
+            out = []
+            for ref in (False, True):
+                lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
+                if ref:
+                    lim.numpy_reference()
+                lim.reset(p0, v0)
+                try:
+                    a = lim.step(0.005, None, None, None, a_ref=a_ref)
+                except Exception as exc:            # no configuration at p0: both alike
+                    a = type(exc).__name__
+                out.append((a, None if isinstance(a, str) else lim.activity.infeasible[-1]))
+            (a, inf), (a0, inf0) = out
+            if isinstance(a0, str):
+                assert a == a0
+                continue
+            assert inf == inf0 and np.abs(a - a0).max() <= 1e-6 * (1 + np.abs(a0).max())
+
+
+def test_a_reference_that_is_not_finite_is_an_error():
+    """A NaN reference: the compiled step passed it on as the answer (every comparison false),
+    the scipy one raised a ValueError traceback; both raise the package's error, which serve
+    catches."""
+    from pp3rss.errors import Pp3rssError
+    lim = MotionLimiter(Robot.paper())
+    for ref in (False, True):
+        if ref:
+            lim.numpy_reference()
+        lim.reset(lim.home)
+        with pytest.raises(Pp3rssError, match="not finite"):
+            lim.step(0.01, None, None, None, a_ref=np.full(6, np.nan))

@@ -592,3 +592,11 @@ def test_a_failing_plant_ends_the_simulation_not_the_loop(example, tmp_path):
     from pp3rss.serve.loop import LOG_COLUMNS, PLANT_COLUMNS
     assert rows.shape == (20, len(LOG_COLUMNS + PLANT_COLUMNS)) and np.all(np.isnan(rows[10:, -6:]))
     assert np.all(np.isfinite(rows[:10, -6:]))
+
+
+def test_a_port_that_is_not_ascii_digits_is_named():
+    """'²' is a digit to str.isdigit but not to int(): a ValueError traceback before."""
+    from pp3rss.errors import Pp3rssError
+    from pp3rss.serve.telemetry import parse_address
+    with pytest.raises(Pp3rssError, match="--setpoints .*port number"):
+        parse_address("udp:127.0.0.1:\u00b2", "--setpoints", scheme="udp")

@@ -113,7 +113,7 @@ def cmd_sockets(args):
 
 
 def register(sub):
-    """Add check, envelope and workspace to the subparsers ``sub``."""
+    """Add check, sockets, envelope and workspace to the subparsers ``sub``."""
     fmt = HelpFormatter
     p = sub.add_parser("check", help="can this rig do this motion? every violated limit",
                        description="Check a motion file against the limits of the robot file "

@@ -474,6 +474,15 @@ def ldp(G, c, sel, Si, d):
         for j in range(6):
             s += Si[i, j] * b[j]
         d[i] = s
+    # a nearly empty set: the dual's residual passes the test above while d misses the rows
+    # (limiter.ldp checks the same)
+    for r in range(ns):
+        k = sel[r]
+        g = 0.0
+        for i in range(6):
+            g += G[k, i] * d[i]
+        if g > c[k] + 1e-9 * (1.0 + abs(c[k])):
+            return False
     return True
 
 

@@ -187,7 +187,10 @@ def ldp(G, c, w):
     r = E @ u - f
     if abs(r[n]) < 1e-12:
         return None
-    return Si @ polish(Gs, c, u, -r[:n] / r[n])
+    a = Si @ polish(Gs, c, u, -r[:n] / r[n])
+    if np.any(G @ a > c + 1e-9 * (1.0 + np.abs(c))):
+        return None             # a nearly empty set: the residual passed, the point misses
+    return a
 
 
 def polish(Gs, c, u, b):
@@ -638,8 +641,8 @@ class MotionLimiter:
         """d (6,): the projection of a_target onto G a <= c + s (1 + |c|) for s = RELAX x the
         smallest s >= 0 that makes the set non-empty (the first power of 4 that does, then 30
         halvings): the acceleration and effort limits violated as little as possible,
-        uniformly.  The
-        reference of :func:`pp3rss.cueing._limiter_kernels.relaxed`."""
+        uniformly; d = 0 (no relaxation) if not even 4^15 makes it non-empty.  The compiled
+        step hands this case to Python."""
         S = self._metric()
         # each row over its (1 + |c_r|): the same sets, the NNLS better scaled
         k = 1.0 / (1.0 + np.abs(c))
@@ -765,6 +768,9 @@ class MotionLimiter:
             a_ref = (np.asarray(a_des, dtype=float) + self.kp * (np.asarray(p_des) - p)
                      + self.kd * (np.asarray(v_des) - v))
         a_ref = np.ascontiguousarray(a_ref, dtype=float)
+        if not np.all(np.isfinite(a_ref)):
+            raise Pp3rssError(f"limiter: the reference acceleration {a_ref.tolist()} is not "
+                              "finite")
         if self._stepargs is not None:
             from ._limiter_kernels import step_full
             *args, brake_f = self._stepargs
@@ -817,6 +823,11 @@ class MotionLimiter:
         P, V, A = out if out is not None else (np.empty((n, 6)), np.empty((n, 6)),
                                                np.zeros((n, 6)))
         Pd, Vd, Ad = (np.ascontiguousarray(x, dtype=float) for x in (pose, pose_dot, pose_ddot))
+        for name, x in (("pose", Pd), ("pose_dot", Vd), ("pose_ddot", Ad)):
+            bad = ~np.isfinite(x[k0:k1]).all(axis=1)
+            if bad.any():
+                raise Pp3rssError(f"limiter: the desired {name} is not finite at t = "
+                                  f"{t[k0 + int(np.argmax(bad))]:.6g} s")
         k = k0
         if self._stepargs is not None:
             delta, codes = np.empty((n, 6)), np.empty(n, dtype=np.int64)

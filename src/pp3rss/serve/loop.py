@@ -282,6 +282,15 @@ class Server:
             from ..control.track import ClosedLoop
             self.cl = ClosedLoop(robot, plant, controller=controller, t0=0.0, q0=q[0].copy(),
                                  qd0=np.zeros(6))
+            # a throwaway one, one control period at rest: its kernels compile (or load from
+            # numba's cache) here, not in the first ticks of the fixed-rate loop
+            try:
+                warm = ClosedLoop(robot, plant, controller=controller, t0=0.0,
+                                  q0=q[0].copy(), qd0=np.zeros(6))
+                warm.control(q[0].copy(), np.zeros(6), np.zeros(6))
+                warm.advance(1e-3)
+            except Pp3rssError:
+                pass                    # the loop's own plant reports what fails
             self.plant_source = str(plant.params.source)
             self._controller = controller
         self._e2, self._emax = np.zeros(6), np.zeros(6)

@@ -50,7 +50,7 @@ def parse_address(text, option, default_host="127.0.0.1", scheme=None):
             raise Pp3rssError(f"{option} {text}: expected {scheme}:HOST:PORT")
         s = s[len(prefix):]
     host, sep, port = s.rpartition(":")
-    if not sep or not port.isdigit() or not 0 <= int(port) <= 65535:
+    if not sep or not (port.isascii() and port.isdigit()) or not 0 <= int(port) <= 65535:
         raise Pp3rssError(f"{option} {text}: expected {scheme + ':' if scheme else ''}HOST:PORT "
                           f"with a port number 0..65535")
     host = host.strip("[]") or default_host
