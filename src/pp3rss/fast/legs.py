@@ -65,6 +65,44 @@ def angular_velocity(ct, st, cp, sp, rolld, pitchd, yawd, rolldd, pitchdd, yawdd
 
 
 @jit(inline="always")
+def platform_wrench(c, R, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, g0, g1, g2):
+    """The platform's (payload included) centre of mass c = R c_P [m], f = m_P (a_G - g) [N]
+    with a_G = a_M + Omega-dot x c + Omega x (Omega x c) (eqs. 18-23), and tau_b = I_P wd +
+    w x I_P w [N m] in {M} (w = R^T Omega, wd = R^T Omega-dot; tau = R tau_b in {F}):
+    (cx, cy, cz, fx, fy, fz, tbx, tby, tbz)."""
+    cpx, cpy, cpz = c[OFF.c_P], c[OFF.c_P + 1], c[OFF.c_P + 2]
+    cx = R.r00 * cpx + R.r01 * cpy + R.r02 * cpz
+    cy = R.r10 * cpx + R.r11 * cpy + R.r12 * cpz
+    cz = R.r20 * cpx + R.r21 * cpy + R.r22 * cpz
+    Ocx = Oy * cz - Oz * cy
+    Ocy = Oz * cx - Ox * cz
+    Ocz = Ox * cy - Oy * cx
+    mp = c.m_P
+    fx = mp * ((xdd + (Ody * cz - Odz * cy) + (Oy * Ocz - Oz * Ocy)) - g0)
+    fy = mp * ((ydd + (Odz * cx - Odx * cz) + (Oz * Ocx - Ox * Ocz)) - g1)
+    fz = mp * ((zdd + (Odx * cy - Ody * cx) + (Ox * Ocy - Oy * Ocx)) - g2)
+    # tau = I Omega-dot + Omega x I Omega with I = R I_P R^T, evaluated in {M}:
+    # tau = R (I_P wd + w x I_P w), w = R^T Omega, wd = R^T Omega-dot
+    wx = R.r00 * Ox + R.r10 * Oy + R.r20 * Oz
+    wy = R.r01 * Ox + R.r11 * Oy + R.r21 * Oz
+    wz = R.r02 * Ox + R.r12 * Oy + R.r22 * Oz
+    wdx = R.r00 * Odx + R.r10 * Ody + R.r20 * Odz
+    wdy = R.r01 * Odx + R.r11 * Ody + R.r21 * Odz
+    wdz = R.r02 * Odx + R.r12 * Ody + R.r22 * Odz
+    ip = OFF.I_P
+    I00, I01, I02 = c[ip], c[ip + 1], c[ip + 2]
+    I10, I11, I12 = c[ip + 3], c[ip + 4], c[ip + 5]
+    I20, I21, I22 = c[ip + 6], c[ip + 7], c[ip + 8]
+    Iwx = I00 * wx + I01 * wy + I02 * wz
+    Iwy = I10 * wx + I11 * wy + I12 * wz
+    Iwz = I20 * wx + I21 * wy + I22 * wz
+    tbx = (I00 * wdx + I01 * wdy + I02 * wdz) + (wy * Iwz - wz * Iwy)
+    tby = (I10 * wdx + I11 * wdy + I12 * wdz) + (wz * Iwx - wx * Iwz)
+    tbz = (I20 * wdx + I21 * wdy + I22 * wdz) + (wx * Iwy - wy * Iwx)
+    return cx, cy, cz, fx, fy, fz, tbx, tby, tbz
+
+
+@jit(inline="always")
 def leg_p(c, i, R):
     """p_i = R b v'_i [m] (v'_i has no z component): (p_ix, p_iy, p_iz)."""
     pvx, pvy = c[OFF.pvx + i], c[OFF.pvy + i]
@@ -255,36 +293,8 @@ def assemble(c, R, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, g0, g1, g2,
     Fvx = c.m_x * (xdd - g0) + c.m_y * (xdd - g0) + mz * (xdd - g0)
     Fvy = c.m_y * (ydd - g1) + mz * (ydd - g1)
     Fvz = mz * (zdd - g2)
-    # platform (eqs. 18-23): c = R c_P, a_G = a_M + Omega-dot x c + Omega x (Omega x c)
-    cpx, cpy, cpz = c[OFF.c_P], c[OFF.c_P + 1], c[OFF.c_P + 2]
-    cx = R.r00 * cpx + R.r01 * cpy + R.r02 * cpz
-    cy = R.r10 * cpx + R.r11 * cpy + R.r12 * cpz
-    cz = R.r20 * cpx + R.r21 * cpy + R.r22 * cpz
-    Ocx = Oy * cz - Oz * cy
-    Ocy = Oz * cx - Ox * cz
-    Ocz = Ox * cy - Oy * cx
-    mp = c.m_P
-    fx = mp * ((xdd + (Ody * cz - Odz * cy) + (Oy * Ocz - Oz * Ocy)) - g0)
-    fy = mp * ((ydd + (Odz * cx - Odx * cz) + (Oz * Ocx - Ox * Ocz)) - g1)
-    fz = mp * ((zdd + (Odx * cy - Ody * cx) + (Ox * Ocy - Oy * Ocx)) - g2)
-    # tau = I Omega-dot + Omega x I Omega with I = R I_P R^T, evaluated in {M}:
-    # tau = R (I_P wd + w x I_P w), w = R^T Omega, wd = R^T Omega-dot
-    wx = R.r00 * Ox + R.r10 * Oy + R.r20 * Oz
-    wy = R.r01 * Ox + R.r11 * Oy + R.r21 * Oz
-    wz = R.r02 * Ox + R.r12 * Oy + R.r22 * Oz
-    wdx = R.r00 * Odx + R.r10 * Ody + R.r20 * Odz
-    wdy = R.r01 * Odx + R.r11 * Ody + R.r21 * Odz
-    wdz = R.r02 * Odx + R.r12 * Ody + R.r22 * Odz
-    ip = OFF.I_P
-    I00, I01, I02 = c[ip], c[ip + 1], c[ip + 2]
-    I10, I11, I12 = c[ip + 3], c[ip + 4], c[ip + 5]
-    I20, I21, I22 = c[ip + 6], c[ip + 7], c[ip + 8]
-    Iwx = I00 * wx + I01 * wy + I02 * wz
-    Iwy = I10 * wx + I11 * wy + I12 * wz
-    Iwz = I20 * wx + I21 * wy + I22 * wz
-    tbx = (I00 * wdx + I01 * wdy + I02 * wdz) + (wy * Iwz - wz * Iwy)
-    tby = (I10 * wdx + I11 * wdy + I12 * wdz) + (wz * Iwx - wx * Iwz)
-    tbz = (I20 * wdx + I21 * wdy + I22 * wdz) + (wx * Iwy - wy * Iwx)
+    cx, cy, cz, fx, fy, fz, tbx, tby, tbz = platform_wrench(c, R, Ox, Oy, Oz, Odx, Ody, Odz,
+                                                            xdd, ydd, zdd, g0, g1, g2)
     # dS/d Omega-dot of the platform: c x f + tau
     FOx = (cy * fz - cz * fy) + (R.r00 * tbx + R.r01 * tby + R.r02 * tbz)
     FOy = (cz * fx - cx * fz) + (R.r10 * tbx + R.r11 * tby + R.r12 * tbz)

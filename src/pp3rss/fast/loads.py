@@ -20,7 +20,8 @@ import numpy as np
 
 from .jit import NONFINITE, SINGULAR, UNREACHABLE, jit
 from .layout import OFF, constants
-from .legs import adjugate, angular_velocity, leg_frame, leg_ik, leg_p, leg_vel, rotation
+from .legs import (adjugate, angular_velocity, leg_frame, leg_ik, leg_p, leg_vel,
+                   platform_wrench, rotation)
 from .record import unpack
 from .trig import sincos_any
 
@@ -112,32 +113,10 @@ def sample_loads(c, x, y, z, roll, pitch, yaw, xd, yd, zd, rolld, pitchd, yawd,
     L3 = leg_loads(c, 2, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd)
     g0, g1, g2 = c[OFF.g], c[OFF.g + 1], c[OFF.g + 2]
     # platform: c = R c_P, f_P = m_P (a_G - g), tau_P = R (I_P wd + w x I_P w) in {M}
-    cpx, cpy, cpz = c[OFF.c_P], c[OFF.c_P + 1], c[OFF.c_P + 2]
-    cv = (R.r00 * cpx + R.r01 * cpy + R.r02 * cpz, R.r10 * cpx + R.r11 * cpy + R.r12 * cpz,
-          R.r20 * cpx + R.r21 * cpy + R.r22 * cpz)
-    Om = (Ox, Oy, Oz)
-    Oc = cross(Om, cv)
-    OOc = cross(Om, Oc)
-    Odc = cross((Odx, Ody, Odz), cv)
-    mp = c.m_P
-    fP = (mp * ((xdd + Odc[0] + OOc[0]) - g0), mp * ((ydd + Odc[1] + OOc[1]) - g1),
-          mp * ((zdd + Odc[2] + OOc[2]) - g2))
-    wx = R.r00 * Ox + R.r10 * Oy + R.r20 * Oz
-    wy = R.r01 * Ox + R.r11 * Oy + R.r21 * Oz
-    wz = R.r02 * Ox + R.r12 * Oy + R.r22 * Oz
-    wdx = R.r00 * Odx + R.r10 * Ody + R.r20 * Odz
-    wdy = R.r01 * Odx + R.r11 * Ody + R.r21 * Odz
-    wdz = R.r02 * Odx + R.r12 * Ody + R.r22 * Odz
-    ip = OFF.I_P
-    I00, I01, I02 = c[ip], c[ip + 1], c[ip + 2]
-    I10, I11, I12 = c[ip + 3], c[ip + 4], c[ip + 5]
-    I20, I21, I22 = c[ip + 6], c[ip + 7], c[ip + 8]
-    Iw = (I00 * wx + I01 * wy + I02 * wz, I10 * wx + I11 * wy + I12 * wz,
-          I20 * wx + I21 * wy + I22 * wz)
-    wIw = cross((wx, wy, wz), Iw)
-    tbx = (I00 * wdx + I01 * wdy + I02 * wdz) + wIw[0]
-    tby = (I10 * wdx + I11 * wdy + I12 * wdz) + wIw[1]
-    tbz = (I20 * wdx + I21 * wdy + I22 * wdz) + wIw[2]
+    cx, cy, cz, fx, fy, fz, tbx, tby, tbz = platform_wrench(c, R, Ox, Oy, Oz, Odx, Ody, Odz,
+                                                            xdd, ydd, zdd, g0, g1, g2)
+    cv = (cx, cy, cz)
+    fP = (fx, fy, fz)
     cf_ = cross(cv, fP)
     p1 = cross((L1.geometry.px, L1.geometry.py, L1.geometry.pz), L1.F0)
     p2 = cross((L2.geometry.px, L2.geometry.py, L2.geometry.pz), L2.F0)
