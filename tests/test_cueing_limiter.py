@@ -213,6 +213,25 @@ def test_the_compiled_ldp_equals_scipys(rigs):
     assert 0 < empty < 300
 
 
+def step_both_routes(robot, p, v, a_ref, dt):
+    """[(a, infeasible)] of one limiter step from (p, v) towards a_ref, compiled and through
+    MotionLimiter.numpy_reference(); a is the exception's type name where the step raises
+    (a state without a configuration: both alike), infeasible then None."""
+    out = []
+    for ref in (False, True):
+        lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
+        if ref:
+            lim.numpy_reference()
+        lim.reset(p, v)
+        try:
+            a = lim.step(dt, None, None, None, a_ref=a_ref)
+        except Exception as exc:
+            out.append((type(exc).__name__, None))
+        else:
+            out.append((a, lim.activity.infeasible[-1]))
+    return out
+
+
 def test_a_state_that_cannot_keep_the_limits_brakes(rigs):
     """Where even the acceleration and effort rows cannot all hold (a platform moving far too
     fast for its limits), the limiter does not pass the reference through: it takes the
@@ -226,16 +245,11 @@ def test_a_state_that_cannot_keep_the_limits_brakes(rigs):
         for _ in range(20):
             v = rng.normal(0, 3.0, 6)
             a_ref = rng.normal(0, 50.0, 6)
-            out = []
-            for ref in (False, True):
-                lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
-                if ref:
-                    lim.numpy_reference()
-                lim.reset(home, v)
-                a = lim.step(0.01, None, None, None, a_ref=a_ref)
-                out.append((a, lim.vel, lim.activity.infeasible[-1]))
-            (a, v1, inf), (a0, _, inf0) = out
+            (a, inf), (a0, inf0) = step_both_routes(robot, home, v, a_ref, 0.01)
+            assert not isinstance(a0, str), a0
             assert inf == inf0 and np.abs(a - a0).max() <= 1e-6 * (1 + np.abs(a0).max())
+            lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
+            lim.reset(home, v)                  # the level-0 rows do not depend on the pose
             G, c, _, lvl = lim.constraints(0.01, lim.linearise(home, v))
             G, c = G[lvl == 0], c[lvl == 0]
             worst = lambda x: np.max((G @ x - c) / (1 + np.abs(c)))    # noqa: E731
@@ -436,18 +450,7 @@ def test_a_nearly_empty_set_is_empty_for_both_routes(rigs):
             v0 = rng.normal(0, [0.6] * 3 + [1.5] * 3)
             a_ref = rng.normal(0, 50, 6)
             p0 = home + rng.normal(0, 0.03, 6)
-            out = []
-            for ref in (False, True):
-                lim = MotionLimiter(robot, head=[0.0, 0.0, 0.8])
-                if ref:
-                    lim.numpy_reference()
-                lim.reset(p0, v0)
-                try:
-                    a = lim.step(0.005, None, None, None, a_ref=a_ref)
-                except Exception as exc:            # no configuration at p0: both alike
-                    a = type(exc).__name__
-                out.append((a, None if isinstance(a, str) else lim.activity.infeasible[-1]))
-            (a, inf), (a0, inf0) = out
+            (a, inf), (a0, inf0) = step_both_routes(robot, p0, v0, a_ref, 0.005)
             if isinstance(a0, str):
                 assert a == a0
                 continue
