@@ -11,7 +11,7 @@ from pp3rss import InputError, Robot
 from pp3rss.analysis import actuator_motion
 from pp3rss.cli import main
 from pp3rss.drives import available_torque, motor_sizing, peak_margin, reflected_inertia
-from pp3rss.io import read_actuators, write_motion
+from pp3rss.io import read_actuators
 from pp3rss.motions import Motion
 from pp3rss.params import Record, default_value, keys_of, verify
 from pp3rss.pipeline import dynamics_file, sizing_of

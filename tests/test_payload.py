@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pp3rss import Robot, dynamics, fast, kinematics
+from pp3rss import Robot, fast, kinematics
 from pp3rss.params import Record, from_mapping, verify
 from pp3rss.testing import random_inertia, random_params, random_states, smooth_motion
 

@@ -10,5 +10,5 @@ from .params import RobotParams
 from .robot import Robot
 from .version import __version__
 
-__all__ = ["Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError", "InputError",
+__all__ = ["__version__", "Robot", "RobotParams", "Pp3rssError", "RobotFileError", "DataFileError", "InputError",
            "UnreachableError", "SingularityError", "ConvergenceError", "MissingExtraError"]

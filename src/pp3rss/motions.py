@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import Pp3rssError
-from .names import DOF_NAMES
+from .names import DOF_NAMES  # noqa: F401 (motions.DOF_NAMES: rig and the tests import it here)
 from .trajectory import Motion, check_size
 
 

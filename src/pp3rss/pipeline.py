@@ -22,7 +22,7 @@ from .backend import backend_module
 from .errors import Pp3rssError, UnreachableError, recounted, relocated
 from .io import (CHUNK_ROWS, FORCE_COLUMNS, JOINT_COLUMNS, JOINT_DDOT_COLUMNS,
                  JOINT_DOT_COLUMNS, TableWriter, actuator_block, actuator_columns, iter_motion)
-from .pieces import ahead, workers  # noqa: F401 (pipeline.workers: the API)
+from .pieces import ahead
 from .rig import check
 from .rig.feasibility import evaluate_motion
 from .trapezoid import Trapezoid
@@ -115,7 +115,7 @@ def actuators_of(robot, m, theta_ref=None, measures=False) -> ActuatorMotion:
 def iter_actuators(robot, pieces, measures=False, workers=None):
     """(motion piece, :class:`ActuatorMotion` piece) for consecutive motion pieces; errors
     name the sample by its index in the whole motion.  The pieces are computed ``workers`` at
-    a time (default :func:`workers`: the CPUs this process may use; the compiled kernel
+    a time (default :func:`pp3rss.pieces.workers`: the CPUs this process may use; the kernel
     releases the GIL), theta_i made continuous across them in order."""
     from .rotation import wrap_near
     offset, theta_ref = 0, None
@@ -542,8 +542,8 @@ def loads_file(robot, motion, out=None, rows=CHUNK_ROWS):
     """Joint loads (:mod:`pp3rss.loads`) of a motion file (path, ``-``) or Motion, chunk by
     chunk: written to ``out`` (a joint-loads file, columns :data:`pp3rss.loads.COLUMNS`; ``-``
     standard output, ``.parquet`` Parquet; atomic) when given, and summed into the peaks and
-    RMS per item.  The pieces are computed :func:`workers` at a time (the kernel releases the
-    GIL); errors name the sample by its index in the whole motion and its time.  Returns the
+    RMS per item.  The pieces are computed :func:`pp3rss.pieces.workers` at a time (the kernel
+    releases the GIL); errors name the sample by its index in the whole motion and its time.  Returns the
     summary (:meth:`pp3rss.loads.LoadsAccumulator.result`) with ``wall`` [s] and ``duration``
     [s]."""
     from . import loads
