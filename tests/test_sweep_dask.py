@@ -86,3 +86,22 @@ def test_a_design_that_kills_its_worker_is_a_failed_row(cluster, sweep, tmp_path
     again = run_sweep(sweep, out, executor=SerialExecutor(), progress=False, figures=False)
     assert again.evaluated == 1 and again.reused == 8
     assert again.rows == ref.rows
+
+
+def test_a_worker_on_another_pp3rss_is_refused_before_any_design(cluster, monkeypatch):
+    """A worker process runs the pp3rss it has installed; when that is not this process's
+    version (here: this process pretends to be another), the executor refuses the cluster with
+    one line naming the worker and both versions, instead of a traceback when a worker cannot
+    unpickle a design."""
+    import pp3rss.version
+    from pp3rss.errors import Pp3rssError
+    from pp3rss.sweep.executors import version_mismatch
+    with distributed.Client(cluster) as c:
+        assert version_mismatch(c.get_versions(packages=["pp3rss"])) is None
+        DaskExecutor(client=c)                      # the same version: accepted
+        monkeypatch.setattr(pp3rss.version, "__version__", "0.0.0+other")
+        with pytest.raises(Pp3rssError, match=r"1 Dask worker\(s\) do not run this pp3rss "
+                           r"0\.0\.0\+other: tcp://\S+ \(pp3rss \d"):
+            DaskExecutor(client=c)
+    none = {"workers": {"tcp://10.0.0.9:1": {"packages": {"pp3rss": None}}}}
+    assert "tcp://10.0.0.9:1 (no pp3rss)" in version_mismatch(none)

@@ -15,7 +15,7 @@ a result; the other items go on.
 - :class:`DaskExecutor`: an existing dask.distributed cluster through its client API
   (``Client(address)``, ``submit``, ``as_completed``): a ``LocalCluster`` in the tests, ``dask
   scheduler`` / ``dask worker`` on a real cluster.  The workers need pp3rss installed (the same
-  version).
+  version: checked before any design is sent, :func:`version_mismatch`).
 
 At most ``in_flight`` items are submitted ahead of the results (a few per worker thread), so a
 sweep of a million designs holds only a few thousand pending tasks and an interrupted sweep
@@ -203,6 +203,7 @@ class DaskExecutor:
                 n = len(client.nthreads())
                 raise Pp3rssError(f"the Dask scheduler at {address} has {n} workers, fewer "
                                   f"than --workers {workers} after {timeout:g} s") from None
+        self._check_versions()
         self.workers = self._capacity()
         self.in_flight = in_flight
         self.description = (f"Dask scheduler {client.scheduler.address} "
@@ -212,11 +213,19 @@ class DaskExecutor:
         """The threads of every worker connected now (at least 1)."""
         return max(1, sum(self.client.nthreads().values()))
 
+    def _check_versions(self):
+        """Refuse a cluster with a worker on another pp3rss (or none): it could not unpickle the
+        designs, or would compute them with other code."""
+        message = version_mismatch(self.client.get_versions(packages=["pp3rss"]))
+        if message:
+            raise Pp3rssError(message)
+
     def map_unordered(self, fn, shared, items):
         from distributed import KilledWorker, as_completed
         items = list(items)
         if not items:
             return
+        self._check_versions()          # workers may have joined since
         self.workers = self._capacity()
         in_flight = self.in_flight or 4 * self.workers
         shared_f = self.client.submit(_shared_data, shared, pure=False)
@@ -261,6 +270,23 @@ class DaskExecutor:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def version_mismatch(versions) -> str | None:
+    """What is wrong with the workers of ``versions`` (``distributed.Client.get_versions(
+    packages=["pp3rss"])``: ``{"workers": {address: {"packages": {"pp3rss": version}}}}``) whose
+    pp3rss is not this process's version, or None when every worker has it."""
+    from ..version import __version__
+    other = {address: (info.get("packages") or {}).get("pp3rss")
+             for address, info in versions.get("workers", {}).items()}
+    other = {a: v for a, v in sorted(other.items()) if v != __version__}
+    if not other:
+        return None
+    listed = ", ".join(f"{a} ({'no pp3rss' if v is None else 'pp3rss ' + str(v)})"
+                       for a, v in list(other.items())[:3])
+    more = f" and {len(other) - 3} more" if len(other) > 3 else ""
+    return (f"{len(other)} Dask worker(s) do not run this pp3rss {__version__}: {listed}{more}; "
+            f"install the same version on every worker")
 
 
 def make_executor(workers=None, scheduler=None):
