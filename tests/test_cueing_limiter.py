@@ -331,22 +331,33 @@ def test_new_user_rig_and_drive(new_user):
     assert r.feasible and not r.warnings
 
 
-@pytest.mark.xfail(strict=True, reason="issue 22 is open: the optimal mode feels +2.27 / -3.30 "
-                   "m/s^2 (pitch rate up to 16 deg/s), the classical washout, with its tilt at "
-                   "3 deg/s and its prescale fitted to the +-0.38 m room, +0.67 / -0.53 (3.4x, "
-                   "6.2x; its old +1.07 / -2.15 were the limiter's stroke braking); strict: "
-                   "this fails as soon as the classical mode is within 2x, so that the mark is "
-                   "removed")
+@pytest.mark.xfail(strict=True, reason="issue 22 is open: while the vehicle accelerates and "
+                   "brakes, the optimal mode feels +2.27 / -3.30 m/s^2 (it sees the drive "
+                   "ahead: it pitches to -5.4 deg before the acceleration starts, its table "
+                   "cancelling the felt part, and to 13 deg at up to 16 deg/s while braking), "
+                   "the causal classical washout +0.67 / -0.53 (3.4x, 6.2x): its tilt at 3 "
+                   "deg/s gives at most g sin(6 deg) = 1.03 in the 2 s acceleration and g "
+                   "sin(3 deg) = 0.51 in the 1 s braking, and its surge high pass (0.6 rad/s) "
+                   "takes 0.6 m of travel per m/s^2 of a 1 s pulse, so the +-0.38 m room "
+                   "allows the braking an onset of 0.44 (0.57 from home); a faster surge high "
+                   "pass (1 to 2.5 rad/s) gives larger peaks only with reversed cues and f_x "
+                   "correlation 0.2 to 0.45; strict: this fails as soon as the classical mode "
+                   "is within 2x, so that the mark is removed")
 def test_new_user_classical_peaks_within_2x_of_optimal(new_user):
     """Issue 22's done-when: the classical felt surge peaks (acceleration, braking) within 2x
-    of the optimal mode's."""
+    of the optimal mode's, both measured where the vehicle's own surge cue is above the
+    perception threshold and in its direction: a felt peak that lags the vehicle's (the tilt
+    still returning, a stroke braking with the vehicle at rest) is not a cue of it."""
     robot, vehicle, res = new_user
     t = vehicle.t
-    acc, brk = (t > 0.5) & (t < 4.0), t > 8.0
     peaks = {}
     for mode, r in res.items():
-        fp = r.signals["felt_platform"][:t.size]
-        peaks[mode] = (fp[acc, 0].max(), fp[brk, 0].min())
+        fp = r.signals["felt_platform"][:t.size, 0]
+        fv = r.signals["felt_vehicle"][:t.size, 0]
+        thr = r.config["perception"]["f_threshold"][0]
+        acc = (t > 0.5) & (t < 4.0) & (fv > thr)
+        brk = (t > 8.0) & (fv < -thr)
+        peaks[mode] = (fp[acc].max(), fp[brk].min())
     (ca, cb), (oa, ob) = peaks["classical"], peaks["optimal"]
     assert 0.5 * oa <= ca <= 2 * oa and 2 * ob <= cb <= 0.5 * ob, peaks
 
