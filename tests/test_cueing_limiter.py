@@ -340,8 +340,8 @@ def test_new_user_rig_and_drive(new_user):
                    "sin(3 deg) = 0.51 in the 1 s braking, and its surge high pass (0.6 rad/s) "
                    "takes 0.6 m of travel per m/s^2 of a 1 s pulse, so the +-0.38 m room "
                    "allows the braking an onset of 0.44 (0.57 from home); a faster surge high "
-                   "pass (1 to 2.5 rad/s) gives larger peaks only with reversed cues and f_x "
-                   "correlation 0.2 to 0.45; strict: this fails as soon as the classical mode "
+                   "pass (1 to 2.5 rad/s) gives at most +0.73 / -1.25, with reversed cues and "
+                   "f_x correlation 0.35 to 0.45; strict: this fails as soon as the classical mode "
                    "is within 2x, so that the mark is removed")
 def test_new_user_classical_peaks_within_2x_of_optimal(new_user):
     """Issue 22's done-when: the classical felt surge peaks (acceleration, braking) within 2x
