@@ -1,0 +1,389 @@
+"""The robot as a MuJoCo model (MJCF), and MuJoCo as a third independent check of our dynamics.
+
+**The model** (:func:`mjcf`, written by ``pp3rss export --format mjcf``; needs no MuJoCo).  A
+kinematic tree cut at the three lower... upper S joints B_i, closed by equality constraints:
+
+    world -slide q_x (e1)-> x_carriage -slide q_y (e2)-> y_carriage (= base, origin B)
+      y_carriage -slide q_z (e3)-> piston (origin M: q_z = z) -ball-> platform ({M}) [-> payload]
+      y_carriage -hinge theta_i (e3 through B)-> rotary_link_i (x axis u_i)
+                 -ball at A_i = (a, 0, 0)-> middle_link_i (z axis along n_i, B_i at (0, 0, l))
+      equality connect: site B<i>_link of middle_link_i = site B<i> of the platform (b v'_i in {M})
+
+Joint order (qpos): q_x, q_y, q_z (the slides' values are the joint coordinates themselves:
+the bodies sit at the origin of their parent at qpos 0), the platform's quaternion (w x y z,
+the orientation R of {M}), then per leg theta_i and the middle link's quaternion relative to
+the rotary link (z axis onto n_i, zero spin about it from the minimal rotation e3 -> n_i): nq
+22, nv 18 (:data:`QPOS`).  Ball velocities are angular velocities in the child's frame.
+
+Bodies, with the inertia of :mod:`pp3rss.params` (``fullinertia`` about the centre of mass, in
+the body frame; ``inertiafromgeom="false"``, so geoms add no mass): the carriages and the piston
+(their rotations are locked, so only the mass matters: inertia m (0.1 m)^2 as in Exudyn), the
+rotary links (CoM at c_a along u_i, I_a - m_a c_a^2 about the vertical through the CoM, the two
+transverse moments max(that, m_a a^2/12): they load only the bearing), the middle links
+(CoM at c_l from A_i, diag(I_lt, I_lt, I_la); an I_la of 0 is given 1e-6 I_lt as in Exudyn: it
+never enters Q, the idle spin stays zero), the platform (m_P, c_P, I_P in {M}) and, as its own
+rigidly attached child body, the payload.  Gravity ``params.gravity``.
+
+Actuators: ``motor`` on q_x, q_y, q_z, theta1..3 with gear 1: the control is the force [N] or
+torque [N m] that the actuator applies (robot-model.md's Q).  Joint ranges: ``[limits.q_*]``
+strokes (theta unlimited).  Geoms (visual, contype = conaffinity = 0: the links touch at their
+joints): capsules of the middle links with ``limits.clearance.middle_link_radius`` and of the
+piston from B to M at home with ``piston_radius`` where the robot file gives them (else a thin
+visual radius), the rotary links, the platform's disc.  Site ``M``: the platform centre with
+the axes of {M}.  Keyframes ``home`` and ``pose1``, ``pose2`` ... (inverse kinematics in the
+robot's working mode: the loops closed to round-off, the site at the pose).
+
+**Constraint softness.**  MuJoCo's constraints are soft: at zero violation and zero velocity
+the reference acceleration is zero, and the solver's constraint-space acceleration misses it by
+R f, with R = (1 - d)/d times the constraint's diagonal inertia, d = solimp's impedance.  We
+take d = dmin = dmax = 0.9999 (MuJoCo's upper bound, mjMAXIMP): the held robot's residual
+acceleration is then about 1e-4 of what the loop forces carry (tested: |qacc| below 1e-3 of
+|g| at the keyframes with the inverse dynamics at rest).  solref = (2 h, 1): the stiffest time
+constant MuJoCo accepts for step h (``refsafe``), critically damped, so that the loop violation
+that the integrator makes decays within a few steps.  The solver is Newton with tolerance 1e-12.
+
+**Engine checks** (:func:`simulate`, :func:`actuator_forces`; imported lazily, the ``validate``
+extra): forward, the model driven by our forces Q along a motion (Q evaluated on the rebuilt
+motion of :func:`pp3rss.engines.exudyn_engine.reconstruct` at each step's midpoint, held over
+the step), the motion it makes compared with the motion; MuJoCo's own error from halving the
+step and the constraint time constant (:func:`simulate_auto`).  Inverse, mj_inverse: with soft
+constraints MuJoCo computes the constraint force from the given acceleration (how far it misses
+the reference acceleration), which is zero for a motion that keeps the loops closed, so
+``qfrc_inverse`` is the tree's inverse dynamics and the actuator forces follow by projecting it
+through MuJoCo's constraint Jacobian (the connect rows, mj_jacSite, with mj_jacDot for the
+drift, and the middle links' spin rows): an exact square solve, as in
+:mod:`pp3rss.engines.pinocchio_engine`, but with MuJoCo's own kinematics and inertias.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MissingExtraError, Pp3rssError
+
+#: Integrator step [s] of the exported model and of :func:`simulate` (refined to divide the
+#: sample spacing).
+DEFAULT_STEP = 1.0e-3
+#: solimp impedance (dmin = dmax) of the loop closures: MuJoCo's largest (mjMAXIMP).
+IMPEDANCE = 0.9999
+#: solref time constant of the loop closures, in integrator steps (MuJoCo's smallest is 2).
+TIMECONST_STEPS = 2.0
+#: Inertia radius [m] given to the rotations of the carriages and the piston, which are locked.
+LOCKED_RADIUS = 0.1
+#: Visual capsule radius [m] where the robot file gives no clearance radius.
+VISUAL_RADIUS = 0.015
+#: The qpos layout of the exported model: (joint name, first index, size).
+QPOS = (("q_x", 0, 1), ("q_y", 1, 1), ("q_z", 2, 1), ("platform", 3, 4),
+        ("theta1", 7, 1), ("middle1", 8, 4), ("theta2", 12, 1), ("middle2", 13, 4),
+        ("theta3", 17, 1), ("middle3", 18, 4))
+#: velocity indices of the actuated joints q_x, q_y, q_z, theta1..3 (nv = 18)
+ACTUATED_V = np.array([0, 1, 2, 6, 10, 14])
+NQ, NV = 22, 18
+ACTUATORS = ("q_x", "q_y", "q_z", "theta1", "theta2", "theta3")
+
+_MISSING = "MuJoCo is not installed: pip install 'pp3rss[validate]'"
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise MissingExtraError(_MISSING) from None
+    return mujoco
+
+
+def available() -> bool:
+    """True if MuJoCo can be imported."""
+    try:
+        _mujoco()
+    except MissingExtraError:  # pragma: no cover
+        return False
+    return True
+
+
+def version() -> str:
+    """MuJoCo's version string."""
+    return str(_mujoco().__version__)
+
+
+# --- configuration ------------------------------------------------------------------------------
+
+def _quat_from_matrix(R):
+    """Unit quaternion (w, x, y, z) (..., 4) of rotation matrices (..., 3, 3), w >= 0."""
+    from scipy.spatial.transform import Rotation
+    R = np.asarray(R, dtype=float)
+    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()          # x y z w
+    q = np.concatenate([q[:, 3:], q[:, :3]], axis=1)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q.reshape(R.shape[:-2] + (4,))
+
+
+def _rz(theta):
+    c, s = np.cos(theta), np.sin(theta)
+    z, o = np.zeros_like(c), np.ones_like(c)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1),
+                     np.stack([z, z, o], -1)], -2)
+
+
+def _link_rotation(n_local):
+    """The middle link's rotation relative to its rotary link (..., 3, 3): the minimal rotation
+    taking e3 onto n_local (..., 3) (n in the rotary link's frame; n_z > -1)."""
+    n = np.asarray(n_local, dtype=float)
+    w = np.stack([-n[..., 1], n[..., 0], np.zeros_like(n[..., 0])], -1)   # e3 x n
+    c = n[..., 2]
+    K = np.zeros(n.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2] = -w[..., 2], w[..., 1]
+    K[..., 1, 0], K[..., 1, 2] = w[..., 2], -w[..., 0]
+    K[..., 2, 0], K[..., 2, 1] = -w[..., 1], w[..., 0]
+    # Rodrigues with sin = |w|, cos = c:  I + K + K^2 / (1 + c)
+    return np.eye(3) + K + K @ K / (1.0 + c)[..., None, None]
+
+
+@dataclass
+class Configuration:
+    """qpos (..., 22) of poses and the frames it was built from (all in {F}).
+
+    R (..., 3, 3) platform; theta (..., 3); u, n (..., 3, 3) leg vectors u_i, n_i; Rl (..., 3,
+    3, 3) middle links' world orientations (z axis n_i)."""
+
+    qpos: np.ndarray
+    R: np.ndarray
+    theta: np.ndarray
+    u: np.ndarray
+    n: np.ndarray
+    Rl: np.ndarray
+
+
+def configuration(params, pose, theta_ref=None, continuous=False, time=None) -> Configuration:
+    """MuJoCo's qpos (..., 22) of the exported model at poses (..., 6) [m, rad] (the robot's
+    working mode; ``theta_ref``, ``continuous``, ``time`` as in
+    :func:`pp3rss.kinematics.inverse_kinematics`, which raises for an unreachable pose)."""
+    from ..kinematics import inverse_kinematics, leg_frames
+    p = params
+    pose = np.asarray(pose, dtype=float)
+    q = inverse_kinematics(p, pose, theta_ref=theta_ref, continuous=continuous, time=time)
+    R, P, u, t, n = leg_frames(p, pose, q[..., 3:6])
+    Rz = _rz(q[..., 3:6])                                       # (..., 3, 3, 3)
+    n_local = np.einsum("...kji,...kj->...ki", Rz, n)           # Rz^T n
+    Rrel = _link_rotation(n_local)
+    qpos = np.zeros(pose.shape[:-1] + (NQ,))
+    qpos[..., 0:3] = q[..., 0:3]
+    qpos[..., 3:7] = _quat_from_matrix(R)
+    for i in range(3):
+        k = 7 + 5 * i
+        qpos[..., k] = q[..., 3 + i]
+        qpos[..., k + 1:k + 5] = _quat_from_matrix(Rrel[..., i, :, :])
+    return Configuration(qpos, R, q[..., 3:6], u, n, Rz @ Rrel)
+
+
+def velocity(params, pose, pose_dot, conf: Configuration = None):
+    """MuJoCo's qvel (..., 18) from the platform's Euler-angle rates (our kinematics, eq. 12:
+    the middle links without spin about n_i)."""
+    from ..kinematics import state_from_task
+    p = params
+    pose, pose_dot = np.broadcast_arrays(np.asarray(pose, float), np.asarray(pose_dot, float))
+    conf = configuration(p, pose) if conf is None else conf
+    s = state_from_task(p, pose, pose_dot, np.zeros_like(pose),
+                        q=np.concatenate([pose[..., 0:3], conf.theta], -1))
+    qvel = np.zeros(pose.shape[:-1] + (NV,))
+    qvel[..., 0:3] = pose_dot[..., 0:3]
+    qvel[..., 3:6] = np.einsum("...ji,...j->...i", conf.R, s.Omega)          # in {M}
+    for i in range(3):
+        k = 6 + 4 * i
+        thd = s.qd[..., 3 + i]
+        qvel[..., k] = thd
+        rel = s.omega_l[..., i, :].copy()
+        rel[..., 2] -= thd                                                    # minus theta-dot e3
+        qvel[..., k + 1:k + 4] = np.einsum("...ji,...j->...i", conf.Rl[..., i, :, :], rel)
+    return qvel
+
+
+# --- the MJCF text ------------------------------------------------------------------------------
+
+def _f(x):
+    return repr(float(x))
+
+
+def _v(x):
+    return " ".join(_f(v) for v in np.ravel(x))
+
+
+def _full(I):
+    """fullinertia="Ixx Iyy Izz Ixy Ixz Iyz" of a symmetric (3, 3)."""
+    I = np.asarray(I, dtype=float)
+    return _v([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+
+
+def _axial(p):
+    return p.I_la if p.I_la > 0 else 1e-6 * p.I_lt
+
+
+def _stroke(p, name):
+    lim = p.limits[name] if p.limits is not None and name in p.limits else None
+    s = None if lim is None else lim.stroke
+    return None if s is None else (float(s[0]), float(s[1]))
+
+
+def _clearance(p, key):
+    lim = p.limits
+    if lim is None or "clearance" not in lim:
+        return None
+    r = lim.clearance[key]
+    return None if r is None or r <= 0 else float(r)
+
+
+def mjcf(params, poses=(), step=DEFAULT_STEP, name=None) -> str:
+    """The MJCF text of the robot (module doc): keyframe ``home`` and ``pose1`` .. for each of
+    ``poses`` (K, 6) [m, rad] (an unreachable pose raises :class:`UnreachableError`, named by
+    its number); ``step`` the integrator step [s] (``option timestep``, and solref's time
+    constant 2 step)."""
+    from ..errors import UnreachableError
+    p = params
+    poses = np.asarray(poses, dtype=float).reshape(-1, 6)
+    keys = [("home", configuration(p, p.home).qpos)]
+    for k, pose in enumerate(poses, 1):
+        try:
+            keys.append((f"pose{k}", configuration(p, pose).qpos))
+        except UnreachableError as exc:
+            raise UnreachableError(f"--pose {k} ({' '.join(f'{v:g}' for v in pose)}): {exc}",
+                                   getattr(exc, "legs", None)) from None
+    h = float(step)
+    solref = f'solref="{_f(TIMECONST_STEPS * h)} 1"'
+    solimp = f'solimp="{_f(IMPEDANCE)} {_f(IMPEDANCE)} 0.001 0.5 2"'
+    plat = p.platform_body
+    locked = LOCKED_RADIUS ** 2
+    I_za = p.I_a - p.m_a * p.c_a ** 2
+    J_t = max(I_za, p.m_a * p.a ** 2 / 12.0)
+    r_mid = _clearance(p, "middle_link_radius")
+    r_pis = _clearance(p, "piston_radius")
+    geom = 'contype="0" conaffinity="0" group="1"'
+
+    def slide(jname, axis):
+        s = _stroke(p, jname)
+        rng = "" if s is None else f' limited="true" range="{_f(s[0])} {_f(s[1])}"'
+        return f'<joint name="{jname}" type="slide" axis="{axis}"{rng}/>'
+
+    def box(m):
+        return f'<inertial pos="0 0 0" mass="{_f(m)}" diaginertia="{_v([m * locked] * 3)}"/>'
+
+    L = []
+    add = L.append
+    add(f'<mujoco model="{name or "pp3rss"}">')
+    add(f"  <!-- written by pp3rss from {_xml_text(p.source)}: the PP-(3RSS-PS) robot; "
+        "see pp3rss.engines.mujoco_engine -->")
+    add('  <compiler angle="radian" inertiafromgeom="false" autolimits="false"/>')
+    add(f'  <option timestep="{_f(h)}" gravity="{_v(p.gravity)}" integrator="RK4" '
+        'solver="Newton" iterations="100" tolerance="1e-12" jacobian="dense"/>')
+    add('  <visual><global azimuth="120" elevation="-20"/></visual>')
+    add("  <worldbody>")
+    add('    <light pos="0 0 3" dir="0 0 -1"/>')
+    add('    <body name="x_carriage">')
+    add("      " + slide("q_x", "1 0 0"))
+    add("      " + box(p.m_x))
+    add(f'      <geom name="x_carriage" type="box" size="0.2 0.05 0.02" pos="0 0 -0.1" {geom}/>')
+    add('      <body name="y_carriage">')
+    add("        " + slide("q_y", "0 1 0"))
+    add("        " + box(p.m_y))
+    add(f'        <geom name="y_carriage" type="box" size="0.05 0.2 0.02" pos="0 0 -0.05" '
+        f"{geom}/>")
+    add('        <body name="piston">')
+    add("          " + slide("q_z", "0 0 1"))
+    add("          " + box(p.m_z))
+    z0 = float(p.home[2])
+    add(f'          <geom name="piston" type="capsule" fromto="0 0 {_f(-z0)} 0 0 0" '
+        f'size="{_f(r_pis or VISUAL_RADIUS)}" {geom}/>')
+    add('          <body name="platform">')
+    add('            <joint name="platform" type="ball"/>')
+    add(f'            <inertial pos="{_v(p.c_p)}" mass="{_f(p.m_p)}" '
+        f'fullinertia="{_full(p.I_p)}"/>')
+    add(f'            <geom name="platform" type="cylinder" size="{_f(p.b)} 0.005" {geom}/>')
+    add('            <site name="M" pos="0 0 0" size="0.02"/>')
+    for i in range(3):
+        add(f'            <site name="B{i + 1}" pos="{_v(p.b * p.v_prime[i])}" size="0.01"/>')
+    if p.payload is not None:
+        pl = p.payload
+        add('            <body name="payload">')
+        add(f'              <inertial pos="{_v(pl.com)}" mass="{_f(pl.mass)}" '
+            f'fullinertia="{_full(pl.inertia)}"/>')
+        add("            </body>")
+    add("          </body>")
+    add("        </body>")
+    for i in range(3):
+        k = i + 1
+        add(f'        <body name="rotary_link_{k}">')
+        add(f'          <joint name="theta{k}" type="hinge" axis="0 0 1"/>')
+        add(f'          <inertial pos="{_f(p.c_a)} 0 0" mass="{_f(p.m_a)}" '
+            f'diaginertia="{_v([J_t, J_t, I_za])}"/>')
+        add(f'          <geom name="rotary_link_{k}" type="capsule" fromto="0 0 0 {_f(p.a)} 0 0" '
+            f'size="{_f(VISUAL_RADIUS)}" {geom}/>')
+        add(f'          <body name="middle_link_{k}" pos="{_f(p.a)} 0 0">')
+        add(f'            <joint name="middle{k}" type="ball"/>')
+        add(f'            <inertial pos="0 0 {_f(p.c_l)}" mass="{_f(p.m_l)}" '
+            f'diaginertia="{_v([p.I_lt, p.I_lt, _axial(p)])}"/>')
+        add(f'            <geom name="middle_link_{k}" type="capsule" fromto="0 0 0 0 0 {_f(p.l)}" '
+            f'size="{_f(r_mid or VISUAL_RADIUS)}" {geom}/>')
+        add(f'            <site name="B{k}_link" pos="0 0 {_f(p.l)}" size="0.01"/>')
+        add("          </body>")
+        add("        </body>")
+    add("      </body>")
+    add("    </body>")
+    add("  </worldbody>")
+    add("  <equality>")
+    for i in range(3):
+        add(f'    <connect name="loop{i + 1}" site1="B{i + 1}_link" site2="B{i + 1}" '
+            f"{solref} {solimp}/>")
+    add("  </equality>")
+    add("  <actuator>")
+    for a in ACTUATORS:
+        add(f'    <motor name="{a}" joint="{a}" gear="1"/>')
+    add("  </actuator>")
+    add("  <keyframe>")
+    for kname, qpos in keys:
+        add(f'    <key name="{kname}" qpos="{_v(qpos)}"/>')
+    add("  </keyframe>")
+    add("</mujoco>")
+    return "\n".join(L) + "\n"
+
+
+def _xml_text(s):
+    return (str(s).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+            .replace("--", "- -"))
+
+
+# --- MuJoCo runs --------------------------------------------------------------------------------
+
+def load(params, poses=(), step=DEFAULT_STEP):
+    """(mujoco.MjModel, mujoco.MjData) of :func:`mjcf`."""
+    mj = _mujoco()
+    try:
+        model = mj.MjModel.from_xml_string(mjcf(params, poses, step=step))
+    except ValueError as exc:  # pragma: no cover - a model MuJoCo refuses is our bug
+        raise Pp3rssError(f"MuJoCo refused the exported model: {exc}") from None
+    return model, mj.MjData(model)
+
+
+def closure_error(model, data):
+    """max |B_i(middle link) - B_i(platform)| [m] over the legs, after mj_kinematics."""
+    mj = _mujoco()
+    mj.mj_kinematics(model, data)
+    return max(float(np.abs(data.site(f"B{k}_link").xpos - data.site(f"B{k}").xpos).max())
+               for k in (1, 2, 3))
+
+
+def static_hold(params, pose=None, model=None, data=None):
+    """MuJoCo's qacc (18,) [m/s^2, rad/s^2] at rest at ``pose`` (default home) under gravity,
+    with the controls at our inverse dynamics at rest; and that Q (6,)."""
+    from ..robot import Robot
+    mj = _mujoco()
+    p = params
+    pose = np.asarray(p.home if pose is None else pose, dtype=float)
+    if model is None:
+        model, data = load(p)
+    data.qpos[:] = configuration(p, pose).qpos
+    data.qvel[:] = 0.0
+    Q = Robot(p).inverse_dynamics(pose, np.zeros(6), np.zeros(6))
+    data.ctrl[:] = Q
+    mj.mj_forward(model, data)
+    return data.qacc.copy(), Q
