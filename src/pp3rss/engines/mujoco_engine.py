@@ -234,11 +234,11 @@ def _clearance(p, key):
     return None if r is None or r <= 0 else float(r)
 
 
-def mjcf(params, poses=(), step=DEFAULT_STEP, name=None) -> str:
+def mjcf(params, poses=(), step=DEFAULT_STEP, name=None, timeconst=None) -> str:
     """The MJCF text of the robot (module doc): keyframe ``home`` and ``pose1`` .. for each of
     ``poses`` (K, 6) [m, rad] (an unreachable pose raises :class:`UnreachableError`, named by
-    its number); ``step`` the integrator step [s] (``option timestep``, and solref's time
-    constant 2 step)."""
+    its number); ``step`` the integrator step [s] (``option timestep``); ``timeconst`` solref's
+    time constant [s] of the loop closures (default :data:`TIMECONST_STEPS` steps)."""
     from ..errors import UnreachableError
     p = params
     poses = np.asarray(poses, dtype=float).reshape(-1, 6)
@@ -250,7 +250,8 @@ def mjcf(params, poses=(), step=DEFAULT_STEP, name=None) -> str:
             raise UnreachableError(f"--pose {k} ({' '.join(f'{v:g}' for v in pose)}): {exc}",
                                    getattr(exc, "legs", None)) from None
     h = float(step)
-    solref = f'solref="{_f(TIMECONST_STEPS * h)} 1"'
+    tc = TIMECONST_STEPS * h if timeconst is None else float(timeconst)
+    solref = f'solref="{_f(tc)} 1"'
     solimp = f'solimp="{_f(IMPEDANCE)} {_f(IMPEDANCE)} 0.001 0.5 2"'
     plat = p.platform_body
     locked = LOCKED_RADIUS ** 2
@@ -354,11 +355,11 @@ def _xml_text(s):
 
 # --- MuJoCo runs --------------------------------------------------------------------------------
 
-def load(params, poses=(), step=DEFAULT_STEP):
+def load(params, poses=(), step=DEFAULT_STEP, timeconst=None):
     """(mujoco.MjModel, mujoco.MjData) of :func:`mjcf`."""
     mj = _mujoco()
     try:
-        model = mj.MjModel.from_xml_string(mjcf(params, poses, step=step))
+        model = mj.MjModel.from_xml_string(mjcf(params, poses, step=step, timeconst=timeconst))
     except ValueError as exc:  # pragma: no cover - a model MuJoCo refuses is our bug
         raise Pp3rssError(f"MuJoCo refused the exported model: {exc}") from None
     return model, mj.MjData(model)
@@ -387,3 +388,297 @@ def static_hold(params, pose=None, model=None, data=None):
     data.ctrl[:] = Q
     mj.mj_forward(model, data)
     return data.qacc.copy(), Q
+
+
+def _jacobians(mj, model, data):
+    """Loop-closure rows Jc (9, 18) and their drift Jc-dot qvel (9,), the middle links' spin
+    rows Js (3, 18) (n_i . omega_i) and their drift (3,), from MuJoCo's own Jacobians
+    (mj_jacSite, mj_jacBody, mj_jacDot); needs mj_kinematics, mj_comPos and (for the drift)
+    mj_comVel at the state."""
+    Jc, cc, Js, cs = np.zeros((9, NV)), np.zeros(9), np.zeros((3, NV)), np.zeros(3)
+    jp, jr, dp, dr = (np.zeros((3, NV)) for _ in range(4))
+    for i in range(3):
+        k = i + 1
+        rows = slice(3 * i, 3 * i + 3)
+        for sign, site in ((1.0, f"B{k}_link"), (-1.0, f"B{k}")):
+            s = data.site(site)
+            body = model.site_bodyid[s.id]
+            mj.mj_jacSite(model, data, jp, None, s.id)
+            mj.mj_jacDot(model, data, dp, None, s.xpos, body)
+            Jc[rows] += sign * jp
+            cc[rows] += sign * (dp @ data.qvel)
+        b = data.body(f"middle_link_{k}")
+        n = b.xmat.reshape(3, 3)[:, 2]
+        mj.mj_jacBody(model, data, None, jr, b.id)
+        mj.mj_jacDot(model, data, None, dr, b.xpos, b.id)
+        Js[i] = n @ jr
+        cs[i] = n @ (dr @ data.qvel)   # d(n . omega)/dt = n . alpha (n-dot = omega x n)
+    return Jc, cc, Js, cs
+
+
+def tree_state(params, pose, pose_dot, pose_ddot, model, data, conf=None):
+    """qpos (22,), qvel (18,), qacc (18,) of one state of the platform (pose, Euler-angle rates
+    (6,) each) with MuJoCo's kinematics: the slides and the platform's ball joint prescribed
+    (qvel R^T Omega, qacc R^T Omega-dot), every other joint from the loop closures and zero
+    spin of the middle links (Jc v = 0, Js v = 0; Jc a + Jc-dot v = 0, Js a + Js-dot v = 0).
+    Leaves ``data`` at that state (mj_kinematics, mj_comPos, mj_comVel); also returns Jc,
+    Js."""
+    from ..rotation import omega_from_euler_rates
+    mj = _mujoco()
+    pose = np.asarray(pose, dtype=float)
+    conf = configuration(params, pose) if conf is None else conf
+    R = conf.R
+    Om, Omd = omega_from_euler_rates(pose[3:6], np.asarray(pose_dot[3:6], float),
+                                     np.asarray(pose_ddot[3:6], float))
+    data.qpos[:] = conf.qpos
+    data.qvel[:] = 0.0
+    data.qacc[:] = 0.0
+    mj.mj_kinematics(model, data)
+    mj.mj_comPos(model, data)
+    Jc, _, Js, _ = _jacobians(mj, model, data)
+    S = np.zeros((6, NV))
+    S[np.arange(6), np.arange(6)] = 1.0
+    K = np.vstack([Jc, Js, S])
+    v = np.linalg.solve(K, np.concatenate([np.zeros(12), pose_dot[0:3], R.T @ Om]))
+    data.qvel[:] = v
+    mj.mj_comVel(model, data)
+    Jc, cc, Js, cs = _jacobians(mj, model, data)
+    a = np.linalg.solve(K, np.concatenate([-cc, -cs, pose_ddot[0:3], R.T @ Omd]))
+    return conf.qpos, v, a, Jc, Js
+
+
+def actuator_forces(params, pose, pose_dot, pose_ddot, return_info=False):
+    """MuJoCo's actuator forces Q (N, 6) [N, N, N, N m, N m, N m] for platform states (N, 6)
+    each (Euler-angle rates): the tree's inverse dynamics (mj_inverse with the equality
+    constraints disabled: qfrc_inverse = M qacc + bias) projected through the loop closures,
+    [Jc; Js; S]^T [lambda; mu; Q] = qfrc_inverse (module doc).
+
+    With ``return_info`` also a dict: ``spin_torque`` max |mu| [N m] (zero for the S-S legs),
+    ``soft_constraint_force`` max |qfrc_constraint| of mj_inverse with the constraints on
+    (module doc: what MuJoCo's soft inverse makes of the loop closures)."""
+    mj = _mujoco()
+    p = params
+    pose, pose_dot, pose_ddot = (np.atleast_2d(np.asarray(x, dtype=float))
+                                 for x in (pose, pose_dot, pose_ddot))
+    model, data = load(p)
+    conf = configuration(p, pose, continuous=True)
+    S = np.zeros((6, NV))
+    S[np.arange(6), ACTUATED_V] = 1.0
+    Q = np.empty((pose.shape[0], 6))
+    mu_max = soft = 0.0
+    eq_flag = int(mj.mjtDisableBit.mjDSBL_EQUALITY)
+    for k in range(pose.shape[0]):
+        ck = Configuration(conf.qpos[k], conf.R[k], conf.theta[k], conf.u[k], conf.n[k],
+                           conf.Rl[k])
+        _, v, a, Jc, Js = tree_state(p, pose[k], pose_dot[k], pose_ddot[k], model, data, ck)
+        if return_info:
+            data.qacc[:] = a
+            mj.mj_inverse(model, data)
+            soft = max(soft, float(np.abs(data.qfrc_constraint).max()))
+        model.opt.disableflags |= eq_flag
+        data.qacc[:] = a
+        mj.mj_inverse(model, data)
+        model.opt.disableflags &= ~eq_flag
+        x = np.linalg.solve(np.vstack([Jc, Js, S]).T, data.qfrc_inverse)
+        Q[k] = x[12:18]
+        mu_max = max(mu_max, float(np.abs(x[9:12]).max()))
+    if return_info:
+        return Q, {"spin_torque": mu_max, "soft_constraint_force": soft}
+    return Q
+
+
+# --- forward: the model driven by our forces ----------------------------------------------------
+
+@dataclass
+class MujocoResult:
+    """One forward run of the exported model under actuator forces along a motion.
+
+    t (N,) sample times [s]; q (N, 6) the actuators' coordinates MuJoCo reached [m, rad]; pose
+    (N, 6) of site M [m, rad]; q_motion (N, 6) the motion's own (inverse kinematics); step,
+    timeconst [s]; closure_max: max loop violation over the run [m]; spin_max: max |omega_i .
+    n_i| of the middle links [rad/s]; wall_time [s]; n_steps."""
+
+    t: np.ndarray
+    q: np.ndarray
+    pose: np.ndarray
+    q_motion: np.ndarray
+    step: float
+    timeconst: float
+    closure_max: float
+    spin_max: float
+    wall_time: float
+    n_steps: int
+    mujoco_version: str = ""
+    info: dict = field(default_factory=dict)
+
+    @property
+    def q_error(self):
+        """max |q_mujoco - q_motion| per actuator (6,) [m, m, m, rad, rad, rad]."""
+        return np.abs(self.q - self.q_motion).max(axis=0)
+
+
+def _step_nodes(t0, h, n_steps, breaks):
+    """Quadrature of the mean force over each step [t0 + k h, t0 + (k + 1) h]: two-point
+    Gauss-Legendre on each smooth piece (split at the acceleration jumps ``breaks``, where our
+    forces jump too).  Returns nodes (M,) [s], weights (M,) (summing to 1 per step) and the
+    step (M,) each node belongs to."""
+    g = 0.5 / np.sqrt(3.0)
+    k = np.arange(n_steps)
+    starts = t0 + h * k
+    nodes = [starts[:, None] + h * np.array([0.5 - g, 0.5 + g])]
+    weights = [np.full((n_steps, 2), 0.5)]
+    owner = [np.repeat(k, 2)]
+    inside = [b for b in np.asarray(breaks, float) if t0 < b < t0 + h * n_steps]
+    cut = sorted({int((b - t0) // h) for b in inside})
+    keep = np.ones(n_steps, dtype=bool)
+    extra_n, extra_w, extra_o = [], [], []
+    for j in cut:
+        a, e = starts[j], starts[j] + h
+        edges = [a] + sorted(b for b in inside if a + 1e-9 * h < b < e - 1e-9 * h) + [e]
+        if len(edges) == 2:
+            continue
+        keep[j] = False
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            d = hi - lo
+            extra_n += [lo + d * (0.5 - g), lo + d * (0.5 + g)]
+            extra_w += [0.5 * d / h] * 2
+            extra_o += [j, j]
+    nodes = np.concatenate([nodes[0][keep].ravel(), extra_n])
+    weights = np.concatenate([weights[0][keep].ravel(), extra_w])
+    owner = np.concatenate([owner[0][np.repeat(keep, 2)], np.asarray(extra_o, dtype=int)])
+    return nodes, weights, owner
+
+
+def simulate(params, t, pose, pose_dot, pose_ddot, step=None, timeconst=None, Q=None):
+    """Drive the exported model with our actuator forces along a motion.
+
+    t (N,) [s]; pose, pose_dot, pose_ddot (N, 6) (Euler-angle rates).  The motion is rebuilt
+    between samples (:func:`pp3rss.engines.exudyn_engine.reconstruct`) and the mean of our
+    inverse dynamics over every step is held over the step (MuJoCo holds ``ctrl`` over its RK4
+    step; the mean, taken piecewise between the motion's acceleration jumps, gives each step
+    its exact impulse and keeps the run second order, :func:`_step_nodes`).  ``Q`` optionally a
+    callable (M,) times -> (M, 6) forces instead of ours.  The run starts at the first sample's state
+    (:func:`configuration`, :func:`velocity`).  ``step`` [s] (default :data:`DEFAULT_STEP`,
+    fitted to divide the sample spacing); ``timeconst`` the loops' solref time constant
+    (default 2 steps).  Returns a :class:`MujocoResult`.
+    """
+    from ..robot import Robot
+    from ..rotation import euler_from_matrix
+    from ..trajectory import check_size
+    from .exudyn_engine import grid_step, reconstruct
+    mj = _mujoco()
+    p = params
+    t = np.asarray(t, dtype=float)
+    pose, pose_dot, pose_ddot = (np.asarray(x, dtype=float) for x in (pose, pose_dot, pose_ddot))
+    rec = reconstruct(t, pose, pose_dot, pose_ddot)
+    h = grid_step(t, DEFAULT_STEP if step is None else step)
+    n = np.ceil((t[-1] - t[0]) / h - 1e-7)
+    check_size(n, f"a MuJoCo step of {h:.3g} s over {t[-1] - t[0]:.4g} s", unit="steps")
+    n_steps = int(n)
+    tc = TIMECONST_STEPS * h if timeconst is None else float(timeconst)
+    model, data = load(p, step=h, timeconst=tc)
+    nodes, weights, owner = _step_nodes(t[0], h, n_steps, rec.breaks)
+    if Q is None:
+        Pm, Vm, Am = rec.evaluate(nodes)
+        Qn = Robot(p).inverse_dynamics(Pm, Vm, Am, time=nodes)
+    else:
+        Qn = np.asarray(Q(nodes), dtype=float)
+    U = np.zeros((n_steps, 6))
+    np.add.at(U, owner, weights[:, None] * Qn)          # the mean force over each step
+    q_motion = configuration(p, pose, continuous=True, time=t)
+    conf0 = Configuration(*(getattr(q_motion, f)[0] for f in ("qpos", "R", "theta", "u", "n",
+                                                              "Rl")))
+    data.qpos[:] = conf0.qpos
+    data.qvel[:] = velocity(p, pose[0], pose_dot[0], conf0)
+    mj.mj_forward(model, data)
+    sample_at = np.rint((t - t[0]) / h).astype(int)
+    on_grid = np.abs(t[0] + sample_at * h - t) <= 1e-6 * h
+    if not on_grid.all():
+        raise Pp3rssError("MuJoCo's run needs the samples on its step grid (a uniformly "
+                          "sampled motion)")
+    qa = [0, 1, 2, 7, 12, 17]
+    q_out = np.empty((t.size, 6))
+    pose_out = np.empty((t.size, 6))
+    want = {}
+    for j, k in enumerate(sample_at):
+        want.setdefault(int(k), []).append(j)
+    link_sites = [model.site(f"B{i}_link").id for i in (1, 2, 3)]
+    plat_sites = [model.site(f"B{i}").id for i in (1, 2, 3)]
+    site_m = model.site("M").id
+    links = [model.body(f"middle_link_{i}").id for i in (1, 2, 3)]
+
+    def record(k):
+        for j in want.get(k, ()):
+            q_out[j] = data.qpos[qa]
+            eta = euler_from_matrix(data.site_xmat[site_m].reshape(3, 3),
+                                    reference=pose[j, 3:6])
+            pose_out[j] = np.concatenate([data.site_xpos[site_m], eta])
+        gap = np.abs(data.site_xpos[link_sites] - data.site_xpos[plat_sites]).max()
+        w = np.einsum("ij,ij->i", data.xmat[links].reshape(3, 3, 3)[:, :, 2],
+                      data.cvel[links, 0:3])
+        return float(gap), float(np.abs(w).max())
+
+    tic = _time.perf_counter()
+    closure, spin = record(0)
+    for k in range(n_steps):
+        data.ctrl[:] = U[k]
+        mj.mj_step(model, data)
+        mj.mj_kinematics(model, data)
+        mj.mj_comVel(model, data)
+        if not np.all(np.isfinite(data.qpos)):
+            raise Pp3rssError(f"MuJoCo's run diverged at t = {t[0] + (k + 1) * h:.6g} s")
+        c, w = record(k + 1)
+        closure, spin = max(closure, c), max(spin, w)
+    wall = _time.perf_counter() - tic
+    return MujocoResult(t=t, q=q_out, pose=pose_out, q_motion=q_motion.qpos[:, qa], step=h,
+                        timeconst=tc, closure_max=closure, spin_max=spin, wall_time=wall,
+                        n_steps=n_steps, mujoco_version=version())
+
+
+def _error_estimate(a, b, c):
+    """MuJoCo's own error of run ``a`` (step h, time constant tc) from runs b (h/2, tc) and c
+    (h/2, tc/2), per column of q and pose (6,) each: both parts are second order (measured:
+    halving the step divides its change by 4, halving the time constant the softness error
+    by 4), so the error of a is 4/3 of each change, summed."""
+    out = {}
+    for what in ("q", "pose"):
+        dh = np.abs(getattr(a, what) - getattr(b, what)).max(axis=0)
+        dk = np.abs(getattr(b, what) - getattr(c, what)).max(axis=0)
+        out[what] = (4.0 / 3.0) * (dh + dk)
+        out[what + "_step_change"] = dh
+        out[what + "_stiffness_change"] = dk
+    return out
+
+
+#: The forward check passes when the run's error is below this factor times MuJoCo's own
+#: error estimate (plus round-off: 1e-12 m or rad).
+TOLERANCE_FACTOR = 2.0
+
+
+def forward_check(params, t, pose, pose_dot, pose_ddot, step=None):
+    """The exported model driven by our forces along a motion, against the motion itself.
+
+    Three runs: (h, 2 h) - the exported model's own step and time constant - then (h/2, 2 h)
+    and (h/2, h); MuJoCo's error of the first is estimated from the changes
+    (:func:`_error_estimate`), and the check passes where the first run's distance from the
+    motion is at most :data:`TOLERANCE_FACTOR` times that estimate.
+
+    Returns a dict: ``q_error``, ``pose_error`` (6,) max |MuJoCo - motion| [m, rad] (actuator
+    coordinates; x y z roll pitch yaw of site M); ``q_estimate``, ``pose_estimate`` (6,);
+    ``ok``; ``step``, ``timeconst`` [s]; ``closure_max`` [m]; ``spin_max`` [rad/s];
+    ``wall_time`` [s]; ``runs`` (the three :class:`MujocoResult`)."""
+    from .exudyn_engine import grid_step
+    h = grid_step(t, DEFAULT_STEP if step is None else step)
+    a = simulate(params, t, pose, pose_dot, pose_ddot, step=h)
+    b = simulate(params, t, pose, pose_dot, pose_ddot, step=h / 2, timeconst=a.timeconst)
+    c = simulate(params, t, pose, pose_dot, pose_ddot, step=h / 2, timeconst=a.timeconst / 2)
+    est = _error_estimate(a, b, c)
+    q_err = a.q_error
+    pose_err = np.abs(a.pose - np.asarray(pose, float)).max(axis=0)
+    ok = bool(np.all(q_err <= TOLERANCE_FACTOR * est["q"] + 1e-12)
+              and np.all(pose_err <= TOLERANCE_FACTOR * est["pose"] + 1e-12))
+    return {"q_error": q_err, "pose_error": pose_err, "q_estimate": est["q"],
+            "pose_estimate": est["pose"], "q_step_change": est["q_step_change"],
+            "q_stiffness_change": est["q_stiffness_change"], "ok": ok, "step": a.step,
+            "timeconst": a.timeconst, "closure_max": a.closure_max, "spin_max": a.spin_max,
+            "wall_time": a.wall_time + b.wall_time + c.wall_time, "runs": (a, b, c)}
