@@ -65,7 +65,8 @@ def _plot_forces(path, act, comps, title, limits=None):
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True)
     styles = {"pinocchio": dict(ls="none", marker="o", ms=3, mfc="none", color="tab:orange"),
-              "exudyn": dict(ls="--", lw=1.2, color="tab:green")}
+              "exudyn": dict(ls="--", lw=1.2, color="tab:green"),
+              "mujoco": dict(ls=":", lw=1.2, color="tab:purple")}
     n = act.t.size
     every = max(1, n // 60)
     for j, ax in enumerate(axes.T.ravel()):
@@ -317,7 +318,7 @@ def section_intro(doc, ctx):
         pl, body = p.payload, p.platform_body
         doc.paragraph(f"Payload: {number(pl.mass, 6)} kg, centre of mass {_vec(pl.com)} m in "
                       f"{{M}}, inertia about it diag-part {_vec(np.diag(pl.inertia))} kg m^2; "
-                      f"every model (ours, Pinocchio, Exudyn) moves the platform combined with "
+                      f"every model (ours, Pinocchio, Exudyn, MuJoCo) moves the platform combined with "
                       f"it (parallel-axis theorem): {number(body.mass, 6)} kg, centre of mass "
                       f"{_vec(body.com)} m, inertia diag-part {_vec(np.diag(body.inertia))} "
                       "kg m^2 (full matrices in the parameters section and robot.toml).")
@@ -414,7 +415,10 @@ def section_validation(doc, ctx):
         desc = {"pinocchio": "tree RNEA projected through the loop-closure Jacobian (exact, "
                              "no time integration)",
                 "exudyn": "closed-loop mechanism, hard index-3 constraints, generalized-alpha "
-                          "time integration, forces as Lagrange multipliers"}[e]
+                          "time integration, forces as Lagrange multipliers",
+                "mujoco": "the exported MJCF model: its tree inverse dynamics (mj_inverse) "
+                          "projected through its loop closures (exact), and forward, driven "
+                          "by our forces, its motion against the motion"}[e]
         step = (", integrator step chosen per motion (below)" if "candidate_steps" in first.info
                 else f", integrator step {first.info['step']:.3g} s" if "step" in first.info
                 else "")
@@ -750,6 +754,8 @@ def _engine_verdict(engine, results):
         return (f"Pinocchio differs by up to {worst:.1e} of the peak ({act}, {motion}; "
                 f"{kind:.1e} of the largest peak of its kind): an exact engine should agree "
                 "to round-off (~1e-12), so the model or the engine is wrong there.", level)
+    if engine == "mujoco":
+        return _mujoco_verdict(results, worst, motion, act)
     est = _exudyn_estimates(results)
     if est:
         ratio = max(d / max(e, 1e-15) for d, e in est.values())
@@ -766,6 +772,25 @@ def _engine_verdict(engine, results):
     return (f"Exudyn (fixed integrator step) agrees to {worst:.1e} of the peaks ({act}, "
             f"{motion}); its own error at this step is not estimated (run without --step to "
             "see it).", level)
+
+
+def _mujoco_verdict(results, worst, motion, act):
+    """(text, level) of MuJoCo: its inverse forces (exact, as Pinocchio's) and its forward run
+    under our forces against the motion, within its own step/time-constant refinement."""
+    fwd = {name: c.info["forward"] for name, r in results.items() for c in r.comps
+           if c.engine == "mujoco" and "forward" in c.info}
+    q_err = max((max(f["q_error"]) for f in fwd.values()), default=0.0)
+    own = max((max(f["q_estimate"]) for f in fwd.values()), default=0.0)
+    bad = [name for name, f in fwd.items() if not f["ok"]]
+    inverse_ok = worst < 1e-9
+    text = (f"MuJoCo's inverse dynamics through its loop closures agrees to {worst:.0e} of the "
+            f"peaks ({act}, {motion})" + (" (round-off: exact)" if inverse_ok else
+                                          ", more than round-off")
+            + f"; driven forward by our forces, the exported model follows the motions to "
+            f"{q_err:.1e} m or rad (its own error estimate up to {own:.1e})"
+            + (f", NOT within it for {', '.join(bad)}." if bad else ", within it."))
+    level = "ok" if inverse_ok and not bad else "warn" if worst < 1e-6 else "bad"
+    return text, level
 
 
 def _exudyn_estimates(results):

@@ -1,7 +1,9 @@
 """Our Gibbs-Appell forces against independent engines: runs and error metrics (Table 3).
 
 Engines (optional extra ``validate``): ``pinocchio`` (tree RNEA + loop-closure projection,
-exact) and ``exudyn`` (closed-loop index-3 time integration, forces as Lagrange multipliers).
+exact), ``exudyn`` (closed-loop index-3 time integration, forces as Lagrange multipliers) and
+``mujoco`` (the exported MJCF model: its inverse dynamics projected through its loop closures,
+exact; and forward, driven by our forces, the motion it makes against the motion).
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from .engines import error_scales
 from .errors import MissingExtraError, Pp3rssError
 from .names import FORCES
 
-ENGINES = ("pinocchio", "exudyn")
+ENGINES = ("pinocchio", "exudyn", "mujoco")
 
 
 def engine_module(name):
@@ -23,6 +25,8 @@ def engine_module(name):
         from .engines import pinocchio_engine as mod
     elif name == "exudyn":
         from .engines import exudyn_engine as mod
+    elif name == "mujoco":
+        from .engines import mujoco_engine as mod
     else:
         raise Pp3rssError(f"unknown engine '{name}' (expected {', '.join(ENGINES)} or all)")
     if not mod.available():
@@ -32,7 +36,7 @@ def engine_module(name):
 
 
 def engine_names(choice):
-    """``all`` -> both engines; otherwise the one named (checked)."""
+    """``all`` -> every engine; otherwise the one named (checked)."""
     names = ENGINES if choice == "all" else (choice,)
     for n in names:
         engine_module(n)
@@ -87,12 +91,22 @@ def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
     """Run one engine on a motion and compare with our forces Q_ours (N, 6).
 
     ``step``: Exudyn's integrator step [s]; None chooses it per motion from Exudyn's own
-    convergence (:func:`pp3rss.engines.exudyn_engine.simulate_auto`)."""
+    convergence (:func:`pp3rss.engines.exudyn_engine.simulate_auto`).  For MuJoCo the step of
+    its forward check (default :data:`pp3rss.engines.mujoco_engine.DEFAULT_STEP`), whose
+    outcome is in ``info`` (``forward``: :func:`pp3rss.engines.mujoco_engine.forward_check`
+    without its runs)."""
     mod = engine_module(name)
     tic = time.perf_counter()
     info = {"version": mod.version()}
     if name == "pinocchio":
         Q = mod.actuator_forces(params, motion.pose, motion.pose_dot, motion.pose_ddot)
+    elif name == "mujoco":
+        Q = mod.actuator_forces(params, motion.pose, motion.pose_dot, motion.pose_ddot)
+        fwd = mod.forward_check(params, motion.t, motion.pose, motion.pose_dot,
+                                motion.pose_ddot, step=step)
+        info["forward"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                           for k, v in fwd.items() if k != "runs"}
+        info.update(step=fwd["step"])
     elif step is None:
         res, auto = mod.simulate_auto(params, motion.t, motion.pose, motion.pose_dot,
                                       motion.pose_ddot)
@@ -110,6 +124,8 @@ def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
 
 
 ACTUATORS = FORCES          # the generalized force of each actuator, by its name
+FORWARD_FACTOR = 2.0        # = pp3rss.engines.mujoco_engine.TOLERANCE_FACTOR (not imported:
+#                             the engine module is loaded only when MuJoCo runs)
 UNITS = ("N", "N", "N", "N m", "N m", "N m")
 
 
@@ -125,4 +141,17 @@ def format_comparison(c: Comparison, motion_name=""):
     for j, a in enumerate(ACTUATORS):
         lines.append(f"{a + ' [' + UNITS[j] + ']':10s}{c.peak[j]:14.6g}{c.mse[j]:12.3e}"
                      f"{c.max_abs[j]:12.3e}{_rel(c.rel[j]):>11s}")
+    fwd = c.info.get("forward")
+    if fwd:
+        lines.append(f"forward: the model driven by our forces (step {fwd['step']:.3g} s, loop "
+                     f"time constant {fwd['timeconst']:.3g} s), max |MuJoCo - motion| and "
+                     "MuJoCo's own error estimate (step and time-constant halving):")
+        lines.append(f"{'actuator':10s}{'max |err|':>14s}{'estimate':>12s}")
+        for j, a in enumerate(("q_x [m]", "q_y [m]", "q_z [m]", "theta1 [rad]", "theta2 [rad]",
+                               "theta3 [rad]")):
+            lines.append(f"{a:12s}{fwd['q_error'][j]:12.3e}{fwd['q_estimate'][j]:12.3e}")
+        lines.append(f"loops closed to {fwd['closure_max']:.2e} m, middle-link spin "
+                     f"{fwd['spin_max']:.1e} rad/s; agreement "
+                     + ("within" if fwd["ok"] else "NOT within")
+                     + f" {FORWARD_FACTOR:g} x MuJoCo's own error")
     return "\n".join(lines)

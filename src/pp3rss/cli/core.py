@@ -446,14 +446,19 @@ def register(sub):
     p.add_argument("--out", required=True, metavar="motion.csv", help="the motion file to write")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("validate", help="compare our forces with Exudyn and/or Pinocchio",
+    p = sub.add_parser("validate", help="compare our forces with Pinocchio, Exudyn, MuJoCo",
                        description="Run an independent multibody engine on motions and compare "
                                    "its actuator forces with our Gibbs-Appell result: per "
                                    "actuator the peak, MSE, max absolute error and max error "
-                                   "relative to the peak.  Default: all six Table 1 motions with "
-                                   "the paper robot, both engines.",
+                                   "relative to the peak; MuJoCo (the model `pp3rss export "
+                                   "--format mjcf` writes) also runs forward, driven by our "
+                                   "forces, and its motion is compared with the motion, within "
+                                   "its own error from step and loop time-constant halving.  "
+                                   "Default: all six Table 1 motions with the paper robot, "
+                                   "every engine.",
                        epilog=CONVENTIONS, formatter_class=fmt)
-    p.add_argument("--engine", default="all", help="exudyn, pinocchio or all (default)")
+    p.add_argument("--engine", default="all",
+                   help="exudyn, pinocchio, mujoco or all (default)")
     _add_robot(p, singular=True)
     p.add_argument("--motion", action="append", metavar="M",
                    help="a motion file or a Table 1 name (repeatable; default all six)")
@@ -461,7 +466,8 @@ def register(sub):
                    help="sample rate of Table 1 motions [Hz]")
     p.add_argument("--step", type=float, default=None, metavar="H",
                    help="Exudyn integrator step [s], fitted to the samples (default: chosen "
-                        "per motion from 1e-3, 5e-4, 2.5e-4 by Exudyn's own convergence)")
+                        "per motion from 1e-3, 5e-4, 2.5e-4 by Exudyn's own convergence); also "
+                        "the step of MuJoCo's forward check (default 1e-3, then halved)")
     p.add_argument("--out", metavar="engine.csv",
                    help="the engine's actuator file (with several motions/engines, one file "
                         "each: engine-MOTION-ENGINE.csv; motion files of the same name get "
@@ -484,7 +490,7 @@ def register(sub):
     _add_robot(p, singular=True)
     p.add_argument("--out", default="report", metavar="DIR", help="output folder (report/)")
     p.add_argument("--engine", default="all",
-                   help="exudyn, pinocchio, all (default) or none")
+                   help="exudyn, pinocchio, mujoco, all (default) or none")
     p.add_argument("--rate", type=float, default=1000.0, metavar="HZ",
                    help="sample rate [Hz] of the Table 1 motions")
     p.add_argument("--step", type=float, default=None, metavar="H",

@@ -36,11 +36,19 @@ robot's working mode: the loops closed to round-off, the site at the pose).
 **Constraint softness.**  MuJoCo's constraints are soft: at zero violation and zero velocity
 the reference acceleration is zero, and the solver's constraint-space acceleration misses it by
 R f, with R = (1 - d)/d times the constraint's diagonal inertia, d = solimp's impedance.  We
-take d = dmin = dmax = 0.9999 (MuJoCo's upper bound, mjMAXIMP): the held robot's residual
-acceleration is then about 1e-4 of what the loop forces carry (tested: |qacc| below 1e-3 of
-|g| at the keyframes with the inverse dynamics at rest).  solref = (2 h, 1): the stiffest time
-constant MuJoCo accepts for step h (``refsafe``), critically damped, so that the loop violation
-that the integrator makes decays within a few steps.  The solver is Newton with tolerance 1e-12.
+take d = dmin = dmax = 0.9999 (MuJoCo's upper bound, mjMAXIMP; a larger value is clamped,
+measured): the held robot's residual acceleration is then about 1e-4 of what the loop forces
+carry, amplified by the loops' conditioning.  Measured with one connect per loop, as the
+largest |qacc| at rest with the controls at our inverse dynamics over the largest |qacc| of the
+same state with the controls off (free fall): up to 6e-4 on 30 random robots, but 2.1e-3 on a
+random robot with a 56 kg payload.  Each loop closure is therefore written
+:data:`LOOP_COPIES` = 4 times: the soft constraints share the load among identical rows (the
+regularisation makes the redundancy harmless), which divides the compliance, and the residual,
+by 4 (measured 2.1e-3 -> 5.3e-4; the tests check 1e-3 at every keyframe of random robots with
+payloads).  The force on a loop is the sum over its copies.  solref = (2 h, 1): the stiffest
+time constant MuJoCo accepts for step h (``refsafe``), critically damped, so that the loop
+violation that the integrator makes decays within a few steps (the softness error of a run is
+second order in it, see :func:`forward_check`).  The solver is Newton with tolerance 1e-12.
 
 **Engine checks** (:func:`simulate`, :func:`actuator_forces`; imported lazily, the ``validate``
 extra): forward, the model driven by our forces Q along a motion (Q evaluated on the rebuilt
@@ -68,6 +76,8 @@ from ..errors import MissingExtraError, Pp3rssError
 DEFAULT_STEP = 1.0e-3
 #: solimp impedance (dmin = dmax) of the loop closures: MuJoCo's largest (mjMAXIMP).
 IMPEDANCE = 0.9999
+#: Copies of each loop closure (module doc, "Constraint softness").
+LOOP_COPIES = 4
 #: solref time constant of the loop closures, in integrator steps (MuJoCo's smallest is 2).
 TIMECONST_STEPS = 2.0
 #: Inertia radius [m] given to the rotations of the carriages and the piston, which are locked.
@@ -248,7 +258,7 @@ def mjcf(params, poses=(), step=DEFAULT_STEP, name=None, timeconst=None) -> str:
             keys.append((f"pose{k}", configuration(p, pose).qpos))
         except UnreachableError as exc:
             raise UnreachableError(f"--pose {k} ({' '.join(f'{v:g}' for v in pose)}): {exc}",
-                                   getattr(exc, "legs", None)) from None
+                                   legs=getattr(exc, "legs", None)) from None
     h = float(step)
     tc = TIMECONST_STEPS * h if timeconst is None else float(timeconst)
     solref = f'solref="{_f(tc)} 1"'
@@ -332,9 +342,14 @@ def mjcf(params, poses=(), step=DEFAULT_STEP, name=None, timeconst=None) -> str:
     add("    </body>")
     add("  </worldbody>")
     add("  <equality>")
+    add(f"    <!-- each loop closure {LOOP_COPIES} times: MuJoCo's soft constraints share the "
+        "load among the copies, which makes the loop that much stiffer than one connect at "
+        "the largest impedance MuJoCo accepts (pp3rss.engines.mujoco_engine) -->")
     for i in range(3):
-        add(f'    <connect name="loop{i + 1}" site1="B{i + 1}_link" site2="B{i + 1}" '
-            f"{solref} {solimp}/>")
+        for c in range(LOOP_COPIES):
+            tag = "" if c == 0 else f"_{c + 1}"
+            add(f'    <connect name="loop{i + 1}{tag}" site1="B{i + 1}_link" site2="B{i + 1}" '
+                f"{solref} {solimp}/>")
     add("  </equality>")
     add("  <actuator>")
     for a in ACTUATORS:
