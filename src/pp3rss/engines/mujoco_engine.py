@@ -263,7 +263,6 @@ def mjcf(params, poses=(), step=DEFAULT_STEP, name=None, timeconst=None) -> str:
     tc = TIMECONST_STEPS * h if timeconst is None else float(timeconst)
     solref = f'solref="{_f(tc)} 1"'
     solimp = f'solimp="{_f(IMPEDANCE)} {_f(IMPEDANCE)} 0.001 0.5 2"'
-    plat = p.platform_body
     locked = LOCKED_RADIUS ** 2
     I_za = p.I_a - p.m_a * p.c_a ** 2
     J_t = max(I_za, p.m_a * p.a ** 2 / 12.0)
