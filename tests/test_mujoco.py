@@ -151,6 +151,15 @@ def test_forward_run_follows_the_motion_within_mujocos_own_error():
     assert np.all(r["q_error"] <= me.TOLERANCE_FACTOR * r["q_estimate"] + 1e-12)
     assert r["q_error"][3:].max() > 1e-12                  # a real run, not a replay
     assert r["closure_max"] < 1e-6 and r["spin_max"] < 1e-9
+    # and against our own forward dynamics (pp3rss simulate) under the same forces
+    from pp3rss.simulate import simulate
+    robot = Robot(p)
+    q = robot.inverse_kinematics(pose, continuous=True)
+    qd = robot.joint_rates(pose, pd, pdd)[1]
+    sim = simulate(robot, t, robot.inverse_dynamics(pose, pd, pdd), q[0], qd[0])
+    sim_err = np.abs(sim.q - q).max(axis=0)
+    vs = np.abs(r["runs"][0].q - sim.q).max(axis=0)
+    assert np.all(vs <= me.TOLERANCE_FACTOR * r["q_estimate"] + sim_err + 1e-12)
     # forces 1 % off make a motion that the check refuses
     Qf = lambda tt: 1.01 * Robot(p).inverse_dynamics(*_rebuilt(t, pose, pd, pdd, tt))  # noqa
     bad = me.simulate(p, t, pose, pd, pdd, Q=Qf)

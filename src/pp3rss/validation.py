@@ -87,14 +87,16 @@ def metrics(Q_ours, Q_engine):
     return peak, (diff ** 2).mean(axis=0), max_abs, rel
 
 
-def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
+def run_engine(name, params, motion, Q_ours, step=None, ours_forward=None) -> Comparison:
     """Run one engine on a motion and compare with our forces Q_ours (N, 6).
 
     ``step``: Exudyn's integrator step [s]; None chooses it per motion from Exudyn's own
     convergence (:func:`pp3rss.engines.exudyn_engine.simulate_auto`).  For MuJoCo the step of
     its forward check (default :data:`pp3rss.engines.mujoco_engine.DEFAULT_STEP`), whose
     outcome is in ``info`` (``forward``: :func:`pp3rss.engines.mujoco_engine.forward_check`
-    without its runs)."""
+    without its runs); ``ours_forward``, optional: a callable that returns the joint coordinates
+    q (N, 6) our own forward dynamics (``pp3rss simulate``) reaches under Q_ours, which MuJoCo's
+    forward run is then also compared with (``forward["vs_simulate"]``, (6,) [m, rad])."""
     mod = engine_module(name)
     tic = time.perf_counter()
     info = {"version": mod.version()}
@@ -104,6 +106,10 @@ def run_engine(name, params, motion, Q_ours, step=None) -> Comparison:
         Q = mod.actuator_forces(params, motion.pose, motion.pose_dot, motion.pose_ddot)
         fwd = mod.forward_check(params, motion.t, motion.pose, motion.pose_dot,
                                 motion.pose_ddot, step=step)
+        if ours_forward is not None:
+            q_sim = np.asarray(ours_forward(), dtype=float)
+            fwd["vs_simulate"] = np.abs(fwd["runs"][0].q - q_sim).max(axis=0)
+            fwd["simulate_error"] = np.abs(q_sim - fwd["runs"][0].q_motion).max(axis=0)
         info["forward"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                            for k, v in fwd.items() if k != "runs"}
         info.update(step=fwd["step"])
@@ -146,10 +152,14 @@ def format_comparison(c: Comparison, motion_name=""):
         lines.append(f"forward: the model driven by our forces (step {fwd['step']:.3g} s, loop "
                      f"time constant {fwd['timeconst']:.3g} s), max |MuJoCo - motion| and "
                      "MuJoCo's own error estimate (step and time-constant halving):")
-        lines.append(f"{'actuator':10s}{'max |err|':>14s}{'estimate':>12s}")
+        sim = "vs_simulate" in fwd
+        lines.append(f"{'actuator':10s}{'max |err|':>14s}{'estimate':>12s}"
+                     + (f"{'vs simulate':>14s}{'simulate err':>14s}" if sim else ""))
         for j, a in enumerate(("q_x [m]", "q_y [m]", "q_z [m]", "theta1 [rad]", "theta2 [rad]",
                                "theta3 [rad]")):
-            lines.append(f"{a:12s}{fwd['q_error'][j]:12.3e}{fwd['q_estimate'][j]:12.3e}")
+            lines.append(f"{a:12s}{fwd['q_error'][j]:12.3e}{fwd['q_estimate'][j]:12.3e}"
+                         + (f"{fwd['vs_simulate'][j]:14.3e}{fwd['simulate_error'][j]:14.3e}"
+                            if sim else ""))
         lines.append(f"loops closed to {fwd['closure_max']:.2e} m, middle-link spin "
                      f"{fwd['spin_max']:.1e} rad/s; agreement "
                      + ("within" if fwd["ok"] else "NOT within")

@@ -198,6 +198,15 @@ def cmd_simulate(args):
     _info(_accuracy_note(sim.t))
 
 
+def _ours_forward(robot, act):
+    """The joint coordinates (N, 6) that ``pp3rss simulate`` reaches under the actuator motion's
+    own forces from its first state (MuJoCo's forward run is compared with them too)."""
+    def run():
+        from ..simulate import simulate
+        return simulate(robot, act.t, act.Q, act.q[0], act.qdot[0]).q
+    return run
+
+
 def cmd_validate(args):
     from pathlib import Path
 
@@ -236,7 +245,8 @@ def cmd_validate(args):
         for e in engines:
             _info(f"running {e} on '{m.name}' ({m.t.size} samples) ...")
             with _about(m.source or m.name):
-                c = run_engine(e, robot.params, m, act.Q, step=args.step)
+                c = run_engine(e, robot.params, m, act.Q, step=args.step,
+                               ours_forward=_ours_forward(robot, act) if e == "mujoco" else None)
             print(format_comparison(c, m.name), file=table)
             print(file=table)
             if args.out:
