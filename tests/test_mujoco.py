@@ -156,10 +156,15 @@ def test_forward_run_follows_the_motion_within_mujocos_own_error():
     robot = Robot(p)
     q = robot.inverse_kinematics(pose, continuous=True)
     qd = robot.joint_rates(pose, pd, pdd)[1]
-    sim = simulate(robot, t, robot.inverse_dynamics(pose, pd, pdd), q[0], qd[0])
-    sim_err = np.abs(sim.q - q).max(axis=0)
-    vs = np.abs(r["runs"][0].q - sim.q).max(axis=0)
-    assert np.all(vs <= me.TOLERANCE_FACTOR * r["q_estimate"] + sim_err + 1e-12)
+    Qs = robot.inverse_dynamics(pose, pd, pdd)
+    sim = simulate(robot, t, Qs, q[0], qd[0])
+
+    def linear(tt):            # simulate's input: the forces at the samples, linear in between
+        return np.stack([np.interp(tt, t, Qs[:, j]) for j in range(6)], axis=-1)
+
+    same = me.simulate(p, t, pose, pd, pdd, Q=linear)
+    vs = np.abs(same.q - sim.q).max(axis=0)
+    assert np.all(vs <= me.TOLERANCE_FACTOR * r["q_estimate"] + 1e-10)
     # forces 1 % off make a motion that the check refuses
     Qf = lambda tt: 1.01 * Robot(p).inverse_dynamics(*_rebuilt(t, pose, pd, pdd, tt))  # noqa
     bad = me.simulate(p, t, pose, pd, pdd, Q=Qf)

@@ -95,8 +95,10 @@ def run_engine(name, params, motion, Q_ours, step=None, ours_forward=None) -> Co
     its forward check (default :data:`pp3rss.engines.mujoco_engine.DEFAULT_STEP`), whose
     outcome is in ``info`` (``forward``: :func:`pp3rss.engines.mujoco_engine.forward_check`
     without its runs); ``ours_forward``, optional: a callable that returns the joint coordinates
-    q (N, 6) our own forward dynamics (``pp3rss simulate``) reaches under Q_ours, which MuJoCo's
-    forward run is then also compared with (``forward["vs_simulate"]``, (6,) [m, rad])."""
+    q (N, 6) our own forward dynamics (``pp3rss simulate``) reaches under Q_ours (linear between
+    the samples); MuJoCo then runs once more under that same input and its motion is compared
+    with ours (``forward["vs_simulate"]``, (6,) [m, rad]; ``forward["simulate_error"]``: how far
+    that input takes our model from the motion)."""
     mod = engine_module(name)
     tic = time.perf_counter()
     info = {"version": mod.version()}
@@ -107,9 +109,19 @@ def run_engine(name, params, motion, Q_ours, step=None, ours_forward=None) -> Co
         fwd = mod.forward_check(params, motion.t, motion.pose, motion.pose_dot,
                                 motion.pose_ddot, step=step)
         if ours_forward is not None:
+            # both driven by the same input: the forces at the samples, linear in between
+            # (what ``pp3rss simulate`` takes); the difference from the motion is then the
+            # input's, the same for both (``simulate_error``)
             q_sim = np.asarray(ours_forward(), dtype=float)
-            fwd["vs_simulate"] = np.abs(fwd["runs"][0].q - q_sim).max(axis=0)
-            fwd["simulate_error"] = np.abs(q_sim - fwd["runs"][0].q_motion).max(axis=0)
+            t_s = np.asarray(motion.t, dtype=float)
+
+            def linear(tt):
+                return np.stack([np.interp(tt, t_s, Q_ours[:, j]) for j in range(6)], axis=-1)
+
+            same = mod.simulate(params, motion.t, motion.pose, motion.pose_dot,
+                                motion.pose_ddot, step=fwd["step"], Q=linear)
+            fwd["vs_simulate"] = np.abs(same.q - q_sim).max(axis=0)
+            fwd["simulate_error"] = np.abs(q_sim - same.q_motion).max(axis=0)
         info["forward"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
                            for k, v in fwd.items() if k != "runs"}
         info.update(step=fwd["step"])
