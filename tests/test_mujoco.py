@@ -216,3 +216,28 @@ def test_no_write_permission_one_line(tmp_path, capsys):
         ro.chmod(0o755)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "rig.xml" in err[0] and "cannot write" in err[0]
+
+
+def test_export_default_robot_from_a_fresh_clone(tmp_path, capsys):
+    out = tmp_path / "rig.xml"
+    assert main(["export", "--format", "mjcf", "--out", str(out)]) == 0
+    assert "keyframes home" in capsys.readouterr().err
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert m.nkey == 1 and m.body_mass.sum() == pytest.approx(Robot.paper().params.total_mass)
+
+
+def test_report_row_says_when_mujoco_is_not_within_its_error():
+    from types import SimpleNamespace
+
+    from pp3rss import report
+    from pp3rss.validation import Comparison
+    fwd = {"q_error": [0, 0, 1e-6, 2e-5, 2e-5, 2e-5], "q_estimate": [0, 0, 1e-6, 1e-5, 1e-5, 1e-5],
+           "ok": False}
+    c = Comparison("mujoco", np.zeros((2, 6)), np.ones(6), np.zeros(6), np.full(6, 1e-15),
+                   np.full(6, 1e-15), info={"forward": fwd})
+    results = {"yaw": SimpleNamespace(comps=[c])}
+    text, level = report._engine_verdict("mujoco", results)
+    assert "NOT within it for yaw" in text and level != "ok"
+    fwd["ok"] = True
+    text, level = report._engine_verdict("mujoco", results)
+    assert "within it." in text and level == "ok"
