@@ -1,11 +1,14 @@
 """Independent multibody engines that check the Gibbs-Appell model (the ``validate`` extra).
 
-Both engines are optional (``pip install pp3rss[validate]``) and imported lazily:
+The engines are optional (``pip install pp3rss[validate]``) and imported lazily:
 
 - :mod:`pp3rss.engines.pinocchio_engine`: tree (each leg cut at B_i) + loop-closure constraints;
   actuator forces from RNEA projected through the loop-closure Jacobian (exact, no integration).
 - :mod:`pp3rss.engines.exudyn_engine`: the full closed-loop mechanism with hard index-3
   constraints, actuators prescribed along the motion, forces read as Lagrange multipliers.
+- :mod:`pp3rss.engines.mujoco_engine`: the exported MJCF model (its text needs no MuJoCo):
+  inverse, MuJoCo's tree dynamics projected through its loop closures; forward, the model
+  driven by our forces against the motion, within MuJoCo's own step/stiffness refinement.
 """
 import numpy as np
 

@@ -1,7 +1,7 @@
 """The robot as a MuJoCo model (MJCF), and MuJoCo as a third independent check of our dynamics.
 
 **The model** (:func:`mjcf`, written by ``pp3rss export --format mjcf``; needs no MuJoCo).  A
-kinematic tree cut at the three lower... upper S joints B_i, closed by equality constraints:
+kinematic tree cut at the three upper S joints B_i, closed by equality constraints:
 
     world -slide q_x (e1)-> x_carriage -slide q_y (e2)-> y_carriage (= base, origin B)
       y_carriage -slide q_z (e3)-> piston (origin M: q_z = z) -ball-> platform ({M}) [-> payload]
@@ -51,13 +51,15 @@ violation that the integrator makes decays within a few steps (the softness erro
 second order in it, see :func:`forward_check`).  The solver is Newton with tolerance 1e-12.
 
 **Engine checks** (:func:`simulate`, :func:`actuator_forces`; imported lazily, the ``validate``
-extra): forward, the model driven by our forces Q along a motion (Q evaluated on the rebuilt
-motion of :func:`pp3rss.engines.exudyn_engine.reconstruct` at each step's midpoint, held over
-the step), the motion it makes compared with the motion; MuJoCo's own error from halving the
-step and the constraint time constant (:func:`simulate_auto`).  Inverse, mj_inverse: with soft
+extra): forward, the model driven by our forces Q along a motion (the mean of Q over each step,
+from the rebuilt motion of :func:`pp3rss.engines.exudyn_engine.reconstruct`, held over the
+step), the motion it makes compared with the motion; MuJoCo's own error from halving the step
+and the constraint time constant (:func:`forward_check`).  Inverse, mj_inverse: with soft
 constraints MuJoCo computes the constraint force from the given acceleration (how far it misses
-the reference acceleration), which is zero for a motion that keeps the loops closed, so
-``qfrc_inverse`` is the tree's inverse dynamics and the actuator forces follow by projecting it
+the reference acceleration), which is zero for a motion that keeps the loops closed (measured:
+below 1e-5 N, ``return_info`` of :func:`actuator_forces`): it cannot share the load among the
+loops by itself.  ``qfrc_inverse`` with the equality constraints disabled is the tree's inverse
+dynamics, and the actuator forces follow by projecting it
 through MuJoCo's constraint Jacobian (the connect rows, mj_jacSite, with mj_jacDot for the
 drift, and the middle links' spin rows): an exact square solve, as in
 :mod:`pp3rss.engines.pinocchio_engine`, but with MuJoCo's own kinematics and inertias.
