@@ -204,18 +204,24 @@ def test_pose_outside_stroke_one_line(tmp_path, capsys):
     assert len(err) == 1 and "limits.q_x.stroke" in err[0]
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
-                    reason="root may write into a read-only folder")
 def test_no_write_permission_one_line(tmp_path, capsys):
+    """A folder without write permission (root writes anywhere: then sysfs, which refuses new
+    files even to root)."""
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o555)
+    target = ro / "rig.xml"
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        if not os.path.isdir("/sys/kernel"):
+            pytest.skip("root, and no sysfs to refuse a file")
+        target = "/sys/kernel/rig.xml"
     try:
-        assert main(["export", "--out", str(ro / "rig.xml")]) == 1
+        assert main(["export", "--out", str(target)]) == 1
     finally:
         ro.chmod(0o755)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "rig.xml" in err[0] and "cannot write" in err[0]
+    assert not os.path.exists(target)
 
 
 def test_export_default_robot_from_a_fresh_clone(tmp_path, capsys):
