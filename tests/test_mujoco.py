@@ -97,7 +97,7 @@ def test_inertias_ranges_and_capsules_from_the_robot_file(tmp_path):
     assert m.body("payload").mass[0] == q.payload.mass
 
 
-@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("seed", SEEDS + (15,))       # 15: the worst of seeds 0..19
 def test_static_hold_at_the_keyframes(seed):
     """At rest under gravity with the controls at our inverse dynamics, MuJoCo's |qacc| is at
     most 1e-3 of its free-fall value (the same state, controls off); the loop forces carry the

@@ -40,12 +40,16 @@ take d = dmin = dmax = 0.9999 (MuJoCo's upper bound, mjMAXIMP; a larger value is
 measured): the held robot's residual acceleration is then about 1e-4 of what the loop forces
 carry, amplified by the loops' conditioning.  Measured with one connect per loop, as the
 largest |qacc| at rest with the controls at our inverse dynamics over the largest |qacc| of the
-same state with the controls off (free fall): up to 6e-4 on 30 random robots, but 2.1e-3 on a
-random robot with a 56 kg payload.  Each loop closure is therefore written
-:data:`LOOP_COPIES` = 4 times: the soft constraints share the load among identical rows (the
+same state with the controls off (free fall): up to 6e-4 on 30 random robots, but up to
+5.9e-3 on 20 random robots with 20-80 kg payloads (``tests/test_mujoco.py``'s
+``with_payload``), more at tilted poses.  Each loop closure is therefore written
+:data:`LOOP_COPIES` = 16 times: the soft constraints share the load among identical rows (the
 regularisation makes the redundancy harmless), which divides the compliance, and the residual,
-by 4 (measured 2.1e-3 -> 5.3e-4; the tests check 1e-3 at every keyframe of random robots with
-payloads).  The force on a loop is the sum over its copies.  solref = (2 h, 1): the stiffest
+by the number of copies (measured on those 20 robots at home and three poses tilted up to
+0.15 rad each: 1.3e-3 with 8 copies, 6.4e-4 with 16; the paper robot 1.9e-6; the tests check
+1e-3 at the keyframes of random robots with payloads, the worst of the 20 among them).  A
+forward run costs 40 % more with 16 copies than with 8; the softness error of a run falls by
+the same factor as the residual.  The force on a loop is the sum over its copies.  solref = (2 h, 1): the stiffest
 time constant MuJoCo accepts for step h (``refsafe``), critically damped, so that the loop
 violation that the integrator makes decays within a few steps (the softness error of a run is
 second order in it, see :func:`forward_check`).  The solver is Newton with tolerance 1e-12.
@@ -79,7 +83,7 @@ DEFAULT_STEP = 1.0e-3
 #: solimp impedance (dmin = dmax) of the loop closures: MuJoCo's largest (mjMAXIMP).
 IMPEDANCE = 0.9999
 #: Copies of each loop closure (module doc, "Constraint softness").
-LOOP_COPIES = 4
+LOOP_COPIES = 16
 #: solref time constant of the loop closures, in integrator steps (MuJoCo's smallest is 2).
 TIMECONST_STEPS = 2.0
 #: Inertia radius [m] given to the rotations of the carriages and the piston, which are locked.
