@@ -27,9 +27,9 @@ from math import atan2, isfinite, sqrt
 
 import numpy as np
 
-from .layout import FK_MAXITER, FK_TOL, OFF
+from .layout import FK_MAXITER, FK_MODE_TOL, FK_TOL, OFF
 from .record import unpack
-from .jit import NO_FK, SINGULAR, jit
+from .jit import NO_FK, NONFINITE, SINGULAR, jit
 from .legs import (LegVelocity, adjugate, assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel,
                    rotation, wsolve)
 from .trig import sincos_any
@@ -42,7 +42,7 @@ def fk(cst, z, th1, th2, th3, roll, pitch, yaw, tol):
     Newton's method on eta = (roll, pitch, yaw) [rad] from the guess, for the closures
     f_i = (|d_i|^2 - l^2) / (2 l) = 0, d_i = z e3 + R b v'_i - a u_i (eq. 3), Newton matrix
     W E(eta) (eqs. 9-11), steps limited to 0.5 rad; then the working-mode check (the IK of the
-    result under the robot's branches gives back theta_i to 1e-6 rad).
+    result under the robot's branches gives back theta_i to FK_MODE_TOL).
     z [m], theta_i [rad]; tol [m].  Returns (status, roll, pitch, yaw): status 0, or NO_FK if
     Newton does not reach tol within FK_MAXITER steps or the result is of another working mode.
     """
@@ -123,9 +123,22 @@ def fk(cst, z, th1, th2, th3, roll, pitch, yaw, tol):
             bad, ci, si = leg_ik(c, 2, P3x, P3y, P3z, z)
             cq, sq = c3, s3
         # theta_ik - theta_i, wrapped to (-pi, pi]
-        if bad or not (abs(atan2(si * cq - ci * sq, ci * cq + si * sq)) < 1e-6):
+        if bad or not (abs(atan2(si * cq - ci * sq, ci * cq + si * sq)) < FK_MODE_TOL):
             return NO_FK, roll, pitch, yaw
     return 0, roll, pitch, yaw
+
+
+@jit()
+def fk_single(cst, q, guess, tol, pose):
+    """Forward kinematics of q (6,) [m, rad] from the pose ``guess`` (6,) (its angles are
+    Newton's start) into pose (6,) [m, rad], by :func:`fk` with the tolerance ``tol`` [m].
+    Returns 0, NONFINITE (q or the guess's angles not finite; pose untouched) or NO_FK."""
+    if not isfinite(q[0] + q[1] + q[2] + q[3] + q[4] + q[5] + guess[3] + guess[4] + guess[5]):
+        return NONFINITE
+    st, roll, pitch, yaw = fk(cst, q[2], q[3], q[4], q[5], guess[3], guess[4], guess[5], tol)
+    pose[0], pose[1], pose[2] = q[0], q[1], q[2]
+    pose[3], pose[4], pose[5] = roll, pitch, yaw
+    return st
 
 
 @jit(inline="always")

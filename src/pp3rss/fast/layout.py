@@ -97,6 +97,9 @@ Constants = namedtuple("Constants", [e.name if e.size == 1 else f"{e.name}_{j}"
 #: points read them without loading the kernels)
 FK_TOL = 1e-12
 FK_MAXITER = 50
+#: the forward kinematics' working-mode check: the IK of its result gives back each theta_i
+#: to this [rad]
+FK_MODE_TOL = 1e-6
 
 _CACHE: dict = {}
 

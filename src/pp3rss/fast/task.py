@@ -19,15 +19,15 @@ equal.  (Q does not depend on x, y, x-dot, y-dot: the XY table only translates.)
 from __future__ import annotations
 
 from collections import namedtuple
-from math import atan2, isfinite, sqrt
+from math import atan2, isfinite, pi, sqrt
 
 import numpy as np
 
 from .layout import OFF
 from .record import unpack
-from .jit import NONFINITE, SINGULAR, UNREACHABLE, jit
-from .legs import (angular_velocity, assemble, leg_acc, leg_frame, leg_ik, leg_p, leg_vel,
-                   rotation)
+from .jit import LEG_UNREACHABLE, NONFINITE, SINGULAR, UNREACHABLE, jit
+from .legs import (adjugate, angular_velocity, assemble, leg_acc, leg_frame, leg_ik, leg_p,
+                   leg_vel, rotation)
 from .trig import SINCOS_MAX, sincos, sincos_any
 
 #: leg i along a task-space state: ``bad`` (the leg cannot close), its :class:`LegGeometry`,
@@ -39,9 +39,10 @@ Sample = namedtuple("Sample", "status forces type2 euler leg1 leg2 leg3")
 
 
 @jit(inline="always")
-def leg_task(c, i, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
-    """Leg i of a task-space state (:class:`LegMotion`), from R, z [m], Omega, Omega-dot in
-    {F}, the platform's accelerations x-, y-, z-ddot and z-dot; gravity in."""
+def leg_rates(c, i, R, z, Ox, Oy, Oz, Odx, Ody, Odz, zdd, zd):
+    """Leg i's kinematics along a task-space state: (bad, its :class:`LegGeometry`, its
+    :class:`LegVelocity`, theta_i-dot [rad/s], theta_i-ddot [rad/s^2]) from R, z [m], Omega,
+    Omega-dot in {F}, z-ddot and z-dot (IK eqs. 4-8, rates eqs. 9-13)."""
     Px, Py, Pz = leg_p(c, i, R)
     bad, cth, sth = leg_ik(c, i, Px, Py, Pz, z)
     G = leg_frame(c, Px, Py, Pz, z, cth, sth)
@@ -50,9 +51,32 @@ def leg_task(c, i, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
     thd = (G.nz * zd + (G.wx * Ox + G.wy * Oy + G.wz * Oz)) * ik
     V = leg_vel(c, G, Ox, Oy, Oz, thd, zd)
     thdd = (G.nz * zdd + (G.wx * Odx + G.wy * Ody + G.wz * Odz) + V.c) * ik
+    return bad, G, V, thd, thdd
+
+
+@jit(inline="always")
+def leg_task(c, i, R, z, Ox, Oy, Oz, Odx, Ody, Odz, xdd, ydd, zdd, zd):
+    """Leg i of a task-space state (:class:`LegMotion`), from R, z [m], Omega, Omega-dot in
+    {F}, the platform's accelerations x-, y-, z-ddot and z-dot; gravity in."""
+    bad, G, V, thd, thdd = leg_rates(c, i, R, z, Ox, Oy, Oz, Odx, Ody, Odz, zdd, zd)
     F = leg_acc(c, G, V, thd, thdd, Odx, Ody, Odz, xdd, ydd, zdd,
                 c[OFF.g], c[OFF.g + 1], c[OFF.g + 2])
     return LegMotion(bad, G, thd, thdd, F)
+
+
+@jit(inline="always")
+def leg_status(bad1, bad2, bad3):
+    """UNREACHABLE with the bit LEG_UNREACHABLE << i of each leg i that cannot close, or 0."""
+    legs = (bad1 * LEG_UNREACHABLE) | (bad2 * (LEG_UNREACHABLE << 1)) | (
+        bad3 * (LEG_UNREACHABLE << 2))
+    return (UNREACHABLE | legs) if legs else 0
+
+
+@jit(inline="always")
+def joint_angle(sth, cth):
+    """theta = atan2(sin, cos) in (-pi, pi] [rad] (atan2 gives -pi for sin = -0)."""
+    th = atan2(sth, cth)
+    return -th if th == -pi else th
 
 
 @jit(inline="always")
@@ -79,9 +103,7 @@ def core(c, cf, sf, ct, st, cp, sp, z, zd, rolld, pitchd, yawd,
     # singularity measures: type I n_i . (e3 x u_i), type II det(W) / b^3, cos(pitch)
     t1, t2, t3 = L1.geometry.nt, L2.geometry.nt, L3.geometry.nt
     type2 = Q.det * c.inv_b3
-    status = 0
-    if L1.bad or L2.bad or L3.bad:
-        status = UNREACHABLE
+    status = leg_status(L1.bad, L2.bad, L3.bad)
     if check and (abs(t1) < tol or abs(t2) < tol or abs(t3) < tol or abs(type2) < tol
                   or abs(ct) < tol):
         status |= SINGULAR
@@ -417,3 +439,66 @@ def single(cst, pose, pd, pdd, tol, check, out):
     out[4] = r.forces.tau2
     out[5] = r.forces.tau3
     return r.status
+
+
+@jit()
+def ik_single(cst, pose, q):
+    """Inverse kinematics (eqs. 4-8, the robot's branches) of one pose (6,) [m, rad] into q (6,)
+    [m, rad], theta_i in (-pi, pi].  Returns the status: 0, UNREACHABLE with the bits of the
+    legs that cannot close (:func:`leg_status`; NaN for their theta_i), NONFINITE for a pose
+    that is not finite."""
+    c = unpack(cst)
+    sf, cf = sincos_any(pose[3])
+    st, ct = sincos_any(pose[4])
+    sp, cp = sincos_any(pose[5])
+    R = rotation(cf, sf, ct, st, cp, sp)
+    z = pose[2]
+    Px, Py, Pz = leg_p(c, 0, R)
+    bad1, cth, sth = leg_ik(c, 0, Px, Py, Pz, z)
+    q[3] = joint_angle(sth, cth)
+    Px, Py, Pz = leg_p(c, 1, R)
+    bad2, cth, sth = leg_ik(c, 1, Px, Py, Pz, z)
+    q[4] = joint_angle(sth, cth)
+    Px, Py, Pz = leg_p(c, 2, R)
+    bad3, cth, sth = leg_ik(c, 2, Px, Py, Pz, z)
+    q[5] = joint_angle(sth, cth)
+    q[0], q[1], q[2] = pose[0], pose[1], pose[2]
+    status = leg_status(bad1, bad2, bad3)
+    if not isfinite(pose[0] + pose[1] + pose[2] + pose[3] + pose[4] + pose[5]):
+        status |= NONFINITE
+    return status
+
+
+@jit()
+def rates_single(cst, pose, pd, pdd, tol, check, q, qd, qdd):
+    """The joint motion of one task-space state: q, q-dot, q-ddot (6,) [m, rad; m/s, rad/s;
+    m/s^2, rad/s^2] (theta_i in (-pi, pi]) of pose, its Euler-angle rates and accelerations (6,)
+    (IK eqs. 4-8, rates eqs. 9-13, as :func:`batch_full`).  Returns the status of
+    :func:`core`: UNREACHABLE (with the legs' bits), SINGULAR (with ``check``, within ``tol``
+    of a type I, type II or Euler-angle singularity), NONFINITE (a rate not finite)."""
+    c = unpack(cst)
+    sf, cf = sincos_any(pose[3])
+    st, ct = sincos_any(pose[4])
+    sp, cp = sincos_any(pose[5])
+    R = rotation(cf, sf, ct, st, cp, sp)
+    Ox, Oy, Oz, Odx, Ody, Odz = angular_velocity(ct, st, cp, sp, pd[3], pd[4], pd[5], pdd[3],
+                                                 pdd[4], pdd[5])
+    z, zd, zdd = pose[2], pd[2], pdd[2]
+    bad1, G1, V1, thd1, thdd1 = leg_rates(c, 0, R, z, Ox, Oy, Oz, Odx, Ody, Odz, zdd, zd)
+    bad2, G2, V2, thd2, thdd2 = leg_rates(c, 1, R, z, Ox, Oy, Oz, Odx, Ody, Odz, zdd, zd)
+    bad3, G3, V3, thd3, thdd3 = leg_rates(c, 2, R, z, Ox, Oy, Oz, Odx, Ody, Odz, zdd, zd)
+    type2 = adjugate(G1, G2, G3).det * c.inv_b3
+    for i in range(3):
+        q[i], qd[i], qdd[i] = pose[i], pd[i], pdd[i]
+    q[3], q[4], q[5] = joint_angle(G1.sth, G1.cth), joint_angle(G2.sth, G2.cth), joint_angle(
+        G3.sth, G3.cth)
+    qd[3], qd[4], qd[5] = thd1, thd2, thd3
+    qdd[3], qdd[4], qdd[5] = thdd1, thdd2, thdd3
+    status = leg_status(bad1, bad2, bad3)
+    if check and (abs(G1.nt) < tol or abs(G2.nt) < tol or abs(G3.nt) < tol or abs(type2) < tol
+                  or abs(ct) < tol):
+        status |= SINGULAR
+    if not isfinite(thd1 + thd2 + thd3 + thdd1 + thdd2 + thdd3 + pose[0] + pose[1] + pd[0]
+                    + pd[1] + pdd[0] + pdd[1]):
+        status |= NONFINITE
+    return status

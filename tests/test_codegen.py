@@ -1,0 +1,328 @@
+"""Generated C (issue 26, `pp3rss codegen`): compiled with the system's cc as a user would, called
+through ctypes on random states of random robots (anisotropic inertias, centres of mass off M,
+a payload, tilted gravity, limits) and compared with the numpy reference; the float variant
+against the bound its header states; statuses on unreachable, singular and NaN input; no
+allocation or I/O symbol in the object; a sanitizer build through a small harness; the
+translator's refusal of code outside its subset.  Skipped where no C compiler exists."""
+import dataclasses
+import re
+import subprocess
+
+import numpy as np
+import pytest
+
+from pp3rss import codegen, dynamics, kinematics
+from pp3rss.admissibility import evaluate_reference
+from pp3rss.codegen import translate
+from pp3rss.errors import Pp3rssError
+from pp3rss.params import Record, verify
+from pp3rss.testing import random_inertia, random_limits, random_params, random_states
+
+CC = codegen.find_cc()
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc or $CC) on this machine")
+N = 2000
+ST = dict(UNREACHABLE=1, SINGULAR=2, NONFINITE=4, NO_CONVERGENCE=8, LEG1=16, LEG2=32, LEG3=64,
+          OUTSIDE_LIMIT=128)
+
+
+def robot(seed):
+    """A random robot with tilted gravity, a payload and random limits."""
+    rng = np.random.default_rng(100 + seed)
+    g = 9.81 * np.array([*rng.uniform(-0.2, 0.2, 2), -1.0])
+    p = random_params(seed, gravity=g)
+    com = np.array([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.2, 0.6)])
+    payload = Record("payload", {"mass": float(rng.uniform(20, 90)), "com": com,
+                                 "inertia": random_inertia(rng, 1.0, 10.0)})
+    p = verify(dataclasses.replace(p, payload=payload))
+    return random_limits(p, seed)
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """Two random robots, generated and compiled once (double)."""
+    out = []
+    for seed in (3, 8):
+        p = robot(seed)
+        d = tmp_path_factory.mktemp(f"c{seed}")
+        codegen.generate(p, d, prefix="rig", robot_name=f"random{seed}.toml")
+        lib = codegen.Library(codegen.compile_shared(d, "rig", CC), "rig")
+        out.append((p, d, lib))
+    return out
+
+
+def wrapped(d):
+    """Angle differences wrapped to (-pi, pi]."""
+    return (d + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_double_matches_the_numpy_reference(built):
+    for p, _, lib in built:
+        pose, pd, pdd = random_states(p, N, seed=11)
+        q_ref = kinematics.inverse_kinematics(p, pose)
+        s = kinematics.state_from_task(p, pose, pd, pdd)
+        Q_ref = dynamics.inverse_dynamics(p, pose, pd, pdd)
+        adm = evaluate_reference(p, pose)
+        peak = np.abs(Q_ref).max(axis=0)
+        peak_qd, peak_qdd = np.abs(s.qd).max(axis=0), np.abs(s.qdd).max(axis=0)
+        for k in range(N):
+            st, q = lib.ik(pose[k])
+            assert st == 0
+            d = q - q_ref[k]
+            d[3:] = wrapped(d[3:])
+            assert np.all(np.abs(d) <= 1e-12), (k, d)
+            assert np.all(q[3:] > -np.pi) and np.all(q[3:] <= np.pi)
+            st, q2, qd, qdd = lib.ik_rates(pose[k], pd[k], pdd[k])
+            assert st == 0 and np.array_equal(q2, q)
+            assert np.all(np.abs(qd - s.qd[k]) <= 1e-10 * peak_qd)
+            assert np.all(np.abs(qdd - s.qdd[k]) <= 1e-10 * peak_qdd)
+            st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
+            assert st == 0
+            assert np.all(np.abs(Q - Q_ref[k]) <= 1e-10 * peak), (k, Q - Q_ref[k])
+            guess = pose[k] + np.array([0, 0, 0, 0.03, -0.02, 0.04])
+            st, back = lib.fk(q_ref[k], guess)
+            assert st == 0
+            # Newton's residual 1e-12 m, times the conditioning of the closure (legs kept
+            # 0.05 from the singularities by random_states)
+            assert np.all(np.abs(back - pose[k]) <= 1e-9), (k, back - pose[k])
+            st, m = lib.admissible(pose[k])
+            assert abs(m - adm.worst[k]) <= 1e-12
+            assert (st == 0) == bool(adm.admissible[k])
+
+
+def test_c_and_numba_kernels_agree_bitwise(built):
+    """The two translations of one source (numba's LLVM, the C compiler) give the same bits:
+    a kernel changed on one side only (a hand edit of the C, a stale file) fails here."""
+    from pp3rss import fast
+    from pp3rss.fast import joint, task
+    p, _, lib = built[0]
+    cst = fast.constants(p)
+    pose, pd, pdd = random_states(p, 300, seed=12)
+    for k in range(300):
+        Q = np.empty(6)
+        st = task.single(cst, pose[k], pd[k], pdd[k], 1e-3, True, Q)
+        stc, Qc = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
+        assert st == stc and np.array_equal(Q, Qc)
+        q, qd, qdd = np.empty(6), np.empty(6), np.empty(6)
+        st = task.rates_single(cst, pose[k], pd[k], pdd[k], 1e-3, True, q, qd, qdd)
+        stc, qc, qdc, qddc = lib.ik_rates(pose[k], pd[k], pdd[k])
+        assert st == stc and np.array_equal(q, qc) and np.array_equal(qd, qdc)
+        assert np.array_equal(qdd, qddc)
+        back = np.empty(6)
+        st = joint.fk_single(cst, q, pose[k] + 0.01, fast.FK_TOL, back)
+        stc, backc = lib.fk(q, pose[k] + 0.01)
+        assert st == stc and np.array_equal(back, backc)
+
+
+def test_single_state_kernels_match_the_batch_kernel(built):
+    """The numba single-state kernels behind the C (ik_single, rates_single) against the batch
+    kernel of the package (the same arithmetic, bitwise; theta_i wrapped the same)."""
+    from pp3rss import fast
+    from pp3rss.fast import task
+    p = built[1][0]
+    cst = fast.constants(p)
+    pose, pd, pdd = random_states(p, 200, seed=13)
+    n = len(pose)
+    Q, q, qd, qdd = (np.empty((n, 6)) for _ in range(4))
+    status = np.empty(n, dtype=np.int8)
+    task.batch_full(cst, pose, pd, pdd, 1e-3, True, Q, status, q, qd, qdd, np.empty((n, 5)),
+                    np.empty((0, 4)))
+    for k in range(n):
+        a, b, c = np.empty(6), np.empty(6), np.empty(6)
+        assert task.rates_single(cst, pose[k], pd[k], pdd[k], 1e-3, True, a, b, c) == status[k]
+        assert np.array_equal(a, q[k]) and np.array_equal(b, qd[k]) and np.array_equal(c, qdd[k])
+        assert task.ik_single(cst, pose[k], b) == 0 and np.array_equal(a, b)
+
+
+def test_statuses(built):
+    p, _, lib = built[0]
+    home = np.array(p.home, dtype=float)
+    z0 = np.zeros(6)
+    far = home + np.array([0, 0, 5.0, 0, 0, 0])             # no leg closes
+    every = ST["UNREACHABLE"] | ST["LEG1"] | ST["LEG2"] | ST["LEG3"]
+    assert lib.ik(far)[0] == every
+    assert lib.ik_rates(far, z0, z0)[0] & every == every
+    assert lib.inverse_dynamics(far, z0, z0)[0] & every == every
+    st, m = lib.admissible(far)
+    assert st & every == every and m < 0
+    # one leg: find a pose where only leg 2 cannot close
+    from pp3rss.kinematics import reach_margin
+    rng = np.random.default_rng(0)
+    cand = home + rng.uniform(-1, 1, (20000, 6)) * np.array([0.2, 0.2, 0.3, 0.6, 0.6, np.pi])
+    r = reach_margin(p, cand)
+    one = cand[(r[:, 1] < -1e-3) & (r[:, 0] > 1e-3) & (r[:, 2] > 1e-3)][0]
+    assert lib.ik(one)[0] == ST["UNREACHABLE"] | ST["LEG2"]
+    # singular: pitch = pi/2 (Euler-angle singularity, |cos pitch| < tol)
+    sing = home.copy()
+    sing[4] = np.pi / 2
+    st = lib.inverse_dynamics(sing, z0, z0)[0]
+    assert st & ST["SINGULAR"]
+    assert lib.ik_rates(sing, z0, z0)[0] & ST["SINGULAR"]
+    # NaN input
+    bad = home.copy()
+    bad[3] = np.nan
+    assert lib.ik(bad)[0] & ST["NONFINITE"]
+    assert lib.ik_rates(home, np.r_[0, 0, 0, np.nan, 0, 0], z0)[0] & ST["NONFINITE"]
+    assert lib.inverse_dynamics(home, z0, np.r_[np.nan, 0, 0, 0, 0, 0])[0] & ST["NONFINITE"]
+    assert lib.fk(np.r_[0, 0, np.nan, 0, 0, 0], home)[0] == ST["NONFINITE"]
+    assert lib.admissible(bad)[0] & ST["NONFINITE"]
+    # fk with no solution: a configuration no pose closes
+    q = kinematics.inverse_kinematics(p, home)
+    q[2] += 5.0
+    assert lib.fk(q, home)[0] == ST["NO_CONVERGENCE"]
+    # the header documents every bit
+    h = (built[0][1] / "rig.h").read_text()
+    for name, v in ST.items():
+        assert f"#define RIG_{name} {v} " in h
+
+
+ALLOWED = {"sqrt", "atan2", "acos", "hypot", "sin", "cos", "sincos", "floor", "copysign",
+           "fabs", "sqrtf", "atan2f", "hypotf", "sinf", "cosf", "sincosf", "floorf",
+           "copysignf", "fabsf"}
+
+
+def test_object_has_no_allocation_or_io(built):
+    _, d, _ = built[0]
+    obj = d / "rig.o"
+    subprocess.run([CC, *codegen.CFLAGS, "-c", str(d / "rig.c"), "-o", str(obj)], check=True)
+    nm = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True)
+    undefined = {line.split()[-1] for line in nm.stdout.splitlines() if line.strip()}
+    assert undefined and undefined <= ALLOWED, undefined - ALLOWED
+    defined = subprocess.run(["nm", "-g", "--defined-only", str(obj)], capture_output=True,
+                             text=True, check=True).stdout
+    names = {line.split()[-1] for line in defined.splitlines()}
+    assert names == {"rig_ik", "rig_ik_rates", "rig_inverse_dynamics", "rig_fk",
+                     "rig_admissible"}
+    # no writable data: every object is const (a .data or .bss section would be global state)
+    sec = subprocess.run(["size", "-A", str(obj)], capture_output=True, text=True).stdout
+    for s in (".data", ".bss"):
+        m = re.search(rf"^\{s}\s+(\d+)", sec, re.M)
+        assert m is None or int(m.group(1)) == 0, sec
+
+
+HARNESS = r"""
+#include <stdio.h>
+#include "rig.h"
+int main(void)
+{
+    double s[18], out[31];
+    int i;
+    while (fread(s, sizeof(double), 18, stdin) == 18) {
+        out[0] = rig_ik(s, out + 1);
+        out[7] = rig_ik_rates(s, s + 6, s + 12, out + 8, out + 14, out + 20);
+        out[26] = rig_inverse_dynamics(s, s + 6, s + 12, out + 1);
+        out[27] = rig_fk(out + 8, s, out + 14);
+        out[28] = rig_admissible(s, out + 29);
+        out[30] = 0;
+        for (i = 0; i < 31; i++)
+            if (out[i] != out[i])
+                out[30] += 1;
+        fwrite(out, sizeof(double), 31, stdout);
+    }
+    return 0;
+}
+"""
+
+
+def test_sanitizers_on_a_harness(built, tmp_path):
+    """-fsanitize=address,undefined on the generated C and a small harness, over random,
+    unreachable, singular and NaN states: no report, and the same numbers as the -O2 build."""
+    p, d, lib = built[0]
+    (d / "harness.c").write_text(HARNESS)
+    exe = tmp_path / "harness"
+    r = subprocess.run([CC, *codegen.CFLAGS, "-O1", "-g", "-fsanitize=address,undefined",
+                        "-fno-sanitize-recover=all", str(d / "harness.c"), str(d / "rig.c"),
+                        "-o", str(exe), "-lm"], capture_output=True, text=True)
+    if r.returncode != 0 and "sanitize" in r.stderr:
+        pytest.skip(f"the compiler has no sanitizers: {r.stderr.strip()[:200]}")
+    assert r.returncode == 0, r.stderr
+    pose, pd, pdd = random_states(p, 300, seed=14)
+    pose[10, 2] += 5.0
+    pose[11, 4] = np.pi / 2
+    pose[12, 0] = np.nan
+    pd[13, 3] = np.inf
+    states = np.ascontiguousarray(np.hstack([pose, pd, pdd]))
+    run = subprocess.run([str(exe)], input=states.tobytes(), capture_output=True)
+    assert run.returncode == 0 and run.stderr == b"", run.stderr.decode()[-2000:]
+    out = np.frombuffer(run.stdout, dtype=np.float64).reshape(-1, 31)
+    assert out.shape[0] == len(pose)
+    for k in (0, 1, 2, 10, 11, 12, 13):
+        st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
+        assert out[k, 26] == st
+        assert np.array_equal(out[k, 1:7], Q, equal_nan=True)
+    assert np.all(out[:10, [0, 7, 26, 27, 28]] == 0)
+
+
+def test_float_variant_within_its_stated_bound(tmp_path):
+    p = robot(5)
+    codegen.generate(p, tmp_path, prefix="rigf", real="float", robot_name="random5.toml")
+    h = (tmp_path / "rigf.h").read_text()
+    bound = {k: float(v) for k, v in re.findall(r"\*   (\w+): \|error\| <= ([0-9.e+-]+)", h)}
+    assert set(bound) == {"q", "Q", "fk", "margin"}
+    assert "float pose[6]" in h
+    lib = codegen.Library(codegen.compile_shared(tmp_path, "rigf", CC), "rigf", "float")
+    pose, pd, pdd = random_states(p, 1000, seed=21)      # other states than the measurement's
+    q_ref = kinematics.inverse_kinematics(p, pose)
+    Q_ref = dynamics.inverse_dynamics(p, pose, pd, pdd)
+    peak = np.abs(Q_ref).max(axis=0)
+    worst = evaluate_reference(p, pose).worst
+    for k in range(len(pose)):
+        st, q = lib.ik(pose[k])
+        d = q.astype(float) - q_ref[k]
+        d[3:] = wrapped(d[3:])
+        assert st == 0 and np.all(np.abs(d) <= bound["q"])
+        st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
+        assert st == 0 and np.all(np.abs(Q - Q_ref[k]) <= bound["Q"] * peak)
+        st, m = lib.admissible(pose[k])
+        assert abs(m - worst[k]) <= bound["margin"]
+    assert bound["q"] < 1e-4 and bound["Q"] < 1e-3          # float, not garbage
+
+
+def test_makefile_and_example(built, tmp_path):
+    """`make` builds the example with the Makefile's own flags; it prints q and Q of its pose,
+    those of the package."""
+    import shutil
+    if shutil.which("make") is None:
+        pytest.skip("no make")
+    from pp3rss.params import load_toml
+    from pathlib import Path
+    p = load_toml(Path(codegen.__file__).parents[1] / "data" / "example_rig.toml")
+    codegen.generate(p, tmp_path, robot_name="example_rig.toml")
+    r = subprocess.run(["make", "-C", str(tmp_path), f"CC={CC}"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    out = subprocess.run([str(tmp_path / "example")], capture_output=True, text=True,
+                         check=True).stdout
+    q = np.array(re.search(r"^q  =(.*)$", out, re.M).group(1).split(), dtype=float)
+    Q = np.array(re.search(r"^Q  =(.*)$", out, re.M).group(1).split(), dtype=float)
+    pose = np.array(p.home) + np.array([0.02, -0.01, 0.01, 0.05, -0.03, 0.3])
+    z = np.zeros(6)
+    assert np.allclose(q, kinematics.inverse_kinematics(p, pose), atol=1e-9, rtol=0)
+    assert np.allclose(Q, dynamics.inverse_dynamics(p, pose, z, z), atol=1e-9 * 1e3, rtol=0)
+
+
+def test_bad_prefix_and_folder(tmp_path):
+    p = random_params(1)
+    for bad in ("9x", "a-b", "int", "", "pp_x"):
+        with pytest.raises(Pp3rssError, match="not a C identifier"):
+            codegen.generate(p, tmp_path, prefix=bad)
+    f = tmp_path / "file"
+    f.write_text("")
+    with pytest.raises(Pp3rssError, match="cannot write there"):
+        codegen.generate(p, f / "sub")
+
+
+def _outside(x):
+    return x % 2.0
+
+
+def _listy(x):
+    return [x, x]
+
+
+def test_translator_refuses_code_outside_its_subset():
+    tr = translate.Translator()
+    for fn, what in ((_outside, "the operator Mod"), (_listy, "the expression List")):
+        with pytest.raises(translate.TranslationError) as info:
+            tr.function(fn, [translate.F])
+        msg = str(info.value)
+        assert "test_codegen.py:" in msg and what in msg and "outside the translatable" in msg
