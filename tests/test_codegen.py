@@ -249,7 +249,9 @@ def test_sanitizers_on_a_harness(built, tmp_path):
         st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
         assert out[k, 26] == st
         assert np.array_equal(out[k, 1:7], Q, equal_nan=True)
-    assert np.all(out[:10, [0, 7, 26, 27, 28]] == 0)
+        st, m = lib.admissible(pose[k])
+        assert out[k, 28] == st and np.array_equal(out[k, 29], m, equal_nan=True)
+    assert np.all(out[:10, [0, 7, 26, 27]] == 0)
 
 
 def test_float_variant_within_its_stated_bound(tmp_path):
