@@ -296,10 +296,10 @@ def test_makefile_and_example(built, tmp_path):
                          check=True).stdout
     q = np.array(re.search(r"^q  =(.*)$", out, re.M).group(1).split(), dtype=float)
     Q = np.array(re.search(r"^Q  =(.*)$", out, re.M).group(1).split(), dtype=float)
-    pose = np.array(p.home) + np.array([0.02, -0.01, 0.01, 0.05, -0.03, 0.3])
-    z = np.zeros(6)
+    pose, pd, pdd = codegen.EXAMPLE_STATE
+    pose = np.array(p.home) + pose
     assert np.allclose(q, kinematics.inverse_kinematics(p, pose), atol=1e-9, rtol=0)
-    assert np.allclose(Q, dynamics.inverse_dynamics(p, pose, z, z), atol=1e-9 * 1e3, rtol=0)
+    assert np.allclose(Q, dynamics.inverse_dynamics(p, pose, pd, pdd), atol=1e-9, rtol=0)
 
 
 def test_bad_prefix_and_folder(tmp_path):

@@ -16,7 +16,7 @@ from .common import CONVENTIONS
 
 #: modules of pp3rss.cli that register commands
 COMMAND_MODULES = ["core", "sizing", "loads", "rig", "cueing", "viewer", "control", "sweep",
-                   "serve"]
+                   "serve", "codegen"]
 
 
 def build_parser():
