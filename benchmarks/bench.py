@@ -47,6 +47,8 @@ Rows
 - rig (issue 10, benchmarks/bench_rig.py, printed last): admissibility checks per second,
   vectorised against pose by pose, the compiled predicate against its numpy reference (same
   poses, same process), and the workspace's wall time at its default resolution.
+- codegen (issue 26, benchmarks/bench_codegen.py, printed last; alone with --codegen): ns per
+  call of each function of the generated C against the numba kernel it is translated from.
 - sweep (issue 14, benchmarks/bench_sweep.py, printed last; every CPU given back): designs per
   second of a standard sweep on 1 and 2 workers (local pool cold and warm, a Dask
   LocalCluster), with and without the workspace, and the speed-up next to the machine's own
@@ -830,7 +832,13 @@ def main(argv=None):
     ap.add_argument("--long-drive", type=float, default=None, metavar="S",
                     help="only the long-drive cueing rows, for a drive of S s")
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
+    ap.add_argument("--codegen", action="store_true",
+                    help="only the generated-C rows (benchmarks/bench_codegen.py)")
     args = ap.parse_args(argv)
+    if args.codegen:
+        import bench_codegen  # (benchmarks/ is the script's folder: on sys.path)
+        bench_codegen.run(args.quick)
+        return
     if args.cueing_only:
         cueing_side_by_side()
         cueing_long_drive()
@@ -1151,6 +1159,9 @@ def main(argv=None):
     cueing_side_by_side()
     cueing_long_drive()
     rig_and_sweep(quick)
+    print()
+    import bench_codegen
+    bench_codegen.run(quick)
 
 
 def rig_and_sweep(quick):

@@ -93,7 +93,7 @@ def _c_source(p, prefix, real, tol):
     k_fk = tr.function(joint.fk_single, [dyn, v6, v6, F, o6]).cname
     has_adm = p.limits.any()
     cst = layout.constants(p)
-    lines = [f"/* the robot's constants (pp3rss.fast.layout), SI units */",
+    lines = ["/* the robot's constants (pp3rss.fast.layout), SI units */",
              f"static const {real} pp_DYN[{layout.SIZE}] = {{"]
     for e in layout.ENTRIES:
         k = layout.OFF._asdict()[e.name]
@@ -170,11 +170,11 @@ def _header(p, prefix, real, facts, robot_name, bound):
     st = "\n".join(f"#define {G}_{n} {v}  /* {d} */" for n, v, d in STATUS)
     fl = ""
     if real == "float":
-        fl = ("\n * Precision (float): measured against the package's double-precision numpy "
-              "reference on\n * random states of this robot and stated with a factor "
+        fl = ("\n *\n * Precision (float): measured against the package's double-precision "
+              "numpy reference on\n * random states of this robot and stated with a factor "
               f"{FLOAT_MARGIN:g}:\n" + "\n".join(f" *   {k}: {v}" for k, v in bound.items())
               + f"\n * fk: Newton tolerance {FLOAT_FK_TOL:g} m (float), working-mode check "
-              f"{FLOAT_OVERRIDES[('pp3rss.fast.joint', 'FK_MODE_TOL')]:g} rad.\n")
+              f"{FLOAT_OVERRIDES[('pp3rss.fast.joint', 'FK_MODE_TOL')]:g} rad.")
     adm = ""
     if facts["adm"]:
         cols = "\n".join(f" *     {c}" for c in facts["columns"])
@@ -202,8 +202,8 @@ def _header(p, prefix, real, facts, robot_name, bound):
  * Singularity tolerance {facts['tol']:g} (dimensionless).
  *
  * Every function returns 0 on success or a sum of the status bits below; outputs are not
- * meaningful where the status is not 0 (NaN where a leg cannot close).
- {fl}*/
+ * meaningful where the status is not 0 (NaN where a leg cannot close).{fl}
+ */
 #ifndef {G}_H
 #define {G}_H
 

@@ -694,7 +694,7 @@ class _FunctionBody:
                 if isinstance(t, CRec):
                     if e.attr not in t.fields:
                         self.error(e, f"the constant {e.attr}")
-                    return f"{code}[{t.fields.index(e.attr)}]", F
+                    return f"{code}[{t.fields.index(e.attr)} /* {e.attr} */]", F
                 if isinstance(t, Struct) and t.cls is not None:
                     if e.attr not in t.fields:
                         self.error(e, f"the field {e.attr}")
