@@ -58,35 +58,27 @@ def wrapped(d):
 def test_double_matches_the_numpy_reference(built):
     for p, _, lib in built:
         pose, pd, pdd = random_states(p, N, seed=11)
+        guess = pose + np.array([0, 0, 0, 0.03, -0.02, 0.04])
+        st, q, q2, qd, qdd, Q, back, m = lib.every(pose, pd, pdd, guess)
         q_ref = kinematics.inverse_kinematics(p, pose)
         s = kinematics.state_from_task(p, pose, pd, pdd)
         Q_ref = dynamics.inverse_dynamics(p, pose, pd, pdd)
         adm = evaluate_reference(p, pose)
-        peak = np.abs(Q_ref).max(axis=0)
-        peak_qd, peak_qdd = np.abs(s.qd).max(axis=0), np.abs(s.qdd).max(axis=0)
-        for k in range(N):
-            st, q = lib.ik(pose[k])
-            assert st == 0
-            d = q - q_ref[k]
-            d[3:] = wrapped(d[3:])
-            assert np.all(np.abs(d) <= 1e-12), (k, d)
-            assert np.all(q[3:] > -np.pi) and np.all(q[3:] <= np.pi)
-            st, q2, qd, qdd = lib.ik_rates(pose[k], pd[k], pdd[k])
-            assert st == 0 and np.array_equal(q2, q)
-            assert np.all(np.abs(qd - s.qd[k]) <= 1e-10 * peak_qd)
-            assert np.all(np.abs(qdd - s.qdd[k]) <= 1e-10 * peak_qdd)
-            st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
-            assert st == 0
-            assert np.all(np.abs(Q - Q_ref[k]) <= 1e-10 * peak), (k, Q - Q_ref[k])
-            guess = pose[k] + np.array([0, 0, 0, 0.03, -0.02, 0.04])
-            st, back = lib.fk(q_ref[k], guess)
-            assert st == 0
-            # Newton's residual 1e-12 m, times the conditioning of the closure (legs kept
-            # 0.05 from the singularities by random_states)
-            assert np.all(np.abs(back - pose[k]) <= 1e-9), (k, back - pose[k])
-            st, m = lib.admissible(pose[k])
-            assert abs(m - adm.worst[k]) <= 1e-12
-            assert (st == 0) == bool(adm.admissible[k])
+        assert np.all(st[:, :4] == 0)
+        d = q - q_ref
+        d[:, 3:] = wrapped(d[:, 3:])
+        assert np.abs(d).max() <= 1e-12
+        assert np.all(q[:, 3:] > -np.pi) and np.all(q[:, 3:] <= np.pi)
+        assert np.array_equal(q2, q)
+        assert np.all(np.abs(qd - s.qd) <= 1e-10 * np.abs(s.qd).max(axis=0))
+        assert np.all(np.abs(qdd - s.qdd) <= 1e-10 * np.abs(s.qdd).max(axis=0))
+        assert np.all(np.abs(Q - Q_ref) <= 1e-10 * np.abs(Q_ref).max(axis=0))
+        # fk: Newton's residual 1e-12 m, times the conditioning of the closure (legs kept
+        # 0.05 from the singularities by random_states)
+        assert np.abs(back - pose).max() <= 1e-9
+        assert np.abs(m - adm.worst).max() <= 1e-12
+        assert np.array_equal(st[:, 4] == 0, adm.admissible)
+        assert 0 < adm.admissible.sum() < N           # both kinds among the states
 
 
 def test_c_and_numba_kernels_agree_bitwise(built):
@@ -263,19 +255,16 @@ def test_float_variant_within_its_stated_bound(tmp_path):
     assert "float pose[6]" in h
     lib = codegen.Library(codegen.compile_shared(tmp_path, "rigf", CC), "rigf", "float")
     pose, pd, pdd = random_states(p, 1000, seed=21)      # other states than the measurement's
+    st, q, _, _, _, Q, back, m = lib.every(pose, pd, pdd, pose + 0.02)
     q_ref = kinematics.inverse_kinematics(p, pose)
     Q_ref = dynamics.inverse_dynamics(p, pose, pd, pdd)
-    peak = np.abs(Q_ref).max(axis=0)
-    worst = evaluate_reference(p, pose).worst
-    for k in range(len(pose)):
-        st, q = lib.ik(pose[k])
-        d = q.astype(float) - q_ref[k]
-        d[3:] = wrapped(d[3:])
-        assert st == 0 and np.all(np.abs(d) <= bound["q"])
-        st, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
-        assert st == 0 and np.all(np.abs(Q - Q_ref[k]) <= bound["Q"] * peak)
-        st, m = lib.admissible(pose[k])
-        assert abs(m - worst[k]) <= bound["margin"]
+    assert np.all(st[:, :4] == 0)
+    d = q - q_ref
+    d[:, 3:] = wrapped(d[:, 3:])
+    assert np.abs(d).max() <= bound["q"]
+    assert np.all(np.abs(Q - Q_ref) <= bound["Q"] * np.abs(Q_ref).max(axis=0))
+    assert np.abs(back - pose).max() <= bound["fk"]
+    assert np.abs(m - evaluate_reference(p, pose).worst).max() <= bound["margin"]
     assert bound["q"] < 1e-4 and bound["Q"] < 1e-3          # float, not garbage
 
 
@@ -328,3 +317,21 @@ def test_translator_refuses_code_outside_its_subset():
             tr.function(fn, [translate.F])
         msg = str(info.value)
         assert "test_codegen.py:" in msg and what in msg and "outside the translatable" in msg
+
+
+def test_cli_bad_input_is_one_line(tmp_path, capsys):
+    from pp3rss.cli import main
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[geometry]\n")
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    for argv, what in (([f"--robot={bad}", "--out", str(tmp_path / "o")], "bad.toml: missing key"),
+                       (["--out", str(blocked / "sub")], "cannot write there"),
+                       (["--out", str(tmp_path / "o"), "--prefix", "a b"], "not a C identifier")):
+        assert main(["codegen", *argv]) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and what in err and err.startswith("pp3rss: error: "), err
+    assert not (tmp_path / "o").exists()
+    assert main(["codegen", "--out", str(tmp_path / "ok"), "--prefix", "paper"]) == 0
+    assert "#define PAPER_UNREACHABLE 1" in (tmp_path / "ok" / "paper.h").read_text()
+    assert "paper_admissible" not in (tmp_path / "ok" / "paper.c").read_text()  # no limits

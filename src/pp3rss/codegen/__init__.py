@@ -399,6 +399,24 @@ class Library:
         st, m = self._call(self._admissible, [pose], 1, size=1)
         return st, m[0]
 
+    def every(self, pose, pd, pdd, guess):
+        """Every function on each of n states (n, 6): statuses (n, 5) of ik, ik_rates,
+        inverse_dynamics, fk (of ik's q, from ``guess``), admissible (0 without limits), and
+        q (ik), q, q_dot, q_ddot (ik_rates), Q, the pose of fk, the margin (NaN without
+        limits), as float64."""
+        n = len(pose)
+        st = np.zeros((n, 5), dtype=int)
+        q, q2, qd, qdd, Q, back = (np.empty((n, 6)) for _ in range(6))
+        m = np.full(n, np.nan)
+        for k in range(n):
+            st[k, 0], q[k] = self.ik(pose[k])
+            st[k, 1], q2[k], qd[k], qdd[k] = self.ik_rates(pose[k], pd[k], pdd[k])
+            st[k, 2], Q[k] = self.inverse_dynamics(pose[k], pd[k], pdd[k])
+            st[k, 3], back[k] = self.fk(q[k], guess[k])
+            if self._admissible is not None:
+                st[k, 4], m[k] = self.admissible(pose[k])
+        return st, q, q2, qd, qdd, Q, back, m
+
 
 def _states(p, n, seed):
     from ..testing import random_states
@@ -416,27 +434,23 @@ def measure_float(folder, prefix, p, cc=None, n=2000, seed=1):
         lib = Library(compile_shared(folder, prefix, cc, out=pathlib.Path(tmp) / "lib.so"),
                       prefix, "float")
         pose, pd, pdd = _states(p, n, seed)
+        st, q, _, _, _, Q, back, m = lib.every(pose, pd, pdd, pose + 0.02)
+        if np.any(st[:, :4]):
+            raise Pp3rssError("the float code failed on a state the double code takes: "
+                              f"statuses {sorted(set(st[:, :4].ravel()))}")
         q_ref = inverse_kinematics(p, pose)
         Q_ref = inverse_dynamics(p, pose, pd, pdd)
-        peak = np.max(np.abs(Q_ref), axis=0)
-        eq = eQ = ef = em = 0.0
+        d = q - q_ref
+        d[:, 3:] = (d[:, 3:] + np.pi) % (2 * np.pi) - np.pi
+        eq = np.abs(d).max()
+        eQ = np.max(np.abs(Q - Q_ref) / np.abs(Q_ref).max(axis=0))
+        ef = np.abs(back - pose).max()
         adm = p.limits.any()
-        m_ref = evaluate_reference(p, pose).worst if adm else None
-        for k in range(n):
-            _, q = lib.ik(pose[k])
-            d = np.abs(q.astype(float) - q_ref[k])
-            d[3:] = np.abs((d[3:] + np.pi) % (2 * np.pi) - np.pi)
-            eq = max(eq, d.max())
-            _, Q = lib.inverse_dynamics(pose[k], pd[k], pdd[k])
-            eQ = max(eQ, np.max(np.abs(Q.astype(float) - Q_ref[k]) / peak))
-            _, back = lib.fk(q_ref[k], pose[k] + np.r_[0, 0, 0, 0.02, -0.02, 0.02])
-            ef = max(ef, np.max(np.abs(back.astype(float) - pose[k])))
-            if adm:
-                _, m = lib.admissible(pose[k])
-                em = max(em, abs(float(m) - m_ref[k]))
-    out = {"q": eq, "Q": eQ, "fk": ef}
+        if adm:
+            em = np.abs(m - evaluate_reference(p, pose).worst).max()
+    out = {"q": float(eq), "Q": float(eQ), "fk": float(ef)}
     if adm:
-        out["margin"] = em
+        out["margin"] = float(em)
     return out
 
 
