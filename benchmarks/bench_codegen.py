@@ -126,8 +126,8 @@ def _numba_loops():
 
 def run(quick=False):
     from pp3rss import codegen, fast
+    from pp3rss.fast import admissibility, task
     from pp3rss.fast import admissibility_layout as adm
-    from pp3rss.fast import task
     from pp3rss.params import load_toml
     from pp3rss.testing import random_states
 
@@ -152,12 +152,33 @@ def run(quick=False):
         tol = 1e-3
         for w in range(5):
             loop(w, cst, acst, cols, S[:8], tol, fast.FK_TOL)         # compile
-        Q = np.empty((n, 6))
+        Q, q, qd, qdd = (np.empty((n, 6)) for _ in range(4))
         status = np.empty(n, dtype=np.int8)
-        task.batch(cst, pose, pd, pdd, tol, True, Q, status)
+        meas, none = np.empty((n, 5)), np.empty((0, 4))
+        K = len(cols)
+        amar, aval, alim = np.empty((n, K)), np.empty((n, K)), np.empty((n, K))
+        area, aq, at1, at2, aeu = (np.empty((n, 3), dtype=np.bool_), np.empty((n, 6)),
+                                   np.empty((n, 3)), np.empty(n), np.empty(n))
+
+        def batches():
+            """The batch kernel of each row, per state: batch_full (q, q_dot, q_ddot, Q) for ik
+            and ik_rates, batch for inverse_dynamics, evaluate for admissible."""
+            t = np.full(5, np.nan)
+            t0 = time.perf_counter()
+            task.batch_full(cst, pose, pd, pdd, tol, True, Q, status, q, qd, qdd, meas, none)
+            t[0] = t[1] = (time.perf_counter() - t0) / n * 1e9
+            t0 = time.perf_counter()
+            task.batch(cst, pose, pd, pdd, tol, True, Q, status)
+            t[2] = (time.perf_counter() - t0) / n * 1e9
+            t0 = time.perf_counter()
+            admissibility.evaluate(acst, cols, tol, pose, pose, False, amar, aval, alim, area,
+                                   aq, at1, at2, aeu)
+            t[4] = (time.perf_counter() - t0) / n * 1e9
+            return t
+        batches()
         best_c = np.full(5, np.inf)
         best_nb = np.full(5, np.inf)
-        best_batch = np.inf
+        best_batch = np.full(5, np.inf)
         for _ in range(3):              # interleaved: C, numba single, numba batch
             out = subprocess.run([str(tmp / "h"), str(n), str(rep)], input=S.tobytes(),
                                  capture_output=True, check=True).stdout.decode().split()
@@ -168,9 +189,7 @@ def run(quick=False):
                     loop(w, cst, acst, cols, S, tol, fast.FK_TOL)
                     best_nb[w] = min(best_nb[w], (time.perf_counter() - t0) / n * 1e9)
             for _ in range(rep):
-                t0 = time.perf_counter()
-                task.batch(cst, pose, pd, pdd, tol, True, Q, status)
-                best_batch = min(best_batch, (time.perf_counter() - t0) / n * 1e9)
+                best_batch = np.fmin(best_batch, batches())
     load = os.getloadavg()
     print(f"generated C (example rig, {n} states, best of {3 * rep}; load "
           f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f}): ns per call")
@@ -178,11 +197,13 @@ def run(quick=False):
           f"{'single/C':>9s}")
     names = ["ik", "ik_rates", "inverse_dynamics", "fk (ik + fk)", "admissible"]
     for w, name in enumerate(names):
-        b = f"{best_batch:12.1f}" if w == 2 else f"{'':12s}"
+        b = f"{best_batch[w]:12.1f}" if np.isfinite(best_batch[w]) else f"{'-':>12s}"
         print(f"  {name:22s} {best_c[w]:9.1f} {best_nb[w]:13.1f} {b} "
               f"{best_nb[w] / best_c[w]:9.2f}")
     print("  (numba single: the kernel called in a compiled loop; admissible: the batch "
-          "kernel on one pose,\n   whose reduction the C adds; batch: task.batch per state)")
+          "kernel on one pose,\n   whose reduction the C adds.  numba batch per state: "
+          "batch_full (q, q_dot, q_ddot and Q at once)\n   for ik and ik_rates, batch for "
+          "inverse_dynamics, evaluate (every column) for admissible)")
 
 
 if __name__ == "__main__":

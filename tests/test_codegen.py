@@ -335,3 +335,9 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys):
     assert main(["codegen", "--out", str(tmp_path / "ok"), "--prefix", "paper"]) == 0
     assert "#define PAPER_UNREACHABLE 1" in (tmp_path / "ok" / "paper.h").read_text()
     assert "paper_admissible" not in (tmp_path / "ok" / "paper.c").read_text()  # no limits
+
+
+def test_an_override_of_a_missing_constant_is_refused():
+    """(a kernel's chunk width renamed: the C would keep the batch buffers without a word)"""
+    with pytest.raises(translate.TranslationError, match="names no constant"):
+        translate.Translator(overrides={("pp3rss.fast.admissibility", "NO_SUCH"): 1})

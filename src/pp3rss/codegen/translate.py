@@ -158,6 +158,10 @@ class Translator:
         self.real, self.prefix = real, prefix
         self.specials = dict(specials or {})
         self.overrides = dict(overrides or {})
+        import importlib
+        for mod, name in self.overrides:         # a renamed constant must not pass silently
+            if not hasattr(importlib.import_module(mod), name):
+                raise TranslationError(f"the override {mod}.{name} names no constant of {mod}")
         self.funcs = {}         # (py function, type keys) -> Func
         self.order = []         # Funcs in definition order (callees first)
         self.structs = {}       # (cls, type keys) -> Struct

@@ -40,7 +40,8 @@ SINGULAR = 2        #: within ``tol`` of a type I, type II or Euler-angle singul
 #:                    space, with ``check``), or M not invertible / qddot not finite (joint space)
 NONFINITE = 4       #: a result is not finite (a NaN or inf input, or an overflow)
 NO_FK = 8           #: joint space: forward kinematics found no pose of the working mode
-LEG_UNREACHABLE = 16    #: with UNREACHABLE: leg i (0, 1, 2) cannot close, bit LEG_UNREACHABLE << i
+LEG_UNREACHABLE = 16    #: single-state kernels, with UNREACHABLE: leg i (0, 1, 2) cannot
+#:                         close, bit LEG_UNREACHABLE << i
 
 _OPTIONS = {"fastmath": False, "error_model": "numpy", "nogil": True}
 
