@@ -103,6 +103,19 @@ def test_c_and_numba_kernels_agree_bitwise(built):
         st = joint.fk_single(cst, q, pose[k] + 0.01, fast.FK_TOL, back)
         stc, backc = lib.fk(q, pose[k] + 0.01)
         assert st == stc and np.array_equal(back, backc)
+    # admissible: the reduction run as Python over the numba kernel (chunks of 32 poses)
+    # against its C translation (chunks of one pose)
+    from pp3rss.codegen.kernels import OUTSIDE_LIMIT, admissible_one
+    from pp3rss.fast import admissibility_layout as adm
+    ref = evaluate_reference(p, pose[:1])
+    kind = np.array([fast.UNREACHABLE if n[0] == "reach" else fast.SINGULAR
+                     if n[0] == "singularity" else OUTSIDE_LIMIT for n in ref.names])
+    pose[5, 2] += 5.0
+    for k in range(50):
+        w = np.empty(1)
+        st = admissible_one(adm.constants(p), adm.columns(p), kind, ref.scale, 1e-3, pose[k], w)
+        stc, wc = lib.admissible(pose[k])
+        assert st == stc and w[0] == wc
 
 
 def test_single_state_kernels_match_the_batch_kernel(built):
@@ -289,6 +302,11 @@ def test_makefile_and_example(built, tmp_path):
     pose = np.array(p.home) + pose
     assert np.allclose(q, kinematics.inverse_kinematics(p, pose), atol=1e-9, rtol=0)
     assert np.allclose(Q, dynamics.inverse_dynamics(p, pose, pd, pdd), atol=1e-9, rtol=0)
+    # the README shows this output
+    readme = (Path(codegen.__file__).parents[3] / "README.md").read_text()
+    section = readme[readme.index("`pp3rss codegen`"):]
+    for line in out.splitlines():
+        assert f"    {line}\n" in section, line
 
 
 def test_bad_prefix_and_folder(tmp_path):
