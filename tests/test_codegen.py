@@ -7,6 +7,7 @@ translator's refusal of code outside its subset.  Skipped where no C compiler ex
 import dataclasses
 import re
 import subprocess
+from math import copysign, sqrt
 
 import numpy as np
 import pytest
@@ -359,3 +360,59 @@ def test_an_override_of_a_missing_constant_is_refused():
     """(a kernel's chunk width renamed: the C would keep the batch buffers without a word)"""
     with pytest.raises(translate.TranslationError, match="names no constant"):
         translate.Translator(overrides={("pp3rss.fast.admissibility", "NO_SUCH"): 1})
+
+
+# --- the translator's semantics on small functions: C against Python, bitwise ---------------------
+
+def _pair(x, y):
+    return x + y, x * y
+
+
+def _k_minmax(a, b, c):
+    return max(a, b) - 2.0 * min(c, a, b) + max(1, 2)
+
+
+def _k_mix(a, b, c):
+    s, p = _pair(a, b)
+    a, b = b, a                        # both sides before either is stored
+    acc = 0.0
+    for i in range(5, -1, -2):
+        acc += i / 4 * c               # int / int is a true division
+    for k, w in ((1, 0.5), (2, -1.5)):
+        acc += k * w * a
+    n = 0
+    while n < 3:
+        n += 1
+    flag = not (s > p) or (a < 0.0 and b >= 0.0)
+    return (abs(s) + sqrt(abs(p)) + copysign(1.0, b)) * 0.5 + acc + n if flag else -acc
+
+
+def test_translator_matches_python_bitwise(tmp_path):
+    """min/max with NaN as Python and numba (the next argument if it compares below/above),
+    tuple returns and swaps, int division, negative range steps, unrolled literal loops,
+    while, not/and/or: the C gives Python's bits on random, NaN, inf and signed-zero inputs."""
+    import ctypes
+    tr = translate.Translator()
+    fns = (_k_minmax, _k_mix)
+    names = [tr.function(f, [translate.F] * 3).cname for f in fns]
+    wrap = "".join(f"double w{k}(const double *x) {{ return {n}(x[0], x[1], x[2]); }}\n"
+                   for k, n in enumerate(names))
+    (tmp_path / "t.c").write_text("#include <math.h>\n" + tr.source() + wrap)
+    so = tmp_path / "t.so"
+    subprocess.run([CC, *codegen.CFLAGS, "-Wno-missing-prototypes", "-fPIC", "-shared",
+                    str(tmp_path / "t.c"), "-o", str(so), "-lm"], check=True)
+    lib = ctypes.CDLL(str(so))
+    rng = np.random.default_rng(7)
+    special = [np.nan, np.inf, -np.inf, 0.0, -0.0, 1.0]
+    xs = [rng.normal(size=3) for _ in range(300)] + [
+        np.array([a, b, c]) for a in special for b in special for c in special[:3]]
+    for k, f in enumerate(fns):
+        w = getattr(lib, f"w{k}")
+        w.restype = ctypes.c_double
+        w.argtypes = [ctypes.POINTER(ctypes.c_double)]
+        for x in xs:
+            x = np.ascontiguousarray(x, dtype=float)
+            want = float(f(*(float(v) for v in x)))
+            got = w(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+            assert np.array_equal(np.float64(got), np.float64(want), equal_nan=True) and (
+                np.signbit(got) == np.signbit(want) or want != want), (f.__name__, x, got, want)
