@@ -98,7 +98,8 @@ def _c_source(p, prefix, real, tol):
     for e in layout.ENTRIES:
         k = layout.OFF._asdict()[e.name]
         vals = ", ".join(tr.literal(float(x)) for x in cst[k:k + e.size])
-        lines.append(f"    {vals},  /* {e.name} [{e.unit}]: {e.doc.split('(')[0].strip()} */")
+        doc = " ".join(e.doc.replace("*/", "").split())
+        lines.append(f"    {vals},  /* {e.name} [{e.unit}]: {doc} */")
     lines.append("};")
     facts = {"adm": has_adm, "tol": tol}
     if has_adm:

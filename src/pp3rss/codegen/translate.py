@@ -775,7 +775,7 @@ class _FunctionBody:
                ast.BitAnd: "&", ast.LShift: "<<"}.get(type(op))
         if sym is None:
             self.error(node, f"the operator {type(op).__name__} (// and % differ from C's)")
-        if sym in "|&<<" and (ta != I or tb != I):
+        if sym in ("|", "&", "<<") and (ta != I or tb != I):
             self.error(node, f"the bit operator {sym} on floats")
         return sym
 
