@@ -387,13 +387,25 @@ def _k_mix(a, b, c):
     return (abs(s) + sqrt(abs(p)) + copysign(1.0, b)) * 0.5 + acc + n if flag else -acc
 
 
+def _k_arrays(a, b, c):
+    buf = np.full(3, a)
+    z = np.zeros((2, 2))
+    e = np.empty((2, 3))
+    buf[1] = b
+    z[1, 0] = c
+    for i in range(2):
+        for j in range(e.shape[1]):
+            e[i, j] = buf[j] * (i + 1)
+    return buf[0] + buf[1] * buf[2] + z[1, 0] - z[0, 1] + e[1, 2] - len(buf) * 0 + e.shape[0]
+
+
 def test_translator_matches_python_bitwise(tmp_path):
     """min/max with NaN as Python and numba (the next argument if it compares below/above),
     tuple returns and swaps, int division, negative range steps, unrolled literal loops,
     while, not/and/or: the C gives Python's bits on random, NaN, inf and signed-zero inputs."""
     import ctypes
     tr = translate.Translator()
-    fns = (_k_minmax, _k_mix)
+    fns = (_k_minmax, _k_mix, _k_arrays)
     names = [tr.function(f, [translate.F] * 3).cname for f in fns]
     wrap = "".join(f"double w{k}(const double *x) {{ return {n}(x[0], x[1], x[2]); }}\n"
                    for k, n in enumerate(names))
@@ -412,7 +424,8 @@ def test_translator_matches_python_bitwise(tmp_path):
         w.argtypes = [ctypes.POINTER(ctypes.c_double)]
         for x in xs:
             x = np.ascontiguousarray(x, dtype=float)
-            want = float(f(*(float(v) for v in x)))
+            with np.errstate(all="ignore"):         # (_k_arrays computes in numpy floats)
+                want = float(f(*(float(v) for v in x)))
             got = w(x.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
             assert np.array_equal(np.float64(got), np.float64(want), equal_nan=True) and (
                 np.signbit(got) == np.signbit(want) or want != want), (f.__name__, x, got, want)

@@ -534,24 +534,29 @@ class _FunctionBody:
 
     def is_alloc(self, call):
         f = self.resolve(call.func)
-        return f is np.empty or f is np.zeros
+        return f is np.empty or f is np.zeros or f is np.full
 
     def alloc(self, name, call, p, node):
-        """``name = np.empty(shape[, dtype])`` / ``np.zeros``: a local array."""
+        """``name = np.empty(shape[, dtype])``, ``np.zeros``, ``np.full(shape, value[,
+        dtype])``: a local array (filled where the statement is, for np.full)."""
         f = self.resolve(call.func)
         if not call.args:
             self.error(node, "an allocation without a shape")
         shape = self.const_value(call.args[0])
         shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
-        dtype = F
-        for kw in call.keywords:
-            if kw.arg != "dtype":
-                self.error(node, f"the keyword {kw.arg} of an allocation")
-            d = self.resolve(kw.value)
-            dtype = I if d in (np.int64, np.int32, np.int8, np.bool_, int, bool) else F
-        if len(call.args) > 1:
-            d = self.resolve(call.args[1])
-            dtype = I if d in (np.int64, np.int32, np.int8, np.bool_, int, bool) else F
+        args = list(call.args[1:])
+        fill = None
+        if f is np.full:
+            if not args:
+                self.error(node, "np.full without a value")
+            fill = self.expr(args.pop(0))
+        dtype = F if fill is None else fill[1]
+        ints = (np.int64, np.int32, np.int8, np.bool_, int, bool)
+        for d in [self.resolve(kw.value) for kw in call.keywords if kw.arg == "dtype"] + [
+                self.resolve(a) for a in args]:
+            dtype = I if d in ints else F
+        if any(kw.arg != "dtype" for kw in call.keywords):
+            self.error(node, "a keyword of an allocation other than dtype")
         t = Arr(dtype, shape)
         old = self.vars.get(name)
         if old is not None and (not isinstance(old.t, Arr) or old.t.key() != t.key()):
@@ -561,7 +566,19 @@ class _FunctionBody:
         if f is np.zeros:
             init = " = " + "{" * len(shape) + "0" + "}" * len(shape)
         self.arrays[name] = self.tr.decl(t, self.cn(name)) + init
-        return ""
+        if fill is None:
+            return ""
+        idx = []
+        out, ind = "", p
+        for n in shape:                                 # np.full: fill it here
+            v = "_" + self.newtmp()
+            self.vars[v] = _Var(I)
+            self.reads.add(v)
+            idx.append(v)
+            out += f"{ind}for ({v} = 0; {v} < {n}; {v}++)\n"
+            ind += "    "
+        sub = "".join(f"[{v}]" for v in idx)
+        return out + f"{ind}{self.cn(name)}{sub} = {strip(fill[0])};\n"
 
     def for_stmt(self, s, ind):
         p = "    " * ind
@@ -859,8 +876,12 @@ class _FunctionBody:
             a, t = self.expr(e.args[0])
             return f"(({tr.real}){strip(a)})", F
         if f is len:
-            v = self.const_value(e)
-            return str(v), I
+            if self.resolve(e.args[0]) is _LOCAL:
+                _, t = self.expr(e.args[0])
+                if not isinstance(t, Arr):
+                    self.error(e, "len() of a local that is not an array")
+                return str(t.shape[0]), I
+            return str(self.const_value(e)), I
         if f is math.isfinite:
             a, _ = self.expr(e.args[0])
             return f"isfinite({strip(a)})", I
@@ -877,6 +898,9 @@ class _FunctionBody:
                 self.error(e, f"{f.__name__} with {len(parts)} fields")
             t = self.struct_of(f, [pt for _, pt in parts], e)
             return self.compound(t, [c for c, _ in parts]), t
+        root = (getattr(f, "__module__", None) or "").split(".")[0]
+        if root in ("numpy", "numba", "scipy", "math", "builtins"):
+            self.error(e, f"a call of {root}.{getattr(f, '__name__', f)}")
         if isinstance(f, types.FunctionType) or hasattr(f, "py_func"):
             args = [self.expr(a) for a in e.args]
             fn = tr.function(f, [t for _, t in args])
