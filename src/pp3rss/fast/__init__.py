@@ -36,6 +36,12 @@ call and uses the numpy reference when numba is missing (:func:`available`); wit
 kernels run as plain Python (slow, the same arithmetic).  Speeds are measured by
 ``benchmarks/bench.py`` (``make bench``; results in docs/performance.md).
 
+Generated C: ``pp3rss codegen`` translates the single-state kernels (``task.ik_single``,
+``task.rates_single``, ``task.single``, ``joint.fk_single``, ``admissibility.evaluate``) and
+every function they call from their Python source into C (:mod:`pp3rss.codegen.translate`), so
+a kernel is written in the subset that translator takes (it names the file and line of a
+construct outside it); tests/test_codegen.py compares that C with these kernels bitwise.
+
 Errors: the kernels do not raise.  Each sample or state gets a status (:data:`UNREACHABLE`,
 :data:`SINGULAR`, :data:`NONFINITE`, :data:`NO_FK`, distinct bits); the entry points return
 ``None`` or the status, and the callers run the reference path, which raises the exact located
