@@ -21,6 +21,24 @@ def recurrence(Phi, group, w, x):
     return x
 
 
+def recurrence_foh(Phi, G0, G1, group, u, x):
+    """x[k+1] = Phi[g] x[k] + G0[g] u[k] + G1[g] u[k+1], g = group[k], for k = 0..K-1, in place
+    (x[0] given): :func:`recurrence` with its input term formed here, not as (K, n, m) arrays
+    of the step's matrices per sample (a jittered clock's)."""
+    n = x.shape[1]
+    m = u.shape[1]
+    for k in range(x.shape[0] - 1):
+        g = group[k]
+        for i in range(n):
+            s = 0.0
+            for j in range(m):
+                s += G0[g, i, j] * u[k, j] + G1[g, i, j] * u[k + 1, j]
+            for j in range(n):
+                s += Phi[g, i, j] * x[k, j]
+            x[k + 1, i] = s
+    return x
+
+
 def rate_limiter_rk4(target, dt, r, c, out):
     """RK4 of theta' = r tanh(c (theta_d(t) - theta)) per column, theta(0) = 0; target has the
     values at the stage times (2i, 2i+1, 2i+2 for step i of length dt[i]); out (n+1, m)."""
@@ -155,19 +173,26 @@ _compiled = None
 
 
 def compiled():
-    """(recurrence, rate_limiter_rk4, foh_steps), compiled by :func:`pp3rss.fast.jit.jit` (numba's cache
+    """(recurrence, rate_limiter_rk4, foh_steps, recurrence_foh), compiled by :func:`pp3rss.fast.jit.jit` (numba's cache
     where a directory is writable, uncached where none is; the Python functions without
     numba).  Imported on first use: importing the kernels imports numba."""
     global _compiled
     if _compiled is None:
         from ..fast.jit import jit
-        _compiled = (jit()(recurrence), jit()(rate_limiter_rk4), jit()(foh_steps))
+        _compiled = (jit()(recurrence), jit()(rate_limiter_rk4), jit()(foh_steps),
+                     jit()(recurrence_foh))
     return _compiled
 
 
 def run_recurrence(Phi, group, w, x):
     return compiled()[0](np.ascontiguousarray(Phi), np.ascontiguousarray(group, dtype=np.int64),
                          np.ascontiguousarray(w), x)
+
+
+def run_recurrence_foh(Phi, G0, G1, group, u, x):
+    return compiled()[3](np.ascontiguousarray(Phi), np.ascontiguousarray(G0),
+                         np.ascontiguousarray(G1), np.ascontiguousarray(group, dtype=np.int64),
+                         np.ascontiguousarray(u), x)
 
 
 def run_foh_steps(A, B, steps):

@@ -21,6 +21,10 @@ from ..fast.legs import rotation
 from .vehicle import G_VEHICLE
 
 
+#: the scratch of :func:`step` before the tilt targets' part
+SCRATCH = 80
+
+
 @jit()
 def _soft(x, lo, hi, knee):
     """soft_limit of one value: (value, derivative), limit lo for x <= 0, hi for x > 0."""
@@ -92,13 +96,16 @@ def _rot(eta, R):
 
 
 @jit()
-def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0, lG1, lx,
-         tPhi, tG0, tG1, tC, tD, tx, S, K, lim, out):
+def step(first, h, n_rk, f, omega, gains, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0, lG1,
+         lx, tPhi, tG0, tG1, tC, tD, tx, S, K, lim, out, Z):
     """One sample.  first : no previous sample (the filters at rest); h [s] the step since the
-    previous one; n_rk RK4 steps of the tilt (2 n_rk low-pass parts).  fc, wc (3,): the scaled
-    cues.  f, omega (3,): the vehicle's specific force and angular velocity; scale (12,): the
-    gains and limits of washout step 1 (scale.f, limit.f, scale.omega, limit.omega), giving the
-    scaled cues fc, wc.  r* = (Phi, G0, G1, C, D, x) of yaw and the two rotational high passes
+    previous one; n_rk RK4 steps of the tilt (2 n_rk low-pass parts).  f, omega (3,): the
+    vehicle's specific force and angular velocity; gains (6,): the channels' input gains of
+    :func:`pp3rss.cueing.washout.scaled_cues` (x y z roll pitch yaw; 1 in the live loop);
+    scale (12,): the scales and limits of washout step 1 (scale.f, limit.f, scale.omega,
+    limit.omega), giving the scaled cues: fc (3,) the tilt's (f^_x by the pitch gain, f^_y by
+    the roll gain, f^_z by z's), fl (3,) the translational channels' (ungained: their gains act
+    on a_I), wc (3,) the rotations' (by the roll, pitch, yaw gains).  r* = (Phi, G0, G1, C, D, x) of yaw and the two rotational high passes
     stacked (inputs wc; outputs 9: yaw, roll, pitch channel, 3 each); l* = (Phi, G0, G1, x) of
     the two tilt low passes stacked over a part h / (2 n_rk) (inputs f_x, f_y; outputs their
     states); t* = (Phi, G0, G1, C, D, x) of the three translational high passes (inputs a_I,
@@ -107,27 +114,28 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
     target rate (2), unused (1).  K (23,): home (6), head (3), w0 = R_home head (3), the rest
     term R_home f_rest (3), f_rest = R_home^T (-g) (3), g, r, c (= 1 / (r tau_t)), tau_t,
     flags (1: yawed frame, 2: centre "head").  lim (4,): the tilt targets' limits below
-    (roll, pitch) and above.  out (3, 6): pose, pose_dot, pose_ddot."""
-    fc = np.empty(3)
-    wc = np.empty(3)
+    (roll, pitch) and above.  out (3, 6): pose, pose_dot, pose_ddot.  Z : scratch, at least
+    :data:`SCRATCH` + 8 n_rk doubles (the small vectors are views of it: no allocation a
+    sample)."""
+    fc, fl, wc = Z[0:3], Z[3:6], Z[6:9]
     for i in range(3):
         x = ((f[i] - G_VEHICLE) if i == 2 else f[i]) * scale[i]
-        fc[i] = min(max(x, -scale[3 + i]), scale[3 + i])
+        fl[i] = min(max(x, -scale[3 + i]), scale[3 + i])
         x = omega[i] * scale[6 + i]
-        wc[i] = min(max(x, -scale[9 + i]), scale[9 + i])
+        wc[i] = min(max(x, -scale[9 + i]), scale[9 + i]) * gains[3 + i]
+    fc[0], fc[1], fc[2] = fl[0] * gains[4], fl[1] * gains[3], fl[2] * gains[2]
     g, r, c, tau_t = K[18], K[19], K[20], K[21]
     flags = int(K[22])
     yawed = (flags & 1) != 0
     head_centre = (flags & 2) != 0
-    tmp = np.empty(9)
+    tmp = Z[9:18]
     if not first:
         _advance(rPhi, rG0, rG1, rx, S[3:6], wc, tmp)
         # the tilt: low passes on 2 n_rk parts, targets, RK4
         parts = 2 * n_rk
-        u0 = np.empty(2)
-        u1 = np.empty(2)
+        u0, u1 = Z[18:20], Z[20:22]
         u0[0], u0[1] = S[0], S[1]
-        tg = np.empty((parts, 4))
+        tg = Z[SCRATCH:SCRATCH + 4 * parts].reshape((parts, 4))
         for j in range(1, parts + 1):
             if j == parts:
                 u1[0], u1[1] = fc[0], fc[1]
@@ -153,11 +161,9 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
             S[9 + col] = th
             S[11 + col] = tg[parts - 1, col]
             S[13 + col] = tg[parts - 1, 2 + col]
-    yr = np.empty(9)
+    yr = Z[22:31]
     _output(rC, rD, rx, wc, yr)
-    d_eta = np.empty(3)
-    d_eta_dot = np.empty(3)
-    d_eta_ddot = np.empty(3)
+    d_eta, d_eta_dot, d_eta_ddot = Z[31:34], Z[34:37], Z[37:40]
     for col in range(2):
         e = S[11 + col] - S[9 + col]
         t_ = math.tanh(c * e)
@@ -167,20 +173,20 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
         d_eta_dot[col] = yr[4 + 3 * col] + rate
         d_eta_ddot[col] = yr[5 + 3 * col] + acc
     d_eta[2], d_eta_dot[2], d_eta_ddot[2] = yr[0], yr[1], yr[2]
-    eta = np.empty(3)
+    eta = Z[40:43]
     for i in range(3):
         eta[i] = K[3 + i] + d_eta[i]
-    R = np.empty((3, 3))
+    R = Z[43:52].reshape((3, 3))
     _rot(eta, R)
-    # a_I = R fc + R f_rest - R_home f_rest (washout step 5)
-    a_I = np.empty(3)
+    # a_I = (R fl + R f_rest - R_home f_rest) times the x, y, z gains (washout step 5)
+    a_I = Z[52:55]
     for i in range(3):
         s1 = 0.0
         s2 = 0.0
         for j in range(3):
-            s1 += R[i, j] * fc[j]
+            s1 += R[i, j] * fl[j]
             s2 += R[i, j] * K[15 + j]
-        a_I[i] = (s1 + s2) - K[12 + i]
+        a_I[i] = ((s1 + s2) - K[12 + i]) * gains[i]
     if yawed:
         cy, sy = math.cos(d_eta[2]), math.sin(d_eta[2])
         a0, a1 = a_I[0], a_I[1]
@@ -192,11 +198,9 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
         S[i] = fc[i]
         S[3 + i] = wc[i]
         S[6 + i] = a_I[i]
-    yt = np.empty(9)
+    yt = Z[55:64]
     _output(tC, tD, tx, a_I, yt)
-    p = np.empty(3)
-    v = np.empty(3)
-    a = np.empty(3)
+    p, v, a = Z[64:67], Z[67:70], Z[70:73]
     for i in range(3):
         p[i], v[i], a[i] = yt[3 * i], yt[3 * i + 1], yt[3 * i + 2]
     if yawed:
@@ -224,7 +228,7 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
         Od0 = (cp * ct * rdd - sp * tdd) + ((-sp * pd * ct - cp * st * td) * rd - cp * pd * td)
         Od1 = (sp * ct * rdd + cp * tdd) + ((cp * pd * ct - sp * st * td) * rd - sp * pd * td)
         Od2 = (-st * rdd + pdd) + (-ct * td * rd)
-        rr = np.empty(3)
+        rr = Z[73:76]
         for i in range(3):
             rr[i] = R[i, 0] * K[6] + R[i, 1] * K[7] + R[i, 2] * K[8]
         cy, sy = math.cos(d_eta[2]), math.sin(d_eta[2])
@@ -262,3 +266,203 @@ def step(first, h, n_rk, f, omega, scale, rPhi, rG0, rG1, rC, rD, rx, lPhi, lG0,
     return out
 
 
+
+
+@jit()
+def _foh1(A, B, i0, m, col, h, Phi, G0, G1, W, V):
+    """The FOH matrices (:func:`pp3rss.cueing.lti.foh_matrices`) of one block of a stacked
+    system for the step h: rows and columns i0:i0+m of A, its input column ``col`` of B, into
+    the same block of Phi and column ``col`` of G0, G1 (every other entry untouched: the zeros of
+    the block-diagonal form).  The arithmetic of :func:`pp3rss.cueing._loops.foh_steps` for one
+    step and one input, without allocating: W (4, 3, 3) and V (3, 4) scratch (m <= 3)."""
+    X, P, Q, R = W[0], W[1], W[2], W[3]
+    norm = 0.0
+    for j in range(m):
+        c_ = 0.0
+        for i in range(m):
+            c_ += abs(A[i0 + i, i0 + j] * h)
+        if c_ > norm:
+            norm = c_
+    s = 0
+    if norm > 0.25:
+        s = int(math.ceil(math.log2(norm / 0.25)))
+    cs = 2.0 ** -s
+    hs = h * cs
+    for i in range(m):
+        for j in range(m):
+            X[i, j] = A[i0 + i, i0 + j] * hs
+            Q[i, j] = 1.0 if i == j else 0.0
+            P[i, j] = Q[i, j]
+        V[i, 0] = B[i0 + i, col] * hs             # a
+        V[i, 1] = 0.5 * B[i0 + i, col] * hs       # b
+    for q in range(1, 21):
+        tn = 0.0
+        iq = 1.0 / q
+        f1 = hs / (q + 1)
+        f2 = 1.0 / (q + 2)
+        for i in range(m):
+            for j in range(m):
+                acc = 0.0
+                for r in range(m):
+                    acc += Q[i, r] * X[r, j]
+                R[i, j] = acc * iq
+        for j in range(m):
+            c_ = 0.0
+            for i in range(m):
+                Q[i, j] = R[i, j]
+                P[i, j] += R[i, j]
+                c_ += abs(R[i, j])
+            if c_ > tn:
+                tn = c_
+        for i in range(m):
+            acc = 0.0
+            for r in range(m):
+                acc += Q[i, r] * B[i0 + r, col]
+            acc *= f1
+            V[i, 0] += acc
+            V[i, 1] += acc * f2
+        if tn <= 1.4e-17:
+            break
+    for i in range(m):
+        V[i, 1] *= cs
+    c_ = cs
+    for _ in range(s):
+        for i in range(m):
+            sa = V[i, 0]
+            sb = V[i, 1] + c_ * V[i, 0]
+            for r in range(m):
+                sa += P[i, r] * V[r, 0]
+                sb += P[i, r] * V[r, 1]
+            V[i, 2] = sa
+            V[i, 3] = sb
+            for j in range(m):
+                acc = 0.0
+                for r in range(m):
+                    acc += P[i, r] * P[r, j]
+                R[i, j] = acc
+        for i in range(m):
+            for j in range(m):
+                P[i, j] = R[i, j]
+            V[i, 0] = V[i, 2]
+            V[i, 1] = V[i, 3]
+        c_ = 2.0 * c_
+    for i in range(m):
+        for j in range(m):
+            Phi[i0 + i, i0 + j] = P[i, j]
+        G1[i0 + i, col] = V[i, 1]
+        G0[i0 + i, col] = V[i, 0] - V[i, 1]
+
+
+@jit()
+def _discretise(A, B, blk, b0, b1, h, Phi, G0, G1, W, V):
+    """:func:`_foh1` of the blocks b0..b1-1 of ``blk`` (rows i0, m, input column)."""
+    for b in range(b0, b1):
+        _foh1(A, B, blk[b, 0], blk[b, 1], blk[b, 2], h, Phi, G0, G1, W, V)
+
+
+@jit()
+def run(t, f, omega, G, h_given, buf, offs, blk, substep, out):
+    """The samples t (n,) of a vehicle's motion (f, omega (n, 3)) through :func:`step`, from the
+    state in ``buf`` (carried: the next call continues the same drive).  G (n, 6) or (1, 6): the
+    channels' gains per sample or for all; h_given > 0: the step of every sample but a first
+    one (a fixed-rate caller's period), else t[k] minus the previous time.  buf, offs, blk: the
+    packed arrays of :class:`pp3rss.cueing.online.OnlineClassical` (offs: the start of each;
+    blk: the blocks of the stacked systems, rows 0-2 rotational, 3-4 the tilt's low passes,
+    5-7 translational).  The discretisations are made here (:func:`_foh1`) whenever the step
+    differs from the one they were made for by more than 1e-12 of it (the batch filters' step
+    grouping), so a jittered drive costs a few block exponentials a sample and a regular one
+    none.  out (3, n, 6): pose, pose_dot, pose_ddot.  Returns the number of samples done (< n:
+    sample k's time does not increase, nothing of it done)."""
+    nr = offs[0]
+    scale = buf[offs[1]:offs[1] + 12]
+    K = buf[offs[2]:offs[2] + 23]
+    lim = buf[offs[3]:offs[3] + 4]
+    S = buf[offs[4]:offs[4] + 16]
+    H = buf[offs[5]:offs[5] + 4]
+    rA = buf[offs[6]:offs[6] + nr * nr].reshape((nr, nr))
+    rB = buf[offs[7]:offs[7] + nr * 3].reshape((nr, 3))
+    rC = buf[offs[8]:offs[8] + 9 * nr].reshape((9, nr))
+    rD = buf[offs[9]:offs[9] + 27].reshape((9, 3))
+    rPhi = buf[offs[10]:offs[10] + nr * nr].reshape((nr, nr))
+    rG0 = buf[offs[11]:offs[11] + nr * 3].reshape((nr, 3))
+    rG1 = buf[offs[12]:offs[12] + nr * 3].reshape((nr, 3))
+    rx = buf[offs[13]:offs[13] + nr]
+    lA = buf[offs[14]:offs[14] + 16].reshape((4, 4))
+    lB = buf[offs[15]:offs[15] + 8].reshape((4, 2))
+    lPhi = buf[offs[16]:offs[16] + 16].reshape((4, 4))
+    lG0 = buf[offs[17]:offs[17] + 8].reshape((4, 2))
+    lG1 = buf[offs[18]:offs[18] + 8].reshape((4, 2))
+    lx = buf[offs[19]:offs[19] + 4]
+    tA = buf[offs[20]:offs[20] + 81].reshape((9, 9))
+    tB = buf[offs[21]:offs[21] + 27].reshape((9, 3))
+    tC = buf[offs[22]:offs[22] + 81].reshape((9, 9))
+    tD = buf[offs[23]:offs[23] + 27].reshape((9, 3))
+    tPhi = buf[offs[24]:offs[24] + 81].reshape((9, 9))
+    tG0 = buf[offs[25]:offs[25] + 27].reshape((9, 3))
+    tG1 = buf[offs[26]:offs[26] + 27].reshape((9, 3))
+    tx = buf[offs[27]:offs[27] + 9]
+    W = np.empty((4, 3, 3))
+    V = np.empty((3, 4))
+    o = np.empty((3, 6))
+    Z = np.empty(SCRATCH + 8 * 8)
+    n = t.shape[0]
+    per_sample = G.shape[0] > 1
+    for k in range(n):
+        first = H[3] == 0.0
+        h = 0.0
+        n_rk = 1
+        if not first:
+            h = h_given if h_given > 0 else t[k] - H[0]
+            if not h > 0:
+                return k
+            n_rk = max(1, int(math.ceil(h / substep - 1e-9)))
+            if n_rk != int(H[2]) or not abs(h - H[1]) <= 1e-12 * H[1]:
+                _discretise(rA, rB, blk, 0, 3, h, rPhi, rG0, rG1, W, V)
+                _discretise(lA, lB, blk, 3, 5, h / (2 * n_rk), lPhi, lG0, lG1, W, V)
+                _discretise(tA, tB, blk, 5, 8, h, tPhi, tG0, tG1, W, V)
+                H[1] = h
+                H[2] = n_rk
+        if SCRATCH + 8 * n_rk > Z.shape[0]:
+            Z = np.empty(SCRATCH + 8 * n_rk)
+        g = G[k] if per_sample else G[0]
+        step(first, h, n_rk, f[k], omega[k], g, scale, rPhi, rG0, rG1, rC, rD, rx,
+             lPhi, lG0, lG1, lx, tPhi, tG0, tG1, tC, tD, tx, S, K, lim, o, Z)
+        for j in range(6):
+            out[0, k, j] = o[0, j]
+            out[1, k, j] = o[1, j]
+            out[2, k, j] = o[2, j]
+        H[0] = t[k]
+        H[3] = 1.0
+    return n
+
+
+@jit()
+def step1(t, f, omega, h_given, buf, offs, blk, substep):
+    """:func:`run` of one sample (t [s], f, omega (3,)) with the gains 1: a fresh (3, 6) array
+    (pose, pose_dot, pose_ddot), or None where t does not increase.  The live loop's call: its
+    cost from Python is the few arguments' unboxing and the boxing of the result."""
+    tt = np.empty(1)
+    tt[0] = t
+    out = np.empty((3, 1, 6))
+    if run(tt, f.reshape((1, 3)), omega.reshape((1, 3)), np.ones((1, 6)), h_given, buf, offs,
+           blk, substep, out) < 1:
+        return None
+    return out[:, 0, :].copy()
+
+
+@jit()
+def rest_terms(home, head, f_rest, out):
+    """out[0:3] = R_home head (w0), out[3:6] = R_home f_rest (the rest term of a_I), by the
+    arithmetic :func:`step` uses for R head and R f_rest, so that at rest (R = R_home) the
+    differences are exact zeros, as in the batch filters."""
+    eta = np.empty(3)
+    for i in range(3):
+        eta[i] = home[3 + i] + 0.0
+    R = np.empty((3, 3))
+    _rot(eta, R)
+    for i in range(3):
+        out[i] = R[i, 0] * head[0] + R[i, 1] * head[1] + R[i, 2] * head[2]
+        s2 = 0.0
+        for j in range(3):
+            s2 += R[i, j] * f_rest[j]
+        out[3 + i] = s2

@@ -36,6 +36,8 @@ Filters (Laplace variable s; every one starts at rest, x = 0, for input 0):
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 
@@ -153,15 +155,49 @@ def expm_small(M):
     return E
 
 
-def _step_groups(h):
-    """Group the steps h (K,) that agree to 1e-12 relative: (unique steps, index per step)."""
-    if h.max() - h.min() <= 1e-12 * h.max():      # regular sampling: one group, no sort
+def _step_groups(h, t_scale=0.0):
+    """Group the steps h (K,) that agree to 1e-12 relative: (unique steps, index per step).
+    Steps within 4 ulp of the times' magnitude ``t_scale`` of each other are one step: the
+    differences of a regular clock ``arange(n) / rate`` differ by that round-off of the times
+    themselves (2e-11 of a 10 ms step at 600 s), which the 1e-12 test alone took for a jittered
+    clock (a sort of every step)."""
+    tol = max(1e-12 * h.max(), 4.0 * np.finfo(float).eps * t_scale)
+    if h.max() - h.min() <= tol:                  # regular sampling: one group, no sort
         return h[:1], np.zeros(h.size, dtype=np.intp)
     key = np.round(h / h.max(), 12)
     uniq, inverse = np.unique(key, return_inverse=True)
     first = np.zeros(uniq.size, dtype=int)
     first[inverse[::-1]] = np.arange(h.size)[::-1]       # first step of each group
     return h[first], inverse
+
+
+#: the discretisations of the last few (system, clock) pairs (:func:`_discretised`)
+_CACHE = {}
+_CACHE_SIZE = 8
+_LOCK = threading.Lock()
+
+
+def _discretised(A, B, t, h):
+    """(Phi, G0, G1, group) of :func:`simulate` for the clock t (steps h), cached: the same
+    filters on the same clock (the vestibular models of every axis, the vehicle's and the
+    platform's signals; a feasibility loop's runs) are discretised once, which on a jittered
+    clock (one exponential per step) was most of their time.  Keyed by the matrices and a
+    digest of the times; the last :data:`_CACHE_SIZE` kept."""
+    import hashlib
+    key = (A.tobytes(), B.tobytes(), A.shape, B.shape,
+           hashlib.blake2b(np.ascontiguousarray(t).tobytes(), digest_size=16).digest())
+    with _LOCK:
+        hit = _CACHE.pop(key, None)
+    if hit is None:
+        from ._loops import run_foh_steps
+        steps, group = _step_groups(h, float(max(abs(t[0]), abs(t[-1]))))
+        # one discretisation per distinct step, compiled (a jittered drive has one per sample)
+        hit = (*run_foh_steps(A, B, steps), group)
+    with _LOCK:
+        while len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = hit                   # most recently used last
+    return hit
 
 
 def simulate(sys, t, u, x0=None, return_states=False):
@@ -180,17 +216,12 @@ def simulate(sys, t, u, x0=None, return_states=False):
     x = np.empty((t.size, n))
     x[0] = 0.0 if x0 is None else x0
     if t.size > 1:
-        from ._loops import run_foh_steps, run_recurrence
-        h = np.diff(t)
-        steps, group = _step_groups(h)
-        # one discretisation per distinct step, compiled (a jittered drive has one per sample)
-        Phi, G0, G1 = run_foh_steps(A, B, steps)
-        if steps.size == 1:
-            w = u[:-1] @ G0[0].T + u[1:] @ G1[0].T
+        from ._loops import run_recurrence, run_recurrence_foh
+        Phi, G0, G1, group = _discretised(A, B, t, np.diff(t))
+        if Phi.shape[0] == 1:
+            run_recurrence(Phi, group, u[:-1] @ G0[0].T + u[1:] @ G1[0].T, x)
         else:
-            w = (np.einsum("kij,kj->ki", G0[group], u[:-1])
-                 + np.einsum("kij,kj->ki", G1[group], u[1:]))
-        run_recurrence(Phi, group, w, x)
+            run_recurrence_foh(Phi, G0, G1, group, u, x)
     y = x @ C.T + u @ D.T
     return (y, x) if return_states else y
 

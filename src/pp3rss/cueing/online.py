@@ -5,18 +5,18 @@ configuration, same channels, same discretisation) causally: each call of :meth:
 the vehicle's specific force and angular velocity at one time and returns the desired platform
 state there.  Every linear filter advances by the exact first-order-hold step of
 :mod:`pp3rss.cueing.lti` (the input linear between two calls, ``x1 = Phi x0 + G0 u0 + G1 u1``,
-its matrices by the same compiled discretisation, cached per step length), and the tilt's rate
+its matrices by the same arithmetic as the batch's compiled discretisation, block by block,
+made again only when the step changes by more than 1e-12 of it), and the tilt's rate
 limiter by the same RK4 on the same refined grid (``2 ceil(h / tilt.substep)`` parts per
 interval, the low pass exact at every stage time).  So on a vehicle's own sample times the
 output equals the batch filters' desired platform motion to round-off (tested), without the
-batch's look at the whole drive: no prescale, no adaptive gains (all 1), no move home at the
-end (the live loop has its own states for that).  The arithmetic of one sample is one compiled
-loop (:mod:`pp3rss.cueing._online_kernels`): a few tens of microseconds a sample, most of it
-the call.
+batch's look at the whole drive: no prescale (the step's gains are 1; :meth:`OnlineClassical.
+run` takes gains), no move home at the end (the live loop has its own states for that).  The arithmetic of one sample is one compiled
+call (:mod:`pp3rss.cueing._online_kernels`) with every array in one buffer, so that the call
+from Python costs a few microseconds; :meth:`OnlineClassical.run` steps a whole piece of a
+drive in one call (``cue``'s washout, :func:`pp3rss.cueing.pipeline.desired_motion`).
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -43,14 +43,6 @@ def _blocks(systems, inputs, n_in):
         i += m
         o += q
     return AA, BB, CC, DD
-
-
-def _foh(A, B, h):
-    """(Phi, G0, G1) of a stacked system for a step h, by the compiled discretisation of
-    :func:`pp3rss.cueing.lti.simulate` (block-diagonal in, block-diagonal out)."""
-    from ._loops import run_foh_steps
-    Phi, G0, G1 = run_foh_steps(A, B, np.array([float(h)]))
-    return np.ascontiguousarray(Phi[0]), np.ascontiguousarray(G0[0]), np.ascontiguousarray(G1[0])
 
 
 class OnlineClassical:
@@ -96,19 +88,43 @@ class OnlineClassical:
         R_home = rotation_matrix(self.home[3:6])
         self.R_home = R_home
         self.f_rest = R_home.T @ (-self.g_vec)
-        self.rest_term = R_home @ self.f_rest
-        w0 = R_home @ self.head          # the head's offset at home (before the yaw)
-        self._K = np.concatenate([self.home, self.head, w0, self.rest_term, self.f_rest,
-                                  [self.g, self.r, self.c, self.tau_t,
-                                   (1 if self.yawed else 0) + (2 if self.centre == "head"
-                                                               else 0)]])
-        self._lim = np.concatenate([self.lim[0], self.lim[1]]).astype(float)
-        self._out = np.zeros((3, 6))
-        self._fv = np.zeros((2, 3))
-        from ._online_kernels import step          # imports numba: on first use
-        self._kernel = step
-        self._scale = np.concatenate([self.f_scale, self.f_limit, self.w_scale,
-                                      self.w_limit]).astype(float)
+        # the head's offset at home (before the yaw) and the rest term of a_I, by the kernel's
+        # own arithmetic (exact zeros at rest)
+        from ._online_kernels import rest_terms
+        terms = np.empty(6)
+        rest_terms(self.home, self.head, np.ascontiguousarray(self.f_rest), terms)
+        w0, self.rest_term = terms[:3], terms[3:]
+        K = np.concatenate([self.home, self.head, w0, self.rest_term, self.f_rest,
+                            [self.g, self.r, self.c, self.tau_t,
+                             (1 if self.yawed else 0) + (2 if self.centre == "head" else 0)]])
+        scale = np.concatenate([self.f_scale, self.f_limit, self.w_scale,
+                                self.w_limit]).astype(float)
+        lim = np.concatenate([self.lim[0], self.lim[1]]).astype(float)
+        # every array of the compiled loop in one buffer (one argument to pass, not 26: the
+        # call's cost from Python is mostly its arguments); offs: where each starts
+        nr = self._rot[0].shape[0]
+        parts = [scale, K, lim, np.zeros(16), np.zeros(4),
+                 self._rot[0], self._rot[1], self._rot[2], self._rot[3],
+                 np.zeros((nr, nr)), np.zeros((nr, 3)), np.zeros((nr, 3)), np.zeros(nr),
+                 self._lp[0], self._lp[1], np.zeros((4, 4)), np.zeros((4, 2)),
+                 np.zeros((4, 2)), np.zeros(4),
+                 self._tr[0], self._tr[1], self._tr[2], self._tr[3],
+                 np.zeros((9, 9)), np.zeros((9, 3)), np.zeros((9, 3)), np.zeros(9)]
+        sizes = [np.size(x) for x in parts]
+        self._offs = np.concatenate([[nr], np.cumsum([0] + sizes[:-1])]).astype(np.int64)
+        self._buf = np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in parts])
+        o = self._offs
+        self._S = self._buf[o[4]:o[4] + 16]             # views of the carried state
+        self._H = self._buf[o[5]:o[5] + 4]              # t_prev, h and n_rk discretised, started
+        self._states = [self._buf[o[13]:o[13] + nr], self._buf[o[19]:o[19] + 4],
+                        self._buf[o[27]:o[27] + 9]]
+        # the blocks of the stacked systems (first row, order, input column)
+        ny = nr - 6
+        self._blk = np.array([[0, ny, 2], [ny, 3, 0], [ny + 3, 3, 1], [0, 2, 0], [2, 2, 1],
+                              [0, 3, 0], [3, 3, 1], [6, 3, 2]], dtype=np.int64)
+        self._ones = np.ones((1, 6))
+        from ._online_kernels import run, step1          # imports numba: on first use
+        self._kernel, self._step1 = run, step1
         self.reset()
 
     def _tilt_limits(self, workspace):
@@ -131,24 +147,18 @@ class OnlineClassical:
 
     def reset(self):
         """Every filter at rest; the next :meth:`step` is a first sample."""
-        self._x = [np.zeros(self._rot[0].shape[0]), np.zeros(4), np.zeros(9)]
-        self.t = None
+        for x in self._states:
+            x[:] = 0.0
         # fc, wc, a_I of the last sample, the tilt (roll, pitch) of the rate limiter, its
         # target and the target's rate (0 at a first sample: the low pass at rest has no
-        # feedthrough)
-        self._S = np.zeros(16)
+        # feedthrough); the last time, the step the matrices are made for, not started
+        self._S[:] = 0.0
+        self._H[:] = 0.0
 
-    def _matrices(self, h, n_rk):
-        key = (round(h, 13), n_rk)
-        m = self._cache.get(key)
-        if m is None:
-            if len(self._cache) > 64:          # a jittered input: keep the cache bounded
-                self._cache.clear()
-            m = (_foh(self._rot[0], self._rot[1], h), _foh(self._lp[0], self._lp[1],
-                                                            h / (2 * n_rk)),
-                 _foh(self._tr[0], self._tr[1], h))
-            self._cache[key] = m
-        return m
+    @property
+    def t(self):
+        """The time of the last sample [s], None before the first."""
+        return float(self._H[0]) if self._H[3] else None
 
     def step(self, t, f, omega, h=None):
         """The desired platform state (pose, pose_dot, pose_ddot) (6,) each at time t [s] for
@@ -156,29 +166,38 @@ class OnlineClassical:
         (body frame), the input taken linear since the previous call.  h : the step since the
         previous call [s] (default t minus its time; a fixed-rate caller gives its period, so
         that one discretisation serves every step)."""
-        first = self.t is None
-        if h is None:
-            h = 0.0 if first else float(t) - self.t
-        if not first and not h > 0:
+        if h is not None and self._H[3] and not h > 0:
+            raise ValueError(f"online cueing: step {h!r} is not positive")
+        out = self._step1(float(t), np.asarray(f, dtype=float), np.asarray(omega, dtype=float),
+                          0.0 if h is None else float(h), self._buf, self._offs, self._blk,
+                          self.substep)
+        if out is None:
             raise ValueError(f"online cueing: time {t!r} does not increase (last {self.t!r})")
-        n_rk = 1 if first else max(1, math.ceil(h / self.substep - 1e-9))
-        if first:
-            rot = (np.eye(self._x[0].size), np.zeros((self._x[0].size, 3)),
-                   np.zeros((self._x[0].size, 3)))
-            lp = (np.eye(4), np.zeros((4, 2)), np.zeros((4, 2)))
-            tr = (np.eye(9), np.zeros((9, 3)), np.zeros((9, 3)))
-        else:
-            rot, lp, tr = self._matrices(h, n_rk)
-        step = self._kernel
-        fv = self._fv
-        fv[0, :] = f
-        fv[1, :] = omega
-        out = step(first, float(h), n_rk, fv[0], fv[1], self._scale,
-                   *rot, self._rot[2], self._rot[3], self._x[0],
-                   *lp, self._x[1], *tr, self._tr[2], self._tr[3], self._x[2],
-                   self._S, self._K, self._lim, self._out)
-        self.t = float(t)
-        return out[0].copy(), out[1].copy(), out[2].copy()
+        return out[0], out[1], out[2]
+
+    def run(self, t, f, omega, gains=None, out=None):
+        """:meth:`step` at every sample of a piece of a vehicle's motion, in one compiled loop:
+        t (n,) [s] increasing (and after the last time already stepped), f, omega (n, 3);
+        gains : the channels' input gains of :func:`pp3rss.cueing.washout.scaled_cues`
+        (x y z roll pitch yaw), None (1), (6,) for the whole piece or (n, 6).  The state carries
+        on: consecutive pieces give what one piece of them all gives, bitwise.  out : a
+        (3, n, 6) array to fill (allocated if None).  Returns (pose, pose_dot, pose_ddot), each
+        (n, 6) (views of ``out``)."""
+        t = np.ascontiguousarray(t, dtype=float)
+        n = t.size
+        G = self._ones if gains is None else np.ascontiguousarray(
+            np.atleast_2d(np.asarray(gains, dtype=float)))
+        if G.shape not in ((1, 6), (n, 6)):
+            raise ValueError(f"online cueing: gains of shape {np.shape(gains)} for {n} samples")
+        out = np.empty((3, n, 6)) if out is None else out
+        done = self._kernel(t, np.ascontiguousarray(f, dtype=float),
+                            np.ascontiguousarray(omega, dtype=float), G, 0.0, self._buf,
+                            self._offs, self._blk, self.substep, out)
+        if done < n:
+            last = t[done - 1] if done else self.t
+            raise ValueError(f"online cueing: time {t[done]!r} does not increase (last "
+                             f"{last!r})")
+        return out[0], out[1], out[2]
 
     @property
     def tilt(self):

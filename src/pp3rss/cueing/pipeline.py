@@ -169,7 +169,40 @@ def t_end_str(vehicle):
     return f"{vehicle.t[-1]:.6g}"
 
 
-def translational_prescale(vehicle, robot, cfg, ws):
+class Washout:
+    """The classical washout's desired motion of one vehicle motion for any channel gains, by
+    the compiled causal filters (:meth:`pp3rss.cueing.online.OnlineClassical.run`: the
+    arithmetic of :func:`pp3rss.cueing.washout.classical` sample by sample, equal to it to
+    round-off, tested; no (N, 6) intermediate arrays), and the last run kept: the prescale's
+    last run is the cue's first when its gains did not change (issue 25: cache what the loop
+    recomputes).
+
+    Call with gains None, (6,) or (N, 6) over :data:`~pp3rss.cueing.washout.CHANNELS`;
+    returns a :class:`Motion` at the vehicle's times."""
+
+    def __init__(self, vehicle, robot, cfg, workspace):
+        from .online import OnlineClassical
+        self.vehicle, self.cfg = vehicle, cfg
+        self.online = OnlineClassical(robot, cfg, workspace)
+        self._last = (None, None)
+
+    def __call__(self, gains=None):
+        v = self.vehicle
+        G = np.ones((1, 6)) if gains is None else np.atleast_2d(np.asarray(gains, float))
+        if G.shape[0] > 1 and np.all(G == G[:1]):
+            G = G[:1]                       # one gain per channel for the whole drive
+        key = G.tobytes()
+        if self._last[0] == key:
+            return self._last[1]
+        self.online.reset()
+        P, V, A = self.online.run(v.t, v.f, v.omega, G)
+        name = f"{v.name} (classical washout)" if v.name else "classical"
+        motion = Motion(v.t, P, V, A, name=name, source=v.source)
+        self._last = (key, motion)
+        return motion
+
+
+def translational_prescale(vehicle, robot, cfg, ws, washout=None):
     """(3,) one constant input gain per world axis x, y, z of the translational washout, so
     that the washout's excursion, with these gains and the tilt's (gain^limiter.prescale_tilt
     on the tilt of an axis' cue), fills ``fit`` = 0.9 of the workspace's room on the side it
@@ -187,8 +220,9 @@ def translational_prescale(vehicle, robot, cfg, ws):
     rate-limited tilt takes a larger part of a smaller cue, and turning about the head shifts
     M by h_z sin(tilt), which the translational gain does not scale.  On the new user's drive
     one run left fills of 1.01 and 1.16 (the limiter braking at the strokes), on the lane
-    change 0.58 on y (a cue cut for room it had)."""
-    from .washout import classical
+    change 0.58 on y (a cue cut for room it had).  washout : the :class:`Washout` of this
+    vehicle motion to run (default a new one)."""
+    washout = Washout(vehicle, robot, cfg, ws) if washout is None else washout
     lc = cfg["limiter"]
     fit = 0.9
     g = np.ones(3)
@@ -198,7 +232,7 @@ def translational_prescale(vehicle, robot, cfg, ws):
         G[:, :3] = g
         G[:, 4] = g[0] ** lc["prescale_tilt"]         # f_x -> pitch, f_y -> roll
         G[:, 3] = g[1] ** lc["prescale_tilt"]
-        motion, _ = classical(vehicle, robot, cfg, G, workspace=ws)
+        motion = washout(G)
         d = motion.pose[:, :3] - ws.home[:3]
         new = g.copy()
         for i in range(3):
@@ -412,17 +446,22 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         gain = np.ones((t.size, nc))
         windows = []        # [failure time (None: everywhere), gain levels (6,), before]
         prescale = None
+        washout = Washout(vehicle_in, robot, cfg, ws) if use_limiter else None
         if use_limiter and cfg["limiter"]["prescale"] > 0:
-            prescale = translational_prescale(vehicle_in, robot, cfg, ws)
+            prescale = translational_prescale(vehicle_in, robot, cfg, ws, washout)
             gain[:, :3] = prescale
             # the tilt of that axis' cue (f_x -> pitch, f_y -> roll) gets gain^prescale_tilt:
             # 1 keeps the felt cue's shape, scaled; 0 keeps all the tilt's sustained cue
             gain[:, 4] = prescale[0] ** cfg["limiter"]["prescale_tilt"]
             gain[:, 3] = prescale[1] ** cfg["limiter"]["prescale_tilt"]
         for it in range(ac["max_iterations"] + 1):
-            motion, chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)
             if use_limiter:
-                desired = motion
+                # the compiled causal filters; the channels' signals (for the attribution
+                # below) only when a check fails
+                motion = desired = washout(gain)
+            else:
+                motion, chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)
+            if use_limiter:
                 vehicle, motion, lim_info = limit_motion(vehicle_in, motion, limiter, cfg,
                                                          home_at)
             fails = failures(motion, ws_check, checks)
@@ -447,6 +486,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                 cut = np.zeros(nc, bool)
                 if t_v is not None and t_v <= desired.t[-1]:
                     try:
+                        chan = classical(vehicle_in, robot, cfg, gain, workspace=ws)[1]
                         infl = influence(robot, ws, desired, chan,
                                          (t_v, name, why, ratio, details))
                         cut = select(infl) & live
