@@ -163,25 +163,42 @@ def evaluate(vehicle, motion, cfg, gravity, home):
     rest).  The platform's rest is the felt specific force at the home pose,
     R_home^T (-g); the vehicle's is (0, 0, 9.81).
     """
-    from .vehicle import G_VEHICLE
-    head = cfg[""]["head"]
-    f_p, w_p = felt(motion, head, gravity)
+    plat = felt_deviation(motion, cfg, gravity, home)
+    return evaluate_signals(vehicle.t, plat, vehicle_deviation(vehicle), cfg)
+
+
+def felt_deviation(motion, cfg, gravity, home):
+    """The felt signals of a platform motion (piece) as deviations from its rest (N, 6):
+    [f - R_home^T (-g), omega] (sample by sample: a piece gives the rows of the whole)."""
+    f_p, w_p = felt(motion, cfg[""]["head"], gravity)
     R_home = rotation_matrix(np.asarray(home, float)[3:6])
     rest_p = R_home.T @ (-np.asarray(gravity, dtype=float))
-    plat = np.concatenate([f_p - rest_p, w_p], axis=-1)
-    veh = np.concatenate([vehicle.f - np.array([0.0, 0.0, G_VEHICLE]), vehicle.omega], axis=-1)
+    return np.concatenate([f_p - rest_p, w_p], axis=-1)
+
+
+def vehicle_deviation(vehicle):
+    """The vehicle's felt signals as deviations from rest (N, 6): [f - (0, 0, 9.81), omega]."""
+    from .vehicle import G_VEHICLE
+    return np.concatenate([vehicle.f - np.array([0.0, 0.0, G_VEHICLE]), vehicle.omega],
+                          axis=-1)
+
+
+def evaluate_signals(t, plat, veh, cfg):
+    """:func:`evaluate` from the felt signals (N, 6) of the platform and the vehicle
+    (:func:`felt_deviation`, :func:`vehicle_deviation`) at the times t (N,): the metrics need
+    the whole signals (the delay's cross-correlation, the means of the correlation)."""
     pc = cfg["perception"]
     thr = np.concatenate([pc["f_threshold"], pc["omega_threshold"]])
     md = cfg["metrics"]["max_delay"]
-    perc_p = perceive(vehicle.t, plat, pc)
-    perc_v = perceive(vehicle.t, veh, pc)
+    perc_p = perceive(t, plat, pc)
+    perc_v = perceive(t, veh, pc)
     # the scaled cue the washout is asked for (cfg [scale] and [limit], body frame)
     target = np.concatenate([np.clip(veh[:, :3] * cfg["scale"]["f"], -cfg["limit"]["f"],
                                      cfg["limit"]["f"]),
                              np.clip(veh[:, 3:] * cfg["scale"]["omega"], -cfg["limit"]["omega"],
                                      cfg["limit"]["omega"])], axis=-1)
-    metrics = {"felt": compare(vehicle.t, plat, veh, thr, md, target=target),
-               "perceived": compare(vehicle.t, perc_p, perc_v, thr, md)}
+    metrics = {"felt": compare(t, plat, veh, thr, md, target=target),
+               "perceived": compare(t, perc_p, perc_v, thr, md)}
     signals = {"felt_vehicle": veh, "felt_platform": plat, "perceived_vehicle": perc_v,
                "perceived_platform": perc_p}
     return metrics, signals

@@ -84,7 +84,7 @@ from ..trajectory import Motion
 from . import config as config_mod
 from .limiter import MotionLimiter, runs
 from .perception import AXES, evaluate
-from .rest import extend, homing_accel, homing_time, rest_start
+from .rest import extend, extended_times, homing_accel, homing_time, rest_start
 from .workspace import DOF, Workspace, robot_check
 
 
@@ -202,7 +202,7 @@ class Washout:
         return motion
 
 
-def translational_prescale(vehicle, robot, cfg, ws, washout=None):
+def translational_prescale(vehicle, robot, cfg, ws, washout=None, extremes=None):
     """(3,) one constant input gain per world axis x, y, z of the translational washout, so
     that the washout's excursion, with these gains and the tilt's (gain^limiter.prescale_tilt
     on the tilt of an axis' cue), fills ``fit`` = 0.9 of the workspace's room on the side it
@@ -221,22 +221,28 @@ def translational_prescale(vehicle, robot, cfg, ws, washout=None):
     M by h_z sin(tilt), which the translational gain does not scale.  On the new user's drive
     one run left fills of 1.01 and 1.16 (the limiter braking at the strokes), on the lane
     change 0.58 on y (a cue cut for room it had).  washout : the :class:`Washout` of this
-    vehicle motion to run (default a new one)."""
-    washout = Washout(vehicle, robot, cfg, ws) if washout is None else washout
+    vehicle motion to run (default a new one); extremes : ``extremes(G) -> (hi, lo)`` (3,)
+    each, the largest excursion of M from home above and below along x, y, z for the gains G
+    (1, 6) (default from the washout's run; the stream's over its pieces)."""
+    if washout is None and extremes is None:
+        washout = Washout(vehicle, robot, cfg, ws)
     lc = cfg["limiter"]
     fit = 0.9
     g = np.ones(3)
     prev = [None] * 3                       # (log gain, log fill) of the last run
-    G = np.ones((vehicle.t.size, 6))
+    G = np.ones((1, 6))
+    if extremes is None:
+        def extremes(G):
+            d = washout(G).pose[:, :3] - ws.home[:3]
+            return d.max(axis=0), -d.min(axis=0)
     for _ in range(int(lc["prescale_iterations"])):
         G[:, :3] = g
         G[:, 4] = g[0] ** lc["prescale_tilt"]         # f_x -> pitch, f_y -> roll
         G[:, 3] = g[1] ** lc["prescale_tilt"]
-        motion = washout(G)
-        d = motion.pose[:, :3] - ws.home[:3]
+        his, los = extremes(G)
         new = g.copy()
         for i in range(3):
-            hi, lo = d[:, i].max(), -d[:, i].min()
+            hi, lo = his[i], los[i]
             fill = max(hi / ws.upper[i] if hi > 0 else 0.0,
                        lo / -ws.lower[i] if lo > 0 else 0.0)
             if fill <= 0 or abs(fill / fit - 1) <= 0.02 or (g[i] >= 1 and fill <= fit):
@@ -315,27 +321,50 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
     from ``t_home`` on (None: never) the reference is the move home
     (:func:`pp3rss.cueing.rest.homing_accel`) and the vehicle and motion are extended with rest
     samples as long as that move needs.  info: {"limiter": the limiter's activity summary,
-    "rest": {"home_start", "home_time", "extended", "end_offset", "end_speed"}}."""
-    rc = cfg["rest"]
+    "rest": {"home_start", "home_time", "extended", "end_offset", "end_speed"}}.  The stream
+    (:func:`pp3rss.cueing.stream.cue_file`) runs the same two parts, :meth:`MotionLimiter.
+    follow` piece by piece and :func:`home_tail`."""
     t = desired.t
     n = t.size
     limiter.reset(desired.pose[0], desired.pose_dot[0])
     k_home = n if t_home is None else int(np.searchsorted(t, t_home - 1e-9))
     k_main = min(k_home, n - 1)
     P, V, A = limiter.follow(t, desired.pose, desired.pose_dot, desired.pose_ddot, 0, k_main)
-    P, V, A = list(P[:k_main]), list(V[:k_main]), list(A[:k_main])
+    tt, tail, rest = home_tail(t, k_home, desired.pose[min(k_home, n - 1), 5], limiter, cfg)
+    P, V, A = (np.concatenate([x[:k_main], y]) for x, y in zip((P, V, A), tail))
+    m = tt.size - n
+    if m:
+        from .vehicle import G_VEHICLE, VehicleMotion
+        vehicle = VehicleMotion(tt, np.concatenate([vehicle.f, np.tile([0.0, 0.0, G_VEHICLE],
+                                                                        (m, 1))]),
+                                np.concatenate([vehicle.omega, np.zeros((m, 3))]),
+                                vehicle.name, vehicle.source)
+    motion = Motion(tt, P, V, A, name=desired.name.replace("classical washout",
+                                                           "classical washout, limited"),
+                    source=desired.source)
+    return vehicle, motion, {"limiter": limiter.activity.summary(tt), "rest": rest}
+
+
+def home_tail(t, k_home, yaw_home, limiter, cfg):
+    """The samples of the limited motion from ``k_home`` (the move home's first sample; t.size:
+    none, only the last sample) to the end, the limiter at its state there: (times (M,) of the
+    whole output, its t extended with rest samples at the median step (as
+    :func:`pp3rss.cueing.rest.extend`) as long as the move needs, (P, V, A) (K, 6) the rows
+    from sample min(k_home, N - 1) on, the rest info).  yaw_home : the washout's yaw at
+    k_home (yaw that follows the vehicle ends at the heading, not home)."""
+    rc = cfg["rest"]
+    n = t.size
+    P, V, A = [], [], []
     rest = {"home_start": None, "home_time": None, "extended": 0}
     home = np.asarray(limiter.home, dtype=float)
     homed = np.ones(6, bool)
     if k_home < n:
         if not cfg["yaw"]["washout"]:
-            # yaw that follows the vehicle ends at the washout's yaw (the heading), not home
             home = home.copy()
-            home[5] = desired.pose[k_home, 5]
+            home[5] = yaw_home
         T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"], rc["min_time"])
         t0 = t[k_home]
-        vehicle, added = extend(vehicle, t0 + T)
-        tt = vehicle.t
+        tt, added = extended_times(t, t0 + T)
         # the end of the move: the first sample at or after t0 + T
         k_end = min(int(np.searchsorted(tt, t0 + T - 1e-9)), tt.size - 1)
         rest.update(home_start=float(t0), home_time=float(tt[k_end] - t0), extended=added)
@@ -354,9 +383,8 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
             # the limiter acted during the move: move home again from where it is
             T = homing_time(limiter.pos, limiter.vel, home, homed, rc["accel"],
                             rc["min_time"])
-            vehicle, more = extend(vehicle, tt[k_end] + T)
+            tt, more = extended_times(tt, tt[k_end] + T)
             added += more
-            tt = vehicle.t
             k_end = min(int(np.searchsorted(tt, tt[k_end] + T - 1e-9)), tt.size - 1)
         # rest samples after the move (the vehicle's tail beyond it)
         for k in range(k_end, tt.size - 1):
@@ -366,7 +394,8 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
                                   a_ref=-limiter.vel / (tt[k + 1] - tt[k])))
         rest["extended"] = added
         rest["home_time"] = float(tt[k_end] - t0)      # with the re-planned moves, if any
-        t = tt
+    else:
+        tt = t
     P.append(limiter.pos)
     V.append(limiter.vel)
     A.append(np.zeros(6))
@@ -381,10 +410,7 @@ def limit_motion(vehicle, desired, limiter, cfg, t_home):
     rest["end_offset"] = float(np.linalg.norm((P[-1] - home)[:3]))
     rest["end_angle"] = float(np.abs((P[-1] - home)[3:5]).max())
     rest["end_speed"] = float(np.abs(V[-1]).max())
-    motion = Motion(t, P, V, A, name=desired.name.replace("classical washout",
-                                                          "classical washout, limited"),
-                    source=desired.source)
-    return vehicle, motion, {"limiter": limiter.activity.summary(t), "rest": rest}
+    return tt, (P, V, A), rest
 
 
 def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None, log=None,
@@ -643,13 +669,24 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         extra = {"optimal": info}
     feas["feasible"] = True
     if limits is not None and limits.last is not None:
-        usage = sorted(limits.last.usage.items(), key=lambda kv: -kv[1])
-        feas["limits"] = {"checked": len(limits.last.checked),
-                          "usage": {f"{lim} {item}": u for (lim, item), u in usage},
-                          "closest": [{"limit": lim, "item": item, "used": u}
-                                      for (lim, item), u in usage[:5]]}
-
+        feas["limits"] = limits_report(limits.last)
     metrics, signals = evaluate(vehicle, motion, cfg, robot.params.gravity, robot.home)
+    report = report_of(metrics, cfg, mode, robot, vehicle, feas, ws.utilisation(motion), ws,
+                       extra)
+    return CueResult(motion, report, signals, ws, cfg)
+
+
+def limits_report(result):
+    """``feasibility.limits`` of the metrics from a :class:`~pp3rss.rig.CheckResult`."""
+    usage = sorted(result.usage.items(), key=lambda kv: -kv[1])
+    return {"checked": len(result.checked),
+            "usage": {f"{lim} {item}": u for (lim, item), u in usage},
+            "closest": [{"limit": lim, "item": item, "used": u}
+                        for (lim, item), u in usage[:5]]}
+
+
+def report_of(metrics, cfg, mode, robot, vehicle, feas, utilisation, ws, extra):
+    """The metrics JSON of :func:`cue` (and of the stream, :mod:`pp3rss.cueing.stream`)."""
     thr = np.concatenate([cfg["perception"]["f_threshold"], cfg["perception"]["omega_threshold"]])
     summary = {}
     for kind in ("felt", "perceived"):
@@ -659,14 +696,13 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                                                   for j, a in enumerate(AXES)])),
             "false_cue_duration": float(sum(m[a]["false_cues"]["duration"] for a in AXES)),
         }
-    report = {
+    return {
         "mode": mode, "robot": robot.params.source, "vehicle": vehicle.source or vehicle.name,
         "samples": int(vehicle.t.size), "duration": float(vehicle.t[-1] - vehicle.t[0]),
         "felt": metrics["felt"], "perceived": metrics["perceived"], "summary": summary,
-        "feasibility": feas, "utilisation": ws.utilisation(motion),
+        "feasibility": feas, "utilisation": utilisation,
         "workspace": ws.to_dict(), **extra, "config": config_mod.as_json(cfg),
     }
-    return CueResult(motion, report, signals, ws, cfg)
 
 
 def format_table(metrics):

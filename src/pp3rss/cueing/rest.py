@@ -45,15 +45,22 @@ def homing_time(pose, pose_dot, target, homed, accel, t_min):
 def extend(vehicle, t_end):
     """The vehicle with rest samples (f = (0, 0, 9.81), omega = 0) appended at its median
     sample interval until t >= t_end; (vehicle, number of samples added)."""
-    t = vehicle.t
-    if t[-1] >= t_end - 1e-12:
+    tt, m = extended_times(vehicle.t, t_end)
+    if not m:
         return vehicle, 0
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
-    m = int(np.ceil((t_end - t[-1]) / dt - 1e-9))
-    tt = t[-1] + dt * np.arange(1, m + 1)
     f = np.concatenate([vehicle.f, np.tile([0.0, 0.0, G_VEHICLE], (m, 1))])
     w = np.concatenate([vehicle.omega, np.zeros((m, 3))])
-    return VehicleMotion(np.concatenate([t, tt]), f, w, vehicle.name, vehicle.source), m
+    return VehicleMotion(tt, f, w, vehicle.name, vehicle.source), m
+
+
+def extended_times(t, t_end):
+    """(times, number added): t (N,) with times appended at its median sample interval until
+    t >= t_end (the times of :func:`extend`)."""
+    if t[-1] >= t_end - 1e-12:
+        return t, 0
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.01
+    m = int(np.ceil((t_end - t[-1]) / dt - 1e-9))
+    return np.concatenate([t, t[-1] + dt * np.arange(1, m + 1)]), m
 
 
 def homing_accel(t_rem, pose, pose_dot, accel, target, homed):
