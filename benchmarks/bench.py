@@ -830,7 +830,13 @@ def main(argv=None):
     ap.add_argument("--long-drive", type=float, default=None, metavar="S",
                     help="only the long-drive cueing rows, for a drive of S s")
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
+    ap.add_argument("--cue", action="store_true",
+                    help="only benchmarks/bench_cue.py (cueing speed against a peer commit)")
     args = ap.parse_args(argv)
+    if args.cue:
+        import bench_cue
+        bench_cue.main([])
+        return
     if args.cueing_only:
         cueing_side_by_side()
         cueing_long_drive()

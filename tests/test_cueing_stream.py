@@ -92,3 +92,23 @@ def test_online_run_in_pieces_equals_its_steps_and_the_batch_filters():
     assert np.all(np.abs(one - ref).max(axis=0) <= 1e-10 * (1.0 + np.abs(ref).max(axis=0)))
     with pytest.raises(ValueError, match="does not increase"):
         oc.run(v.t[-3:], v.f[-3:], v.omega[-3:])
+
+
+def test_cli_cue_in_pieces_is_the_whole_drive(tmp_path, capsys):
+    import json
+
+    from pp3rss.cli import main
+    v = test_drive("lane-change", rate=100, duration=12.0)
+    src = tmp_path / "v.csv"
+    write_vehicle(src, v)
+    from pathlib import Path
+
+    import pp3rss
+    rig = str(Path(pp3rss.__file__).parent / "data" / "example_rig.toml")
+    for rows, name in ((0, "a"), (97, "b")):
+        assert main(["cue", str(src), "--robot", rig, "--out", str(tmp_path / f"{name}.csv"),
+                     "--json", str(tmp_path / f"{name}.json"), "--pieces", str(rows)]) in (0, None)
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    a, b = (json.loads((tmp_path / f"{x}.json").read_text()) for x in "ab")
+    assert a["felt"] == b["felt"] and b["feasibility"]["pieces"] == 97
+    assert "in pieces of 97 rows" in capsys.readouterr().err

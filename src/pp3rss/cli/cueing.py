@@ -58,6 +58,12 @@ def cmd_cue(args):
     cfg = cfg_mod.load(args.config) if args.config else cfg_mod.defaults()
     robot = _robot(args)
     from ..cueing.vehicle import converted, plausibility
+    if args.mode:
+        cfg[""]["mode"] = args.mode
+    if (args.pieces > 0 and args.vehicle != "-" and args.plot is None
+            and cfg[""]["mode"] == "classical" and cfg["limiter"]["enabled"]
+            and not cfg["adaptive"]["enabled"]):
+        return _cue_pieces(args, robot, cfg)
     vehicle = converted(read_vehicle(args.vehicle), args.units, args.deg)
     for w in plausibility(vehicle):
         _info(f"pp3rss: warning: {args.vehicle}: {w}")
@@ -85,6 +91,43 @@ def cmd_cue(args):
     _info(f"wrote {n} samples of platform motion to {args.out}"
           + (f" ({vehicle.t.size} of the input and {added} rest samples at its rate: its "
              f"tail was too short to stop at home)" if added else ""))
+
+
+def _cue_pieces(args, robot, cfg):
+    """``cue`` of a file in pieces of ``--pieces`` rows (:func:`pp3rss.cueing.stream.
+    cue_file`): the same output and metrics as the whole drive, in bounded memory; the
+    plausibility of the units is judged piece by piece (each warning once)."""
+    import json
+
+    from ..cueing import format_table
+    from ..cueing.stream import cue_file
+    from ..cueing.vehicle import plausibility
+    from ..io import atomic_write
+    said = set()
+
+    def check_units(piece):
+        for w in plausibility(piece):
+            kind = w.split(" =")[0]
+            if kind not in said:
+                said.add(kind)
+                _info(f"pp3rss: warning: {args.vehicle}: {w}")
+    with _about(args.vehicle):
+        metrics = cue_file(args.vehicle, robot, args.out, cfg, rows=args.pieces, log=_info,
+                           limits_check=not args.no_check, units=args.units, deg=args.deg,
+                           inspect=check_units)
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump(metrics, fh, indent=1)
+    table = sys.stderr if "-" in (args.out, args.json) else sys.stdout
+    n = metrics["samples"]
+    from pathlib import Path
+    print(f"felt by the driver, platform against vehicle ({Path(args.vehicle).stem}, {n} "
+          f"samples, robot: {robot.params.source})", file=table)
+    print(format_table(metrics), file=table)
+    added = metrics["feasibility"].get("rest", {}).get("extended", 0)
+    _info(f"wrote {n} samples of platform motion to {args.out} (in pieces of {args.pieces} "
+          f"rows)" + (f" ({n - added} of the input and {added} rest samples at its rate: its "
+                      f"tail was too short to stop at home)" if added else ""))
 
 
 def cmd_vehicle(args):
@@ -148,6 +191,11 @@ def register(sub):
                    help="unit of the specific force columns: SI (m/s^2, default) or g")
     p.add_argument("--deg", action="store_true",
                    help="the angular-rate columns are in deg/s (default rad/s)")
+    p.add_argument("--pieces", type=int, default=8192, metavar="ROWS",
+                   help="read, cue and write the drive in pieces of ROWS samples (default "
+                        "8192; bounded memory, the same output as the whole drive): the "
+                        "classical mode with the limiter, without --plot, from a file; 0 (or "
+                        "another mode, --plot, standard input): the whole drive at once")
     p.add_argument("--no-check", action="store_true",
                    help="skip the limits checker (forces through the dynamics, RMS, power) on "
                         "each candidate: faster; the workspace bounds derived from the limits, "

@@ -355,9 +355,19 @@ def _foh1(A, B, i0, m, col, h, Phi, G0, G1, W, V):
 
 @jit()
 def _discretise(A, B, blk, b0, b1, h, Phi, G0, G1, W, V):
-    """:func:`_foh1` of the blocks b0..b1-1 of ``blk`` (rows i0, m, input column)."""
+    """:func:`_foh1` of the blocks b0..b1-1 of ``blk`` (rows i0, m, input column, and an
+    earlier block of the same system with the same A and B, or -1: its matrices copied)."""
     for b in range(b0, b1):
-        _foh1(A, B, blk[b, 0], blk[b, 1], blk[b, 2], h, Phi, G0, G1, W, V)
+        i0, m, col, same = blk[b, 0], blk[b, 1], blk[b, 2], blk[b, 3]
+        if same < 0:
+            _foh1(A, B, i0, m, col, h, Phi, G0, G1, W, V)
+            continue
+        j0, c0 = blk[same, 0], blk[same, 2]
+        for i in range(m):
+            for j in range(m):
+                Phi[i0 + i, i0 + j] = Phi[j0 + i, j0 + j]
+            G0[i0 + i, col] = G0[j0 + i, c0]
+            G1[i0 + i, col] = G1[j0 + i, c0]
 
 
 @jit()

@@ -120,8 +120,24 @@ class OnlineClassical:
                         self._buf[o[27]:o[27] + 9]]
         # the blocks of the stacked systems (first row, order, input column)
         ny = nr - 6
-        self._blk = np.array([[0, ny, 2], [ny, 3, 0], [ny + 3, 3, 1], [0, 2, 0], [2, 2, 1],
-                              [0, 3, 0], [3, 3, 1], [6, 3, 2]], dtype=np.int64)
+        blk = [[0, ny, 2], [ny, 3, 0], [ny + 3, 3, 1], [0, 2, 0], [2, 2, 1],
+               [0, 3, 0], [3, 3, 1], [6, 3, 2]]
+        systems = [(0, 3, self._rot), (3, 5, self._lp), (5, 8, self._tr)]
+        for b0, b1, (A, B, _, _) in systems:
+            # a block equal to an earlier one of its system (the two tilt low passes; surge
+            # and sway with the same parameters) copies its discretisation
+            for b in range(b0, b1):
+                i0, m, col = blk[b]
+                same = -1
+                for c in range(b0, b):
+                    j0, mc, cc = blk[c][:3]
+                    if mc == m and np.array_equal(A[i0:i0 + m, i0:i0 + m],
+                                                  A[j0:j0 + m, j0:j0 + m]) \
+                            and np.array_equal(B[i0:i0 + m, col], B[j0:j0 + m, cc]):
+                        same = c
+                        break
+                blk[b] = [i0, m, col, same]
+        self._blk = np.array(blk, dtype=np.int64)
         self._ones = np.ones((1, 6))
         from ._online_kernels import run, step1          # imports numba: on first use
         self._kernel, self._step1 = run, step1

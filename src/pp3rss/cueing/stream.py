@@ -81,13 +81,14 @@ def _with_rest(pieces, t_all, n, rows):
 
 
 def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits_check=True,
-             units="SI", deg=False):
+             units="SI", deg=False, inspect=None):
     """Classical cueing of a vehicle file (path; or a :class:`VehicleMotion`) into a motion
     file ``out`` (``.csv`` or ``.parquet``; written atomically), in pieces of ``rows`` samples
     (module doc).  robot : :class:`~pp3rss.Robot`; config : as :func:`~pp3rss.cueing.cue`'s;
     log : callable for progress messages; limits_check : ``pp3rss.rig.check`` of the output
     (default True; the core's reach and singularity are always checked); units, deg : the
-    input's units (``cue --units g``, ``--deg``).
+    input's units (``cue --units g``, ``--deg``); inspect : optional callable given each
+    piece of the (converted) input on the first pass (``cue``'s plausibility warnings).
 
     Only the classical mode with the causal limiter and without the adaptive gain loop streams
     (the optimal mode and the gain loop need the whole drive): for those :func:`cue` runs on the
@@ -105,8 +106,11 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
         from ..io import write_motion
         from .pipeline import cue
         from .vehicle import read_vehicle
-        v = vehicle if isinstance(vehicle, VehicleMotion) else read_vehicle(vehicle)
-        res = cue(converted(v, units, deg), robot, cfg, log=log, limits_check=limits_check)
+        v = converted(vehicle if isinstance(vehicle, VehicleMotion) else read_vehicle(vehicle),
+                      units, deg)
+        if inspect is not None:
+            inspect(v)
+        res = cue(v, robot, cfg, log=log, limits_check=limits_check)
         write_motion(out, res.motion)
         res.metrics["feasibility"]["pieces"] = 0
         return res.metrics
@@ -118,6 +122,8 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
     # pass 1: the times and the rest start
     ts, last_moving, n, name, source = [], -1, 0, "", ""
     for v in vehicle_pieces(vehicle, rows, units, deg):
+        if inspect is not None:
+            inspect(v)
         if ts and not v.t[0] > ts[-1][-1]:
             raise DataFileError(f"{v.source}: t = {v.t[0]!r} after {ts[-1][-1]!r}: time must "
                                 f"increase (row {n + 1})")
