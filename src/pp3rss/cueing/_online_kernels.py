@@ -47,8 +47,11 @@ def _targets(yx0, yx1, yy0, yy1, g, lim, out):
     u = min(max(yx0 / g, -0.999), 0.999)
     ud = yx1 / g
     theta = -math.asin(u)
-    theta_d = -ud / math.sqrt(1 - u * u)
-    ct, st = math.cos(theta), math.sin(theta)
+    # cos(theta) = sqrt(1 - u^2) (|theta| < pi / 2), sin(theta) = -u: two transcendental calls
+    # of the ten a tilt point costs fewer (the batch's np.cos, np.sin agree to an ulp)
+    ct = math.sqrt(1 - u * u)
+    st = -u
+    theta_d = -ud / ct
     w = min(max(yy0 / (g * ct), -0.999), 0.999)
     wd = yy1 / (g * ct) + yy0 * st * theta_d / (g * ct * ct)
     phi = math.asin(w)

@@ -146,13 +146,13 @@ def window(t, t_v, before, after, taper):
     return w
 
 
-def _reduced_intervals(t, gain):
+def reduced_intervals(t, gain):
     """[(t_start, t_end, min gain)] where the gain is below 1."""
     return [[float(t[a]), float(t[b]), float(gain[a:b + 1].min())]
             for a, b in runs(gain < 1.0)]
 
 
-def _at(t_v):
+def at_time(t_v):
     return "over the whole motion" if t_v is None else f"at t = {t_v:.6g} s"
 
 
@@ -167,6 +167,30 @@ def _event(t_v, name, why, details):
 
 def t_end_str(vehicle):
     return f"{vehicle.t[-1]:.6g}"
+
+
+_WORKSPACES = None
+
+
+def cue_workspace(robot, cfg_ws):
+    """:meth:`Workspace.from_robot` of a robot and a [workspace] table, kept for the robot's
+    lifetime (a weak reference): the derivation from the limits (~0.3-0.7 s, the search of the
+    box's corners through the kinematics and dynamics) depends only on them, and ``cue`` of
+    several drives on one rig (a sweep's drives, a benchmark, the live loop's tests) derived it
+    again for each, which on a 60 s drive was half of ``cue``.  The Workspace is frozen."""
+    import weakref
+    global _WORKSPACES
+    if _WORKSPACES is None:
+        _WORKSPACES = weakref.WeakKeyDictionary()
+    key = (float(robot.singularity_tol), repr(sorted(cfg_ws.items())))
+    try:
+        known = _WORKSPACES.setdefault(robot, {})
+    except TypeError:                      # not weakly referenceable: derive it each time
+        return Workspace.from_robot(robot, cfg_ws)
+    if key not in known:
+        known.clear()                      # one configuration per robot kept
+        known[key] = Workspace.from_robot(robot, cfg_ws)
+    return known[key]
 
 
 class Washout:
@@ -439,7 +463,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
         raise Pp3rssError(f"unknown cueing mode {mode!r} (classical or optimal)")
     cfg[""]["mode"] = mode
     robot = Robot.paper() if robot is None else robot
-    ws = Workspace.from_robot(robot, cfg["workspace"]) if workspace is None else workspace
+    ws = cue_workspace(robot, cfg["workspace"]) if workspace is None else workspace
     checks = [("robot", robot_check(robot))]
     limits = rig_check(robot) if limits_check else None
     if limits is not None:
@@ -536,15 +560,15 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                 "gain_before": float(now(gain)[cut].min()) if np.any(cut) else floor})
             if not ac["enabled"]:
                 raise CueingInfeasibleError(
-                    f"classical washout leaves the admissible motions {_at(t_v)} "
+                    f"classical washout leaves the admissible motions {at_time(t_v)} "
                     f"({name}: {why}); enable [adaptive] or lower [scale]")
             if not np.any(cut):
                 raise CueingInfeasibleError(
                     f"no admissible motion with every channel's input gain down to "
-                    f"adaptive.min_gain {floor:g}: still {_at(t_v)}, {name}: {why}")
+                    f"adaptive.min_gain {floor:g}: still {at_time(t_v)}, {name}: {why}")
             if it == ac["max_iterations"]:
                 raise CueingInfeasibleError(
-                    f"no admissible motion after {it} gain reductions: still {_at(t_v)} "
+                    f"no admissible motion after {it} gain reductions: still {at_time(t_v)} "
                     f"({name}: {why})")
             # at least adaptive.factor per step; a bound exceeded by a ratio q gets sqrt(0.97 / q)
             # (half the proportional cut in log: the excursion is not linear in the gain)
@@ -575,7 +599,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                     t, t_w, before, ac["after"], ac["taper"])[:, None])
             feas["events"][-1]["gain_after"] = float(now(gain)[cut].min())
             if log:
-                log(f"cue: {_at(t_v)} {name}: {why}; gain of "
+                log(f"cue: {at_time(t_v)} {name}: {why}; gain of "
                     f"{', '.join(feas['events'][-1]['channels'])} lowered to "
                     f"{now(gain)[cut].min():.3g}")
         if use_limiter:
@@ -592,9 +616,9 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                       else "none needed")
         feas.update({"method": method,
                      "iterations": len(feas["events"]), "min_gain": float(gain.min()),
-                     "reduced_intervals": _reduced_intervals(t, gain.min(axis=1)),
+                     "reduced_intervals": reduced_intervals(t, gain.min(axis=1)),
                      "gains": {c: {"min": float(gain[:, j].min()),
-                                   "reduced_intervals": _reduced_intervals(t, gain[:, j])}
+                                   "reduced_intervals": reduced_intervals(t, gain[:, j])}
                                for j, c in enumerate(CHANNELS)}})
         extra = {}
     else:
@@ -627,7 +651,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
             if it == oc["max_retries"]:
                 raise CueingInfeasibleError(
                     f"optimal cueing: no admissible motion after {it} retries with a shrunk "
-                    f"workspace: {_at(t_v)} ({name}: {why})")
+                    f"workspace: {at_time(t_v)} ({name}: {why})")
             if "yaw_" in why and name == "workspace":
                 yaw_gain *= oc["shrink"]
                 what = "yaw gain"
@@ -650,7 +674,7 @@ def cue(vehicle, robot=None, config=None, mode=None, workspace=None, check=None,
                     what += " (yaw gain)"
             feas["events"].append({**_event(t_v, name, why, details), "shrunk": what})
             if log:
-                log(f"cue: {_at(t_v)} {name}: {why}; shrinking {what}")
+                log(f"cue: {at_time(t_v)} {name}: {why}; shrinking {what}")
         feas.update({"method": ("optimisation constraints" if not feas["events"] else
                                 "optimisation constraints + shrunk workspace"),
                      "iterations": len(feas["events"]),

@@ -26,12 +26,13 @@ check (which sums per block).
 Memory.  Bounded by the piece for the vehicle's input, the filters, the limiter and the output.
 Kept for the whole drive, small per sample: the times (8 bytes a sample: the rest samples'
 step is their median, as in ``cue``), the limiter's activity record (what it changed per
-sample, ~70 bytes), and for the felt metrics the felt signals of the platform and of the vehicle
-(2 x 6 doubles, 96 bytes a sample).  The metrics need the whole signals: the delay is the peak of
-a cross-correlation over the drive (interpolated to a regular grid for a jittered clock) and the
-correlation subtracts the means; running accumulators could give the RMSEs, peaks and false cues
-in bounded memory but the delay only over a window, which would change the numbers.  So a 10 h
-drive at 100 Hz keeps ~6 MB a hour instead of the ~1.3 GB a hour of the whole-drive ``cue``.
+sample, 58 bytes), and for the felt metrics the felt signals of the platform and of the vehicle
+(2 x 6 doubles, 96 bytes; the metrics' vestibular estimates and scaled target take as much
+again while they are computed).  The metrics need the whole signals: the delay is the peak of a
+cross-correlation over the drive (interpolated to a regular grid for a jittered clock) and the
+correlation subtracts the means; running accumulators could give the RMSEs, peaks and false
+cues in bounded memory, but the delay only over a window, which would change the numbers.  So
+an hour at 100 Hz keeps ~60 MB; docs/performance.md has the peaks measured against ``cue``.
 """
 from __future__ import annotations
 
@@ -95,11 +96,11 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
     whole file.  Returns the metrics dict of :func:`cue` (``feasibility.pieces``: the piece
     size, or 0 for a whole-drive run).  Raises :class:`~pp3rss.cueing.CueingInfeasibleError`
     where the output fails a check (nothing written)."""
-    from .pipeline import (CueingInfeasibleError, home_tail, limits_report, make_limiter,
-                           report_of, translational_prescale, _at)
+    from .pipeline import (CueingInfeasibleError, at_time, cue_workspace, home_tail,
+                           limits_report, make_limiter, report_of, translational_prescale)
     from .perception import evaluate_signals, felt_deviation, vehicle_deviation
     from .rest import extended_times
-    from .workspace import Workspace, robot_check
+    from .workspace import robot_check
     cfg = config_mod.resolve(config)
     mode = cfg[""]["mode"]
     if (mode != "classical" or not cfg["limiter"]["enabled"] or cfg["adaptive"]["enabled"]):
@@ -115,7 +116,7 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
         res.metrics["feasibility"]["pieces"] = 0
         return res.metrics
     rows = max(int(rows), 2)
-    ws = Workspace.from_robot(robot, cfg["workspace"])
+    ws = cue_workspace(robot, cfg["workspace"])
     limiter = make_limiter(robot, ws, cfg)
     rc = cfg["rest"]
 
@@ -234,7 +235,7 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
         if fail[0] is not None:
             t_v, check_name, why = fail[0]
             raise CueingInfeasibleError(
-                f"classical washout leaves the admissible motions {_at(t_v)} "
+                f"classical washout leaves the admissible motions {at_time(t_v)} "
                 f"({check_name}: {why}); enable [adaptive] or lower [scale]")
     # the metrics, from the felt signals of the whole drive (module doc)
     plat = np.concatenate(felt_p)
@@ -251,13 +252,13 @@ def cue_file(vehicle, robot, out, config=None, rows=CHUNK_ROWS, log=None, limits
     if rest["extended"] and log:
         log(f"cue: the input's tail is too short to stop at home: extended by "
             f"{rest['extended']} rest samples to t = {tt[-1]:.6g} s")
-    from .pipeline import _reduced_intervals
+    from .pipeline import reduced_intervals
     from .washout import CHANNELS
     g_all = np.broadcast_to(gains, (t.size, 6))       # over the input extended to t_home
     feas.update({"method": "causal limiter", "iterations": 0, "min_gain": float(gains.min()),
-                 "reduced_intervals": _reduced_intervals(t, g_all.min(axis=1)),
+                 "reduced_intervals": reduced_intervals(t, g_all.min(axis=1)),
                  "gains": {c: {"min": float(gains[0, j]),
-                               "reduced_intervals": _reduced_intervals(t, g_all[:, j])}
+                               "reduced_intervals": reduced_intervals(t, g_all[:, j])}
                            for j, c in enumerate(CHANNELS)},
                  "feasible": True, "pieces": rows})
     if result is not None:
