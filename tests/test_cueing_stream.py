@@ -112,3 +112,21 @@ def test_cli_cue_in_pieces_is_the_whole_drive(tmp_path, capsys):
     a, b = (json.loads((tmp_path / f"{x}.json").read_text()) for x in "ab")
     assert a["felt"] == b["felt"] and b["feasibility"]["pieces"] == 97
     assert "in pieces of 97 rows" in capsys.readouterr().err
+
+
+def test_pieces_on_a_robot_without_limits_keep_the_workspace_check(tmp_path):
+    # the paper robot has no limits table: the limiter keeps the workspace box and the
+    # stream checks it block by block, as cue checks the whole motion
+    robot = Robot.paper()
+    assert not robot.params.has_limits
+    v = test_drive("brake-turn", rate=50)
+    src = tmp_path / "v.csv"
+    write_vehicle(src, v)
+    res = cue(v, robot)
+    metrics = cue_file(src, robot, tmp_path / "m.csv", rows=101)
+    got = np.loadtxt(tmp_path / "m.csv", delimiter=",", skiprows=1)
+    m = res.motion
+    assert np.array_equal(got, np.column_stack([m.t, m.pose, m.pose_dot, m.pose_ddot]))
+    assert metrics["feasibility"]["checks"] == res.metrics["feasibility"]["checks"]
+    assert "workspace" in metrics["feasibility"]["checks"]
+    assert metrics["felt"] == res.metrics["felt"]
