@@ -834,10 +834,16 @@ def main(argv=None):
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
     ap.add_argument("--codegen", action="store_true",
                     help="only the generated-C rows (benchmarks/bench_codegen.py)")
+    ap.add_argument("--cue", action="store_true",
+                    help="only benchmarks/bench_cue.py (cueing speed against a peer commit)")
     args = ap.parse_args(argv)
     if args.codegen:
         import bench_codegen  # (benchmarks/ is the script's folder: on sys.path)
         bench_codegen.run(args.quick)
+        return
+    if args.cue:
+        import bench_cue
+        bench_cue.main([])
         return
     if args.cueing_only:
         cueing_side_by_side()
