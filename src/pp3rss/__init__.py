@@ -1,5 +1,7 @@
 """pp3rss: kinematics and Gibbs-Appell dynamics of the PP-(3RSS-PS) hybrid robot.
 
+Examples
+--------
 >>> from pp3rss import Robot
 >>> robot = Robot.paper()
 >>> q = robot.inverse_kinematics(robot.home)

@@ -2,7 +2,7 @@
 
     Q_i = sum over bodies of dS_body / d qddot_i   (gravity included, see :mod:`pp3rss.bodies`)
 
-Q = [F_x, F_y, F_z, tau_1, tau_2, tau_3] [N, N, N, N m, N m, N m] is what the actuators apply:
+Q = [F_x, F_y, F_z, tau_1, tau_2, tau_3] in [N, N, N, N m, N m, N m] is what the actuators apply:
 Q . qdot = d(T + V)/dt.  The joint-space form Q = M(q) qddot + h(q, qdot) is built from the same
 body functions: column j of M is Q at qddot = e_j with no velocity and no gravity (as
 ModernRobotics builds MassMatrix from InverseDynamics), h is Q at qddot = 0.

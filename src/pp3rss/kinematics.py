@@ -198,7 +198,14 @@ def inverse_kinematics(p, pose, branches=None, theta_ref=None, continuous=False,
         unlimited yaw gives steadily growing theta_i); ``theta_ref`` then sets the first sample.
     time : (N,) optional sample times, only used to name samples in errors
 
-    Returns q : (..., 6).  Raises :class:`UnreachableError` naming samples and legs.
+    Returns
+    -------
+    q : (..., 6)
+
+    Raises
+    ------
+    UnreachableError
+        naming the samples and legs.
     """
     pose = _checked_pose(pose, time, finite=False)
     s = p.branches if branches is None else np.asarray(branches, dtype=float)

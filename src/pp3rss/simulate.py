@@ -258,14 +258,23 @@ def simulate(robot, t, Q, q0, qdot0, rtol=1e-9, atol=1e-12, method="RK45",
     rotor_inertia : add the drives' reflected rotor inertia ratio^2 J_r to M's diagonal; Q is
         then each drive's force before its rotor, Q_joint + ratio^2 J_r q-ddot (module doc)
 
-    Returns :class:`Simulation` (``stats["backend"]`` and ``stats["integrator"]`` say which
-    were used).  Raises
-    :class:`SingularityError` (naming the time) when the motion approaches a singular or
-    unreachable configuration or where M(q) is singular, :class:`ConvergenceError` if the
-    integrator fails; either carries the motion up to the stop as ``exc.simulation`` (a :class:`Simulation` of the
-    samples before the stop and, for a singularity, the state at the stop time; None if even
-    that cannot be recovered; ``stats["stopped"]`` gives time and reason) and ``exc.stop_time``.
+    Returns
+    -------
+    Simulation
+        ``stats["backend"]`` and ``stats["integrator"]`` say which were used.
 
+    Raises
+    ------
+    SingularityError, ConvergenceError
+        :class:`SingularityError` (naming the time) when the motion approaches a singular or
+        unreachable configuration or where M(q) is singular, :class:`ConvergenceError` if the
+        integrator fails; either carries the motion up to the stop as ``exc.simulation`` (a
+        :class:`Simulation` of the samples before the stop and, for a singularity, the state at
+        the stop time; None if even that cannot be recovered; ``stats["stopped"]`` gives time
+        and reason) and ``exc.stop_time``.
+
+    Notes
+    -----
     Accuracy (open loop): the forces are known at the samples only and taken as linear in
     between, so the motion differs from the one the forces were computed for by O(dt) where
     the forces jump between samples (e.g. the bang-coast-bang accelerations of trapezoidal

@@ -1,6 +1,6 @@
 """Control laws in joint space, compiled: computed torque and independent joint PD.
 
-q = [q_x, q_y, q_z, theta_1..3] [m, rad]; the reference r(t) = (q_r, q_r-dot, q_r-ddot) is the
+q = [q_x, q_y, q_z, theta_1..3] in [m, rad]; the reference r(t) = (q_r, q_r-dot, q_r-ddot) is the
 desired joint motion; e = q_r - q, e-dot = q_r-dot - q-dot from the measured state (q, q-dot).
 
 Computed-torque control (CTC, inverse dynamics of the desired acceleration plus PD correction;

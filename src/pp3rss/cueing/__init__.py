@@ -25,6 +25,8 @@ it.  Layout:
 - :mod:`~pp3rss.cueing.telemetry`: recording a simulator's UDP telemetry (LFS OutSim);
 - :mod:`~pp3rss.cueing.plots`: one figure per axis.
 
+Examples
+--------
 >>> from pp3rss import Robot
 >>> from pp3rss.cueing import cue, test_drive
 >>> result = cue(test_drive("lane-change"), Robot.paper())

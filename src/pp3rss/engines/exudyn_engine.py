@@ -511,7 +511,9 @@ def simulate(params, t, pose, pose_dot, pose_ddot, step=None, energy=False,
     joint_forces : also the spherical joints' reactions at the samples (``joint_forces``
         (N, 21): the columns F_A1_x .. F_M_z of :data:`pp3rss.loads.CONTRACT_COLUMNS`)
 
-    Returns an :class:`ExudynResult`.
+    Returns
+    -------
+    ExudynResult
     """
     exu = _exudyn()
     import exudyn.itemInterface as ii

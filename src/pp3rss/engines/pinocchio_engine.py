@@ -502,7 +502,7 @@ def tree_states(params, pose, pose_dot, pose_ddot):
 
 
 def actuator_forces(params, pose, pose_dot, pose_ddot, return_multipliers=False):
-    """Actuator forces Q = [F_x, F_y, F_z, tau_1, tau_2, tau_3] [N, N, N, N m, N m, N m] to
+    """Actuator forces Q = [F_x, F_y, F_z, tau_1, tau_2, tau_3] in [N, N, N, N m, N m, N m] to
     follow a platform motion, by RNEA on the tree projected through the loop closure:
     rnea(q, v, a) = S^T Q + Jc^T lambda + Js^T mu.
 

@@ -12,6 +12,8 @@ kinematics and dynamics, and is used by the CLI.  Layout:
 - :mod:`~pp3rss.serve.loop`: the fixed-rate loop, its state machine and its safety layer
   (:class:`~pp3rss.serve.loop.Server`).
 
+Examples
+--------
 >>> from pp3rss.serve.protocol import encode_control, decode_control
 >>> decode_control(encode_control("start"))
 1

@@ -12,6 +12,8 @@ figures.
 This subpackage sits above the core and pp3rss.rig; neither imports it.  Dask and pymoo are
 optional (extras ``dask`` and ``optimize``) and imported only when used.
 
+Examples
+--------
 >>> from pp3rss.sweep import load_sweep, run_sweep
 >>> sw = load_sweep("sweep.toml")                        # doctest: +SKIP
 >>> res = run_sweep(sw, "out", workers=2)                # doctest: +SKIP

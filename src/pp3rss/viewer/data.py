@@ -47,16 +47,23 @@ def scene_data(robot, motion, forces=None, margins=None, violations=None, title=
         is listed on the page without a mark on the time line.
     title : str, the page's title (default: the motion's name and the robot)
 
-    Returns a dict (arrays float64): ``t`` (N,), ``pose`` (N, 6), ``theta`` (N, 3) the
-    continuous rotary angles of the inverse kinematics (eqs. 4-8), ``Q`` (N, 6), ``a`` and
-    ``bv`` (3, 3) = b v'_i (rows), ``layout`` (:func:`~pp3rss.viewer.scene.scene_layout`),
-    ``margins`` (item -> (N,)), ``violations`` (normalised: ``limit``, ``item``, ``samples``,
-    ``label``), ``style`` (the colours and body items of :mod:`~pp3rss.viewer.scene`), and
-    text fields ``title``, ``robot``, ``motion``, ``forces_source``.
+    Returns
+    -------
+    dict
+        (arrays float64): ``t`` (N,), ``pose`` (N, 6), ``theta`` (N, 3) the continuous rotary
+        angles of the inverse kinematics (eqs. 4-8), ``Q`` (N, 6), ``a`` and ``bv`` (3, 3) =
+        b v'_i (rows), ``layout`` (:func:`~pp3rss.viewer.scene.scene_layout`), ``margins``
+        (item -> (N,)), ``violations`` (normalised: ``limit``, ``item``, ``samples``,
+        ``label``), ``style`` (the colours and body items of :mod:`~pp3rss.viewer.scene`), and
+        text fields ``title``, ``robot``, ``motion``, ``forces_source``.
 
-    Raises :class:`~pp3rss.errors.UnreachableError` / ``SingularityError`` naming the sample
-    (inverse kinematics and dynamics), :class:`~pp3rss.errors.DataFileError` for a forces file
-    that does not belong to the motion, :class:`~pp3rss.errors.InputError` for bad margins.
+    Raises
+    ------
+    UnreachableError, SingularityError, DataFileError, InputError
+        :class:`~pp3rss.errors.UnreachableError` / ``SingularityError`` naming the sample
+        (inverse kinematics and dynamics), :class:`~pp3rss.errors.DataFileError` for a forces
+        file that does not belong to the motion, :class:`~pp3rss.errors.InputError` for bad
+        margins.
     """
     p = robot.params
     t = np.asarray(motion.t, dtype=float)
