@@ -109,7 +109,8 @@ def test_site_builds_offline_with_working_links(executed, tmp_path):
     site = tmp_path / "site"
     env = dict(os.environ, PP3RSS_DOCS_EXECUTED=str(executed.folder), PP3RSS_DOCS_QUICK="1",
                NO_MKDOCS_2_WARNING="1")
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT / "src"), os.environ.get("PYTHONPATH")]))
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT / "src"),
+                                                      os.environ.get("PYTHONPATH")]))
     r = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(site)],
                        cwd=ROOT, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]

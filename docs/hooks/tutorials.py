@@ -50,6 +50,7 @@ def execute(path, workdir, quick=False):
     # the tutorials' shell cells call `pp3rss`: the one installed beside this Python
     env["PATH"] = os.path.dirname(sys.executable) + os.pathsep + env.get("PATH", "")
     env["PP3RSS_DOCS_QUICK"] = "1" if quick else "0"
+    env.pop("MPLBACKEND", None)        # the kernel's inline figures, whatever the caller set
     client = NotebookClient(nb, timeout=TIMEOUT, kernel_name="python3",
                             resources={"metadata": {"path": str(workdir)}})
     try:
