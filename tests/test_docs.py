@@ -7,6 +7,7 @@ strict mode from those executed notebooks (when MkDocs is installed: the ``docs`
 builds it with ``make docs`` otherwise) and checks its internal links, that no page fetches
 anything from the network, and the pages the issue names.
 """
+import html
 import importlib.util
 import os
 import subprocess
@@ -121,4 +122,8 @@ def test_site_builds_offline_with_working_links(executed, tmp_path):
     assert "Actuator forces Q (..., 6) [N, N m] to follow a platform motion" in api
     for name in NAMES:
         page = (site / "tutorials" / f"{name}.html").read_text()
-        assert "language-text" in page and ("<img" in page or "<iframe" in page), name
+        assert "<img" in page or "<iframe" in page, name
+        first = next(o.text for c in executed(name).cells if c.cell_type == "code"
+                     for o in c.outputs if o.output_type == "stream" and o.text.strip())
+        line = first.strip().splitlines()[0]
+        assert line in html.unescape(page), (name, line)
