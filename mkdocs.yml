@@ -76,6 +76,7 @@ nav:
       - Drives and closed loop: tutorials/closed-loop.md
       - Sweep designs on a Dask cluster: tutorials/dask-sweep.md
       - The live loop: tutorials/live-loop.md
+      - Generated C for the rig's controller: tutorials/generated-c.md
   - Gallery: gallery.md
   - Concepts:
       - The robot, frames and conventions: robot-model.md
