@@ -178,10 +178,9 @@ def velocities(robot):
     rate of the DOF at home (Euler-angle rate for angles)."""
     p = robot.params
     out = {}
+    C = state_from_task(p, p.home, np.eye(6), np.zeros(6)).qd     # row j: DOF j at unit rate
     for j, d in enumerate(DOF_NAMES):
-        e = np.zeros(6)
-        e[j] = 1.0
-        c = state_from_task(p, p.home, e, np.zeros(6)).qd
+        c = C[j]
         best, who = None, None
         for k in range(6):
             _, lim = _actuator_limit(p, k, "speed")
@@ -199,13 +198,16 @@ def accelerations(robot):
     intervals of r with |G_j + r D_j| <= F_j and |r c_j| <= accel_j (module doc)."""
     p = robot.params
     zero = np.zeros(6)
-    G = robot.inverse_dynamics(p.home, zero, zero, check=False)
+    # at rest: row 0 gravity alone, row 1 + j the DOF j at unit acceleration (one batch each)
+    A = np.concatenate([zero[None], np.eye(6)])
+    QA = robot.inverse_dynamics(np.broadcast_to(p.home, (7, 6)), np.zeros((7, 6)), A,
+                                check=False)
+    G = QA[0]
+    CA = state_from_task(p, p.home, zero, np.eye(6)).qdd
     out = {}
     for j, d in enumerate(DOF_NAMES):
-        e = np.zeros(6)
-        e[j] = 1.0
-        D = robot.inverse_dynamics(p.home, zero, e, check=False) - G
-        c = state_from_task(p, p.home, zero, e).qdd
+        D = QA[1 + j] - G
+        c = CA[j]
         lo, hi = -np.inf, np.inf
         b_lo = b_hi = None
         empty = None

@@ -81,15 +81,51 @@ def first_exits(p, start, direction, s_end, tol, step=1e-3, xtol=1e-10, block=51
     found = np.flatnonzero(np.isfinite(s_hi))
     binding = np.full(nray, -1)
     if found.size:
-        lo, hi = s_lo[found].copy(), s_hi[found].copy()
-        st, di, sl = start[found], direction[found], sign_lo[found]
-        while np.any(hi - lo > xtol):
-            mid = 0.5 * (lo + hi)
-            ev = evaluate(p, st + mid[:, None] * di, tol=tol)
-            bad = ~ev.admissible | np.any(_signs(ev) * sl < 0, axis=-1)
-            hi = np.where(bad, mid, hi)
-            lo = np.where(bad, lo, mid)
-        ev = evaluate(p, st + hi[:, None] * di, tol=tol)
+        lo, hi = _bisect(p, tol, start[found], direction[found], sign_lo[found],
+                         s_lo[found].copy(), s_hi[found].copy(), xtol)
+        ev = evaluate(p, start[found] + hi[:, None] * direction[found], tol=tol)
         binding[found] = np.argmin(ev.normalised, axis=-1)
         s_lo[found] = lo
     return s_lo, binding, names
+
+
+#: bisection steps evaluated in one call of the predicate (:func:`_bisect`): the 2**LEVELS - 1
+#: midpoints the next LEVELS steps can visit
+LEVELS = 5
+
+
+def _bisect(p, tol, st, di, sl, lo, hi, xtol, levels=LEVELS):
+    """Bisect [lo, hi] (F,) along the paths st + s di until every bracket is within ``xtol``:
+    a midpoint is "bad" when inadmissible, or beyond a sign change of a singularity measure from
+    the signs ``sl`` (F, 5) at lo.  Every path takes the same number of steps (the loop runs
+    while any bracket is wider than xtol), as the plain loop
+
+        while any(hi - lo > xtol): mid = (lo + hi) / 2; hi, lo = (mid, lo) if bad else ...
+
+    whose brackets this returns bit for bit: each call of the predicate evaluates the whole
+    tree of midpoints the next ``levels`` steps can visit (level d: the 2**d brackets the first
+    d steps can leave, each split by the same 0.5 (lo + hi)), and the steps then walk it.
+    Returns (lo, hi)."""
+    F = lo.size
+    rows = np.arange(F)
+    while np.any(hi - lo > xtol):
+        los, his = [lo[:, None]], [hi[:, None]]            # level d: (F, 2**d) brackets
+        mids = []
+        for d in range(levels):
+            m = 0.5 * (los[-1] + his[-1])
+            mids.append(m)
+            los.append(np.stack([los[-1], m], axis=-1).reshape(F, -1))
+            his.append(np.stack([m, his[-1]], axis=-1).reshape(F, -1))
+        s = np.concatenate(mids, axis=1)                   # (F, 2**levels - 1)
+        ev = evaluate(p, st[:, None, :] + s[..., None] * di[:, None, :], tol=tol)
+        bad = ~ev.admissible | np.any(_signs(ev) * sl[:, None, :] < 0, axis=-1)
+        node = np.zeros(F, dtype=np.int64)                 # index within the level
+        for d in range(levels):
+            if not np.any(hi - lo > xtol):
+                break
+            k = (1 << d) - 1 + node                        # column of the level's node in s
+            mid, b = s[rows, k], bad[rows, k]
+            hi = np.where(b, mid, hi)
+            lo = np.where(b, lo, mid)
+            node = 2 * node + np.where(b, 0, 1)
+    return lo, hi
