@@ -524,3 +524,32 @@ def test_workspace_progress_counts_whole_steps(monkeypatch):
     ups = calls["updates"]
     assert all(isinstance(n, (int, np.integer)) and n >= 0 for n in ups), ups
     assert sum(ups) == calls["total"] == 6 + 5
+
+
+def test_the_bisection_tree_gives_the_plain_loops_brackets():
+    """rig.paths._bisect evaluates the next LEVELS bisection steps in one call of the predicate
+    (issue 25): the brackets of the plain loop (one midpoint per call, every path stepped while
+    any bracket is wider than xtol) bit for bit, on rays from home in random directions of a
+    random robot with limits, for trees of 1 to 6 levels."""
+    from pp3rss.rig.paths import _bisect, _signs, first_exits
+    robot = Robot(random_limits(random_params(3), 3, given=0.8))
+    p, tol = robot.params, robot.singularity_tol
+    rng = np.random.default_rng(3)
+    di = rng.normal(size=(7, 6))
+    di /= np.linalg.norm(di, axis=1, keepdims=True)
+    st = np.tile(p.home, (7, 1))
+    s, _, _ = first_exits(p, st, di, np.full(7, 3.0), tol, step=1e-2, xtol=1e-2)
+    lo0, hi0 = s, s + 1e-2                      # brackets of the first exits, 1e-2 wide
+    sl = _signs(evaluate(p, st + lo0[:, None] * di, tol=tol))
+    lo, hi = lo0.copy(), hi0.copy()
+    steps = 0
+    while np.any(hi - lo > 1e-10):              # the plain loop
+        mid = 0.5 * (lo + hi)
+        ev = evaluate(p, st + mid[:, None] * di, tol=tol)
+        bad = ~ev.admissible | np.any(_signs(ev) * sl < 0, axis=-1)
+        hi, lo = np.where(bad, mid, hi), np.where(bad, lo, mid)
+        steps += 1
+    assert steps > 20 and np.all(np.isfinite(s))
+    for levels in range(1, 7):
+        a, b = _bisect(p, tol, st, di, sl, lo0.copy(), hi0.copy(), 1e-10, levels=levels)
+        assert np.array_equal(a, lo) and np.array_equal(b, hi), levels
