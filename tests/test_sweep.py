@@ -717,3 +717,46 @@ def test_the_core_imports_neither_sweep_nor_dask_nor_pymoo():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]"
+
+
+# --- one design's cost (issue 25): the shortcuts give the same numbers -------------------------
+
+def test_table1_motion_is_test_motion_bit_for_bit():
+    """The sweep shifts each Table 1 motion, computed once about a zero home, to the design's
+    home: the same arrays as pp3rss.motions.test_motion about that home."""
+    from pp3rss.motions import TABLE1, test_motion
+    from pp3rss.sweep.evaluate import table1_motion
+    home = np.array([0.013, -0.021, 0.497, 0.031, -0.017, 0.7])
+    for name in TABLE1:
+        for rate in (100.0, 1000.0):
+            a, b = table1_motion(name, home, rate), test_motion(name, home, rate=rate)
+            assert a.name == b.name
+            for x, y in ((a.t, b.t), (a.pose, b.pose), (a.pose_dot, b.pose_dot),
+                         (a.pose_ddot, b.pose_ddot)):
+                assert np.array_equal(x, y)
+    a.pose[0, 0] = 1.0                  # each design gets its own arrays
+    assert table1_motion(name, home, rate).pose[0, 0] == home[0]
+
+
+def test_one_kernel_pass_gives_the_rows_of_check_and_sizing(monkeypatch, tmp_path):
+    """The sweep computes each motion's joint motion once for its check and its sizing
+    (sweep.evaluate._kernel_pass): the rows equal those of rig.check and pipeline.sizing_of
+    called apart (the pass disabled), bit for bit, on designs with and without violated limits
+    (yaw's piston RMS force on the example rig, heave beyond the piston's stroke from a home at
+    0.62 m).  A motion the kernel flags (unreachable) takes the path apart:
+    test_failing_designs_are_rows_with_their_error."""
+    from pp3rss.sweep import evaluate as ev
+    f = write(tmp_path, GRID.replace('motions = ["yaw"]', 'motions = ["yaw", "heave", "roll"]')
+              .replace('"assembly.home.z" = [0.48, 0.52]', '"assembly.home.z" = [0.48, 0.62]')
+              .replace('levels = 2', 'levels = 3\nenvelope = false\nworkspace = false')
+              .replace('workspace_resolution = [8, 12, 12]\n', ''))
+    sw = load_sweep(f)
+    ctx = ev.context_of(sw)
+    items = list(enumerate(sw.designs()))
+    fast = [ev.evaluate_design(ctx, it)["row"] for it in items]
+    monkeypatch.setattr(ev, "_kernel_pass", lambda robot, m: None)
+    apart = [ev.evaluate_design(ctx, it)["row"] for it in items]
+    assert fast == apart
+    assert all(r["status"] == "ok" for r in fast)
+    assert any("stroke q_z (heave)" in r["violated"] for r in fast)
+    assert any("stroke" not in r["violated"] for r in fast)

@@ -489,8 +489,12 @@ def sizing_of(robot, motion, rows=CHUNK_ROWS):
     """Sizing figures (:meth:`SizingAccumulator.result`) of a motion file or Motion, in
     chunks (bounded memory)."""
     acc = SizingAccumulator(robot.params)
-    _warm_up(robot)
-    for m, act in iter_actuators(robot, _prefetch(pieces_of(motion, rows)), measures=True):
+    if isinstance(motion, Motion):      # in memory: nothing to read while the kernels load
+        pieces, workers = pieces_of(motion, rows), (1 if motion.t.size <= rows else None)
+    else:
+        _warm_up(robot)
+        pieces, workers = _prefetch(pieces_of(motion, rows)), None
+    for m, act in iter_actuators(robot, pieces, measures=True, workers=workers):
         acc.update(robot, m, act)
     return acc.result()
 

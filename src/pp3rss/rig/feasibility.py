@@ -373,7 +373,7 @@ def usage_kinds(p):
     return kinds
 
 
-def evaluate_motion(robot, motion, forces=None) -> _MotionLimits:
+def evaluate_motion(robot, motion, forces=None, actuators=None) -> _MotionLimits:
     """The admissibility of every sample, the actuator motion and forces where defined, the
     per-sample series of every actuator limit the robot gives (speed, accel, force/torque,
     power) and the motors' speeds, torques and peak curves.  The RMS limits need the whole
@@ -382,7 +382,11 @@ def evaluate_motion(robot, motion, forces=None) -> _MotionLimits:
     :meth:`CheckAccumulator.update` takes (:func:`check` calls both; a caller may call this on
     two samples to load the kernels first, as :func:`pp3rss.pipeline.check_file` does).
     ``forces``: a :class:`GivenForces`, whose Q replaces the inverse dynamics' where the
-    actuator motion is defined (q-dot and q-ddot stay the motion's)."""
+    actuator motion is defined (q-dot and q-ddot stay the motion's).  ``actuators``: (q-dot,
+    q-ddot, Q) (N, 6) of every sample of ``motion``, from the compiled kernel with no sample
+    flagged (as :func:`pp3rss.fast.joint_motion` gives them, e.g. for the sizing of the same
+    motion), taken where the actuator motion is defined instead of computing them again (the
+    kernel computes each sample alone: the same numbers)."""
     p = robot.params
     t = np.asarray(motion.t, dtype=float)
     pose = np.asarray(motion.pose, dtype=float)
@@ -391,7 +395,11 @@ def evaluate_motion(robot, motion, forces=None) -> _MotionLimits:
     closed = ev.reachable.all(axis=-1)          # the pose has a configuration (every leg closes)
     sing = [k for k, (lim, _) in enumerate(ev.names) if lim == "singularity"]
     ok = closed & np.all(ev.margin[:, sing] >= 0.0, axis=-1)
-    if ok.all():                    # the common case: no copies
+    if actuators is not None:
+        qd, qdd, Q = actuators
+        if not ok.all():
+            qd, qdd, Q = (np.where(ok[:, None], a, np.nan) for a in (qd, qdd, Q))
+    elif ok.all():                  # the common case: no copies
         qd, qdd, Q = _actuator_motion(robot, pose, motion.pose_dot, motion.pose_ddot, ev.q)
     else:
         nan = np.full((n, 6), np.nan)
@@ -778,6 +786,8 @@ def check(robot, motion, rows=CHECK_ROWS, workers=None, forces=None) -> CheckRes
                          name=motion.name, source=motion.source) for j in range(0, n, step))
         if n == 0:
             pieces = iter([motion])
+        if n <= step:                   # one piece: computed here, no thread to start
+            workers = 1
     else:
         pieces = motion
     if forces is not None and not isinstance(forces, GivenForces):

@@ -59,11 +59,14 @@ import copy
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..errors import Pp3rssError
 from ..names import ACTUATORS as JOINTS
 from ..names import DOF_NAMES, FORCES
 from ..params import toml_value
 from ..rig.sockets import centre_sockets, home_socket_axes  # noqa: F401 (moved to rig.sockets)
+from ..trajectory import Motion
 from .spec import MOTOR_FIGURES
 from .spec import metric_columns, metric_unit, set_values  # noqa: F401 (sweep.evaluate's API)
 
@@ -171,9 +174,29 @@ def evaluate_design(ctx: Context, item):
     return {"row": row, "toml": head + params.to_toml()}
 
 
+#: Table 1 motions about a zero home, by (name, rate): what :func:`table1_motion` shifts to a
+#: design's home (one per worker process, a few per sweep)
+_TABLE1 = {}
+
+
+def table1_motion(name, home, rate):
+    """:func:`pp3rss.motions.test_motion` (``name``, ``home``, ``rate``) bit for bit, from the
+    motion about a zero home computed once per process: test_motion adds its profile to
+    the home's coordinate of the one DOF it moves (the other coordinates hold home, the rates
+    are the profile's alone), so the profile does not depend on the design."""
+    from ..motions import TABLE1, test_motion
+    key = (name.lower(), float(rate))
+    m0 = _TABLE1.get(key)
+    if m0 is None:
+        m0 = _TABLE1[key] = test_motion(name, np.zeros(6), rate=rate)
+    j = TABLE1[key[0]].dof
+    pose = np.tile(np.asarray(home, dtype=float), (m0.t.size, 1))
+    pose[:, j] += m0.pose[:, j]
+    return Motion(m0.t.copy(), pose, m0.pose_dot.copy(), m0.pose_ddot.copy(), name=m0.name)
+
+
 def _motion_list(ctx, robot):
-    from ..motions import test_motion
-    return [(name, test_motion(m, robot.home, rate=ctx.rate) if isinstance(m, str) else m)
+    return [(name, table1_motion(m, robot.home, ctx.rate) if isinstance(m, str) else m)
             for name, m in zip(ctx.motion_names, ctx.motions)]
 
 
@@ -218,11 +241,11 @@ def _motions(ctx, robot, row, cued=()):
     if not ctx.motions and not cued:
         return
     motions = _motion_list(ctx, robot) + list(cued)
+    passes = [_kernel_pass(robot, m) for _, m in motions]
     if ctx.limits:
-        from ..rig import check
         feasible, violated, usage = True, [], {}
-        for name, m in motions:
-            res = check(robot, m)
+        for (name, m), kp in zip(motions, passes):
+            res = _check(robot, m, kp)
             feasible &= res.feasible
             violated += [f"{v.limit} {v.item} ({name})" for v in res.violations]
             for (limit, _), used in res.usage.items():
@@ -232,11 +255,10 @@ def _motions(ctx, robot, row, cued=()):
         for limit, used in usage.items():
             if f"usage_{limit}" in row:
                 row[f"usage_{limit}"] = float(used)
-    from ..pipeline import sizing_of
     results = []
-    for name, m in motions:
+    for (name, m), kp in zip(motions, passes):
         try:
-            results.append(sizing_of(robot, m))
+            results.append(_sizing(robot, m, kp))
         except Pp3rssError as exc:
             raise Pp3rssError(f"motion {name}: {one_line(exc)}") from None
     for f in FORCES:
@@ -262,6 +284,49 @@ def _motions(ctx, robot, row, cued=()):
     row["min_type2"] = min(m["type2"]["min"] for m in g)
     row["min_euler"] = min(m["euler"]["min"] for m in g)
     row["max_cond"] = max(m["cond"]["max"] for m in g)
+
+
+def _kernel_pass(robot, m):
+    """The compiled joint motion of a motion in one piece, as :func:`pp3rss.pipeline.sizing_of`
+    computes it (:func:`pp3rss.fast.joint_motion` with the measures; theta_i continuous from
+    0), for both the sizing and the check of the motion: (q, q-dot, q-ddot, Q, measures), or
+    None where the kernel is not used (the numpy backend, a motion of more than one piece of
+    either, a sample flagged: unreachable, singular within tolerance, not finite), and
+    :func:`_check` and :func:`_sizing` then compute as before (and name the error)."""
+    from ..backend import backend_module
+    from ..io import CHUNK_ROWS
+    from ..rig.feasibility import CHECK_ROWS
+    fast = backend_module(robot.backend)
+    if fast is None or not 0 < m.t.size <= min(CHUNK_ROWS, CHECK_ROWS):
+        return None
+    return fast.joint_motion(robot.params, m.pose, m.pose_dot, m.pose_ddot,
+                             tol=robot.singularity_tol, check=True, measures=True)
+
+
+def _check(robot, m, kp):
+    """:func:`pp3rss.rig.check` of a motion: with its kernel pass ``kp``
+    (:func:`_kernel_pass`), the check of its one piece taking the pass's q-dot, q-ddot and Q
+    (:func:`pp3rss.rig.feasibility.evaluate_motion`'s ``actuators``) instead of computing them
+    again: the same result."""
+    from ..rig import check
+    if kp is None:
+        return check(robot, m)
+    from ..rig.feasibility import CheckAccumulator, evaluate_motion
+    acc = CheckAccumulator(robot)
+    acc.update(m, lambda: evaluate_motion(robot, m, actuators=kp[1:4]))
+    return acc.result()
+
+
+def _sizing(robot, m, kp):
+    """:func:`pp3rss.pipeline.sizing_of` of a motion: with its kernel pass ``kp``, the sizing of
+    its one piece from it (what sizing_of computes)."""
+    from ..pipeline import SizingAccumulator, sizing_of
+    if kp is None:
+        return sizing_of(robot, m)
+    from ..analysis import ActuatorMotion
+    acc = SizingAccumulator(robot.params)
+    acc.update(robot, m, ActuatorMotion(m.t, *kp[:4], name=m.name, measures=kp[4]))
+    return acc.result()
 
 
 def _envelope(ctx, robot, row, cued=()):
