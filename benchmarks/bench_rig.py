@@ -1,9 +1,10 @@
 """Benchmarks of the rig analyses (issue 10): admissibility checks per second, the vectorised
 predicate against the same predicate called pose by pose (the peer, side by side), its compiled
 kernel against its numpy reference (same process, same poses), and the wall time of
-``workspace`` at its default resolution (and of ``envelope``), on one core.
+``workspace`` at its default resolution, and of ``envelope`` side by side with the code before
+issue 25 (bench_sweep.reference_package), on one core.
 
-    .venv/bin/python benchmarks/bench_rig.py [--quick] [--admissibility]
+    .venv/bin/python benchmarks/bench_rig.py [--quick] [--admissibility] [--envelope]
 
 Also run at the end of ``make bench`` (benchmarks/bench.py).  The robot is the example rig
 (pp3rss/data/example_rig.toml: the paper robot with 23 limit columns); poses are random about
@@ -79,7 +80,7 @@ def compiled_vs_numpy(p, pose, quick=False):
 
 def run(quick=False):
     from pp3rss.admissibility import evaluate
-    from pp3rss.rig import envelope, example_robot, workspace
+    from pp3rss.rig import example_robot, workspace
     from pp3rss.rig.workspace import RESOLUTION
     robot = example_robot()
     p = robot.params
@@ -114,9 +115,35 @@ def run(quick=False):
         tc = time.perf_counter() - t0
         print(f"  refined twice as fine per axis ({tc:.1f} s): {ref:.6g} m rad^2 -> the "
               f"default differs by {100 * abs(ws.volume - ref) / ref:.3f}% (target < 1%)")
-    te = _best(lambda: envelope(robot), 1 if quick else 3)
-    print(f"envelope (12 excursion scans at 1e-3 + bisection to 1e-10, velocities, "
-          f"accelerations): {te:.3f} s")
+    envelope_before_after(robot, quick)
+
+
+def envelope_before_after(robot, quick=False):
+    """The envelope of the example rig by this checkout and by the code before issue 25
+    (bench_sweep.reference_package: commit bench_sweep.BEFORE imported as pp3rss_before),
+    interleaved, best of the repeats; the two envelopes must be identical."""
+    import importlib
+
+    import bench_sweep      # (benchmarks/ is the script's folder: on sys.path)
+    from pp3rss.rig import envelope
+    fns = [lambda: envelope(robot)]
+    old = bench_sweep.reference_package()
+    if old is not None:
+        orig = importlib.import_module("pp3rss_before.rig")
+        orobot = orig.example_robot()
+        e_old, e_new = orig.envelope(orobot), envelope(robot)
+        assert (e_old.to_dict(), e_old.notes) == (e_new.to_dict(), e_new.notes)
+        fns.insert(0, lambda: orig.envelope(orobot))
+    times = bench_sweep._rounds(fns, 5 if quick else 15)
+    te = min(times[-1])
+    line = (f"envelope (12 excursion scans at 1e-3 + bisection to 1e-10, velocities, "
+            f"accelerations; best of {len(times[-1])}, load {os.getloadavg()[0]:.1f}): "
+            f"{1e3 * te:.1f} ms (target <= 20 ms)")
+    if old is not None:
+        tb = min(times[0])
+        line += (f"; before ({bench_sweep.BEFORE}, interleaved) {1e3 * tb:.1f} ms, "
+                 f"{tb / te:.1f}x; identical envelopes")
+    print(line)
 
 
 def main(argv=None):
@@ -124,11 +151,17 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--admissibility", action="store_true",
                     help="only the compiled vs numpy admissibility rows")
+    ap.add_argument("--envelope", action="store_true",
+                    help="only the envelope row, before and after issue 25")
     args = ap.parse_args(argv)
     try:
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
     except (AttributeError, OSError):
         pass
+    if args.envelope:
+        from pp3rss.rig import example_robot
+        envelope_before_after(example_robot(), args.quick)
+        return
     if args.admissibility:
         from pp3rss.rig import example_robot
         p = example_robot().params

@@ -1,15 +1,22 @@
-"""Benchmark of design sweeps (issue 14): designs per second of a standard sweep on 1 and 2
-workers, and the speed-up.
+"""Benchmark of design sweeps (issues 14, 25): the cost of one design against the code before
+issue 25, designs per second of a standard sweep on 1 and 2 workers, and the speed-up.
 
-    .venv/bin/python benchmarks/bench_sweep.py [--quick]
+    .venv/bin/python benchmarks/bench_sweep.py [--quick] [--before REV]
 
 Also run at the end of ``make bench`` (benchmarks/bench.py; this module first gives the process
 back every CPU that bench.py pinned it away from).  The standard sweep: the example rig
 (pp3rss/data/example_rig.toml), a grid over the rotary link length a in [0.36, 0.44] m and the
-platform radius b in [0.24, 0.30] m, the Table 1 yaw and roll motions at 1 kHz (5,936 samples
-per design: sizing and limit check) and the datasheet envelope per design; once without the
+platform radius b in [0.24, 0.30] m, the six Table 1 motions at 1 kHz (18,265 samples per
+design: sizing and limit check) and the datasheet envelope per design; once without the
 workspace (4 x 4 = 16 designs; 3 x 3 with --quick) and once with it at its default resolution
 (48 x 96 x 96; 2 x 2 designs).
+
+One design, before and after (issue 25): the sweep without the workspace evaluated design by
+design in this process (``evaluate_design``, the function every executor runs), by this
+checkout's pp3rss and by the package at commit ``--before`` (default :data:`BEFORE`, the code
+before issue 25; extracted with ``git archive`` into a folder of the temporary directory and
+imported as ``pp3rss_before``, its kernels compiled on its first run), round after round
+interleaved so that both see the same load; the rows of both must be identical.
 
 Each sweep runs, side by side: in this process (``--workers 1``: no process start-up, the
 compiled kernels already loaded by a warm-up design), on a local pool of 2 processes (``spawn``:
@@ -20,7 +27,8 @@ started beforehand (an existing cluster: its start-up not counted).  Wall time o
 fail at once, one per worker) is printed too, and the local pool is timed twice: cold (a new
 pool, as a user runs it) and warm (the same pool again).  Designs per second = designs / wall.
 The machine may be shared: the peer, a CPU-bound Python loop in 1 and 2 processes timed before
-and after, says what speed-up two processes can get on it at that moment.
+and after, says what speed-up two processes can get on it at that moment; the load average
+(``os.getloadavg``) is printed with it.
 """
 from __future__ import annotations
 
@@ -37,7 +45,7 @@ SWEEP = """
 robot = "{rig}"
 method = "grid"
 levels = {levels}
-motions = ["yaw", "roll"]
+motions = ["surge", "sway", "heave", "roll", "pitch", "yaw"]
 rate = 1000
 workspace = {workspace}
 [parameters]
@@ -46,15 +54,93 @@ workspace = {workspace}
 """
 
 
-def _sweep(tmp, levels, workspace):
-    from pp3rss.rig import EXAMPLE_RIG
-    from pp3rss.sweep import load_sweep
-    import pp3rss
-    rig = Path(pp3rss.__file__).parent / EXAMPLE_RIG
+#: the commit before issue 25 (the sweep's and the envelope's code the bench compares with)
+BEFORE = "9ab388a"
+
+
+def _sweep(tmp, levels, workspace, pkg=None):
+    """The standard sweep loaded by ``pkg`` (default pp3rss; or the reference package)."""
+    import importlib
+    pkg = pkg or importlib.import_module("pp3rss")
+    sweep = importlib.import_module(pkg.__name__ + ".sweep")
+    rig = Path(pkg.__file__).parent / importlib.import_module(pkg.__name__ + ".rig").EXAMPLE_RIG
     text = SWEEP.format(rig=rig, levels=levels, workspace=str(workspace).lower())
-    f = Path(tmp) / f"sweep-{levels}-{workspace}.toml"
+    f = Path(tmp) / f"sweep-{pkg.__name__}-{levels}-{workspace}.toml"
     f.write_text(text)
-    return load_sweep(f)
+    return sweep.load_sweep(f)
+
+
+def reference_package(rev=BEFORE):
+    """pp3rss as it was at commit ``rev``, imported as ``pp3rss_before`` (every import inside
+    the package is relative): ``git archive`` of its src/pp3rss into
+    TMPDIR/pp3rss-bench-REV/pp3rss_before, kept there so that numba's cache of its kernels
+    (beside its sources) serves the next run.  None (with the reason printed) if git cannot
+    give it (not a checkout, an unknown commit)."""
+    import importlib
+    import io
+    import subprocess
+    import sys
+    import tarfile
+    if "pp3rss_before" in sys.modules:
+        return sys.modules["pp3rss_before"]
+    root = Path(__file__).resolve().parents[1]
+    home = Path(tempfile.gettempdir()) / f"pp3rss-bench-{rev}"
+    pkg = home / "pp3rss_before"
+    if not (pkg / "__init__.py").exists():
+        r = subprocess.run(["git", "-C", str(root), "archive", rev, "src/pp3rss"],
+                           capture_output=True)
+        if r.returncode:
+            print(f"  (no reference package: git archive {rev}: "
+                  f"{r.stderr.decode().strip()})")
+            return None
+        part = home / f"part-{os.getpid()}"
+        with tarfile.open(fileobj=io.BytesIO(r.stdout)) as tar:
+            tar.extractall(part, filter="data")
+        (part / "src" / "pp3rss").rename(pkg)
+    sys.path.insert(0, str(home))
+    return importlib.import_module("pp3rss_before")
+
+
+def _rounds(fns, rounds):
+    """Wall times [s] of each callable of ``fns``, ``rounds`` rounds, interleaved."""
+    times = [[] for _ in fns]
+    for _ in range(rounds):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return times
+
+
+def design_cost(tmp, quick=False, rev=BEFORE):
+    """One design of the standard sweep without the workspace, before (commit ``rev``) and
+    after, in this process, interleaved (module doc); rows identical."""
+    import importlib
+    import statistics
+    old = reference_package(rev)
+    if old is None:
+        return
+    pkgs = [old, importlib.import_module("pp3rss")]
+    levels = 3 if quick else 4
+    runs = []
+    for pkg in pkgs:
+        ev = importlib.import_module(pkg.__name__ + ".sweep.evaluate")
+        sw = _sweep(tmp, levels, False, pkg)
+        ctx, items = ev.context_of(sw), list(enumerate(sw.designs()))
+        ev.evaluate_design(ctx, items[0])                  # kernels loaded (compiled: once)
+        runs.append((ev.evaluate_design, ctx, items))
+    rows = [[fn(ctx, it)["row"] for it in items] for fn, ctx, items in runs]
+    assert rows[0] == rows[1], "the rows before and after differ"
+    n = len(runs[0][2])
+    t_old, t_new = _rounds([lambda r=r: [r[0](r[1], it) for it in r[2]] for r in runs],
+                           2 if quick else 3)
+    b_old, b_new = min(t_old) / n, min(t_new) / n
+    m_old, m_new = statistics.median(t_old) / n, statistics.median(t_new) / n
+    print(f"  one design (six Table 1 motions at 1 kHz, check, sizing, envelope, no workspace; "
+          f"{n} designs a round, interleaved, load {os.getloadavg()[0]:.1f}): before ({rev}) "
+          f"{1e3 * b_old:.1f} ms = {1 / b_old:.1f} designs/s, after {1e3 * b_new:.1f} ms = "
+          f"{1 / b_new:.1f} designs/s (best round; median {1e3 * m_old:.1f} -> "
+          f"{1e3 * m_new:.1f} ms), {b_old / b_new:.1f}x; rows identical")
 
 
 def _timed(sw, executor, tmp, label):
@@ -106,7 +192,7 @@ def machine_parallelism(n=10_000_000):
     return 2 * one / two
 
 
-def run(quick=False):
+def run(quick=False, before=BEFORE):
     try:
         os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))   # undo bench.py's pinning
     except (AttributeError, OSError):
@@ -116,9 +202,11 @@ def run(quick=False):
     from pp3rss.sweep.executors import DaskExecutor, default_workers
     print("design sweeps (issue 14, benchmarks/bench_sweep.py)")
     print(f"  cores available: {default_workers()}; standard sweep: example rig, grid over a and "
-          f"b, yaw + roll at 1 kHz (5,936 samples), limit check and envelope per design")
+          f"b, the six Table 1 motions at 1 kHz (18,265 samples), limit check, sizing and "
+          f"envelope per design")
     print(f"  the peer (a CPU-bound Python loop, 1 vs 2 processes): this machine gives 2 "
-          f"processes a {machine_parallelism():.2f}x speed-up now (2.00 on 2 idle cores)")
+          f"processes a {machine_parallelism():.2f}x speed-up now (2.00 on 2 idle cores; "
+          f"load {os.getloadavg()[0]:.1f})")
     cluster = None
     try:
         from distributed import LocalCluster
@@ -127,6 +215,7 @@ def run(quick=False):
     except ImportError:
         print("  (dask not installed: no Dask row)")
     with tempfile.TemporaryDirectory() as tmp:
+        design_cost(tmp, quick, before)
         print(f"  local pool start-up (2 spawned processes, imports, no kernel): "
               f"{pool_startup(tmp):.2f} s")
         cases = [("no workspace", 3 if quick else 4, False),
@@ -155,9 +244,20 @@ def run(quick=False):
             print(line + "; rows identical")
     if cluster is not None:
         cluster.close()
-    print(f"  the peer again: {machine_parallelism():.2f}x")
+    print(f"  the peer again: {machine_parallelism():.2f}x (load {os.getloadavg()[0]:.1f})")
 
 
 if __name__ == "__main__":
-    import sys
-    run("--quick" in sys.argv)
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--before", default=BEFORE, metavar="REV",
+                    help=f"the commit to compare one design with (default {BEFORE})")
+    ap.add_argument("--design-only", action="store_true",
+                    help="only the one-design rows, before and after")
+    args = ap.parse_args()
+    if args.design_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            design_cost(tmp, args.quick, args.before)
+    else:
+        run(args.quick, args.before)
