@@ -89,12 +89,15 @@ def first_exits(p, start, direction, s_end, tol, step=1e-3, xtol=1e-10, block=51
     return s_lo, binding, names
 
 
-#: bisection steps evaluated in one call of the predicate (:func:`_bisect`): the 2**LEVELS - 1
-#: midpoints the next LEVELS steps can visit
+#: bisection steps evaluated in one call of the predicate at most (:func:`_bisect`): the
+#: 2**LEVELS - 1 midpoints the next LEVELS steps can visit, while the paths times the midpoints
+#: stay within TREE_POSES (a few paths, as the envelope's 12: the call's fixed cost is most of
+#: its time; many, as the workspace's tilt rays: one midpoint each, the plain loop)
 LEVELS = 5
+TREE_POSES = 512
 
 
-def _bisect(p, tol, st, di, sl, lo, hi, xtol, levels=LEVELS):
+def _bisect(p, tol, st, di, sl, lo, hi, xtol, levels=None):
     """Bisect [lo, hi] (F,) along the paths st + s di until every bracket is within ``xtol``:
     a midpoint is "bad" when inadmissible, or beyond a sign change of a singularity measure from
     the signs ``sl`` (F, 5) at lo.  Every path takes the same number of steps (the loop runs
@@ -103,10 +106,13 @@ def _bisect(p, tol, st, di, sl, lo, hi, xtol, levels=LEVELS):
         while any(hi - lo > xtol): mid = (lo + hi) / 2; hi, lo = (mid, lo) if bad else ...
 
     whose brackets this returns bit for bit: each call of the predicate evaluates the whole
-    tree of midpoints the next ``levels`` steps can visit (level d: the 2**d brackets the first
+    tree of midpoints the next ``levels`` steps can visit (default: as many as
+    :data:`LEVELS` and :data:`TREE_POSES` allow) (level d: the 2**d brackets the first
     d steps can leave, each split by the same 0.5 (lo + hi)), and the steps then walk it.
     Returns (lo, hi)."""
     F = lo.size
+    if levels is None:
+        levels = max(1, min(LEVELS, int(np.log2(TREE_POSES / max(F, 1) + 1))))
     rows = np.arange(F)
     while np.any(hi - lo > xtol):
         los, his = [lo[:, None]], [hi[:, None]]            # level d: (F, 2**d) brackets
