@@ -382,6 +382,29 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
                          measures={"type1": type1, "type2": type2, "euler": euler}, tol=tol)
 
 
+def worst_margins(p, pose, tol=SINGULARITY_TOL, backend="auto") -> dict:
+    """What a grid of poses needs from :func:`evaluate`, without its (..., K) arrays: for poses
+    (..., 6) [m, rad] of robot ``p`` (theta_i from the inverse kinematics), a dict of
+    worst (...) the smallest normalised margin (:attr:`Admissibility.worst`), binding (...)
+    int16 its column (:attr:`Admissibility.binding`), admissible (...) bool, reachable
+    (..., 3) bool, theta (..., 3) theta_i [rad] (``q[..., 3:6]``), type1 (..., 3) and type2
+    (...) the signed singularity measures, and names
+    (the columns).  Compiled (:func:`pp3rss.fast.admissibility.worst`: the same bits as
+    :func:`evaluate`'s arrays reduced) or, with ``backend="numpy"`` or without numba, from
+    :func:`evaluate_reference`."""
+    fast = backend_module(backend)
+    names, scale = _columns(p)
+    if fast is None:
+        ev = evaluate_reference(p, pose, tol=tol)
+        return {"worst": ev.worst, "binding": ev.binding.astype(np.int16),
+                "admissible": ev.admissible, "reachable": ev.reachable,
+                "theta": ev.q[..., 3:6], "type1": ev.measures["type1"], "type2": np.asarray(ev.measures["type2"]),
+                "names": ev.names}
+    r = fast.admissibility_worst(p, _check_pose(pose), scale, tol)
+    r["names"] = names
+    return r
+
+
 def admissible(p, pose, q=None, tol=SINGULARITY_TOL):
     """(...) bool: poses (..., 6) admissible for robot ``p`` (see :func:`evaluate`)."""
     return evaluate(p, pose, q=q, tol=tol).admissible

@@ -43,14 +43,15 @@ error.
 """
 from . import (admissibility, geometry, integrate, jit, joint, legs, record, reduce, task,
                trig)
-from .api import (admissibility_arrays, evaluate, forward_dynamics, forward_kinematics,
-                  forward_kinematics_trajectory, inverse_dynamics, joint_accelerations,
-                  joint_motion, joint_state, kernels, singularity_margin, task_rates)
+from .api import (admissibility_arrays, admissibility_worst, evaluate, forward_dynamics,
+                  forward_kinematics, forward_kinematics_trajectory, inverse_dynamics,
+                  joint_accelerations, joint_motion, joint_state, kernels, singularity_margin,
+                  task_rates)
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .layout import FK_MAXITER, FK_TOL, constants
 from .task import CHUNK
 
-__all__ = ["admissibility_arrays", "available", "constants", "evaluate", "forward_dynamics",
+__all__ = ["admissibility_arrays", "admissibility_worst", "available", "constants", "evaluate", "forward_dynamics",
            "forward_kinematics", "forward_kinematics_trajectory", "inverse_dynamics",
            "joint_accelerations", "joint_motion", "joint_state", "kernels",
            "singularity_margin", "task_rates", "UNREACHABLE", "SINGULAR", "NONFINITE", "NO_FK",

@@ -291,3 +291,51 @@ def evaluate(c, cols, tol, pose, q, has_q, margin, value, limit, reachable, qout
                 type1[n, i] = out[_O.type1 + i, j]
             type2[n] = out[_O.type2, j]
             euler[n] = buf[_R.ct, j]
+
+
+@jit(inline="always")
+def binding_of(cols, scale, out, j):
+    """(smallest normalised margin, its column, every margin >= 0) of pose j of the chunk over
+    the robot's columns ``cols`` with scales ``scale``: margin / scale and the first smallest,
+    as ``np.min`` and ``np.argmin`` of :attr:`pp3rss.admissibility.Admissibility.normalised`
+    (a NaN is the smallest, the first NaN its column)."""
+    best, at, ok = np.inf, 0, True
+    for kk in range(cols.shape[0]):
+        m = out[_O.M + cols[kk], j]
+        ok = ok and m >= 0.0
+        g = m / scale[kk]
+        if g != g:
+            if best == best:
+                best, at = g, kk
+        elif g < best:
+            best, at = g, kk
+    return best, at, ok
+
+
+@jit()
+def worst(c, cols, scale, tol, pose, worst, binding, admissible, reachable, theta, type1,
+          type2):
+    """The reduction of :func:`evaluate` that the workspace's grid needs, without the (N, K)
+    margins: per pose (N, 6) [m, rad], worst (N,) the smallest normalised margin
+    (margin / scale), binding (N,) int its column (:func:`binding_of`), admissible (N,) bool
+    (every margin >= 0), reachable (N, 3) bool, theta (N, 3) theta_i [rad] (as ``q[:, 3:6]``),
+    type1 (N, 3) and type2 (N,) the signed singularity measures.  The same columns as :func:`evaluate` (the same code), so the same
+    bits as ``evaluate``'s margins reduced in numpy; theta_i from the inverse kinematics."""
+    buf = np.zeros((_NR, CHUNK))
+    geo = np.empty((_NG, CHUNK))
+    out = np.empty((_NO, CHUNK))
+    N = pose.shape[0]
+    for j0 in range(0, N, CHUNK):
+        m = min(CHUNK, N - j0)
+        gather(c, pose, pose, False, j0, m, buf)
+        legs(c, tol, m, False, buf, geo, out)
+        platform(c, tol, m, buf, geo, out)
+        clearances(c, m, buf, geo, out)
+        for j in range(m):
+            n = j0 + j
+            worst[n], binding[n], admissible[n] = binding_of(cols, scale, out, j)
+            for i in range(3):
+                reachable[n, i] = out[_O.M + COL.reach1 + i, j] >= 0.0
+                theta[n, i] = out[_O.theta + i, j]
+                type1[n, i] = out[_O.type1 + i, j]
+            type2[n] = out[_O.type2, j]

@@ -1,7 +1,7 @@
 """Python entry points of the compiled kernels: argument checks, buffers, statuses.
 
 Task space: :func:`inverse_dynamics`, :func:`joint_motion`, :func:`evaluate`,
-:func:`admissibility_arrays`.  Joint space: :func:`joint_state`, :func:`joint_accelerations`,
+:func:`admissibility_arrays`, :func:`admissibility_worst`.  Joint space: :func:`joint_state`, :func:`joint_accelerations`,
 :func:`singularity_margin`, :func:`forward_kinematics`, :func:`forward_kinematics_trajectory`,
 :func:`forward_dynamics`.
 
@@ -24,7 +24,8 @@ from .layout import FK_TOL, constants
 #: the kernels the entry points call, by name (a test may replace one)
 kernels = SimpleNamespace(
     single=task.single, batch=task.batch, batch_full=task.batch_full,
-    admissibility=admissibility.evaluate, column_extremes=reduce.column_extremes,
+    admissibility=admissibility.evaluate, admissibility_worst=admissibility.worst,
+    column_extremes=reduce.column_extremes,
     series_extremes=reduce.series_extremes, joint_single=joint.joint_single,
     margin=joint.margin, fk=joint.fk, fk_trajectory=joint.fk_trajectory,
     fd_batch=joint.fd_batch, task_rates_batch=joint.task_rates_batch)
@@ -177,6 +178,28 @@ def admissibility_arrays(p, pose, q=None, tol=SINGULARITY_TOL):
             "limit": limit.reshape(shape + (K,)), "reachable": reachable.reshape(shape + (3,)),
             "q": qout.reshape(shape + (6,)), "type1": type1.reshape(shape + (3,)),
             "type2": type2.reshape(shape), "euler": euler.reshape(shape)}
+
+
+def admissibility_worst(p, pose, scale, tol=SINGULARITY_TOL):
+    """The reduction of :func:`admissibility_arrays` that a grid needs, compiled
+    (:func:`pp3rss.fast.admissibility.worst`): p : RobotParams; pose : (..., 6) finite floats
+    [m, rad]; scale : (K,) the columns' scales.  Returns a dict: worst (...) the smallest
+    normalised margin, binding (...) int16 its column, admissible (...) bool, reachable
+    (..., 3) bool, theta (..., 3) [rad], type1 (..., 3), type2 (...)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    shape = pose.shape[:-1]
+    X = np.require(pose.reshape(-1, 6), requirements=("C", "W"))
+    n = X.shape[0]
+    worst, binding = np.empty(n), np.empty(n, dtype=np.int16)
+    admissible, reachable = np.empty(n, dtype=np.bool_), np.empty((n, 3), dtype=np.bool_)
+    theta, type1, type2 = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    kernels.admissibility_worst(_adm.constants(p), _adm.columns(p),
+                                np.ascontiguousarray(scale, dtype=np.float64), float(tol), X,
+                                worst, binding, admissible, reachable, theta, type1, type2)
+    return {"worst": worst.reshape(shape), "binding": binding.reshape(shape),
+            "admissible": admissible.reshape(shape), "reachable": reachable.reshape(shape + (3,)),
+            "theta": theta.reshape(shape + (3,)), "type1": type1.reshape(shape + (3,)),
+            "type2": type2.reshape(shape)}
 
 
 # --- joint space -----------------------------------------------------------------------------------

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..admissibility import evaluate
+from ..admissibility import evaluate, worst_margins
 from ..errors import Pp3rssError
 from ..progress import bar as progress_bar
 from .paths import first_exits
@@ -242,28 +242,30 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     (z0, z1), (r0, r1), (q0, q1) = _bounding_box(p, tol)
     zs, rs, ps = (np.linspace(a, b, n) for (a, b), n in zip(((z0, z1), (r0, r1), (q0, q1)), res))
     hp = ps[1] - ps[0]
-    worst = np.empty(res)
-    binding = np.empty(res, dtype=np.int16)
-    loci, inside = [], []
     bar = progress_bar(res[0] + heights, "workspace", "z", enabled=progress)
-    names = None
-    for k, z in enumerate(zs):
-        ev = evaluate(p, _poses(p, z, rs[:, None], ps[None, :]), tol=tol)
-        names = ev.names
-        nm = ev.normalised
-        worst[k] = nm.min(axis=-1)
-        binding[k] = np.argmin(nm, axis=-1)
-        reach = ev.reachable
-        adm = ev.admissible
-        fields = [(ev.measures["type2"], reach.all(axis=-1))] + [
-            (ev.measures["type1"][..., i], reach[..., i]) for i in range(3)]
-        for kind, (f, valid) in enumerate(fields):
-            lead, x, idx = _zeros_along(f, valid, ps)
-            if x.size:
-                loci.append(np.column_stack([np.full(x.size, z), rs[lead[:, 0]], x,
-                                             np.full(x.size, kind)]))
-                inside.append(adm[idx[:, 0], idx[:, 1]] & adm[idx[:, 0], idx[:, 1] + 1])
-        bar.update(1)
+    # the fine grid in one call of the reduced predicate (no (..., K) arrays)
+    g = worst_margins(p, _poses(p, zs[:, None, None], rs[None, :, None], ps[None, None, :]),
+                      tol=tol)
+    names, worst, binding, adm = g["names"], g["worst"], g["binding"], g["admissible"]
+    reach = g["reachable"]
+    fields = [(g["type2"], reach.all(axis=-1))] + [
+        (g["type1"][..., i], reach[..., i]) for i in range(3)]
+    zk_, kinds, loci, inside = [], [], [], []
+    for kind, (f, valid) in enumerate(fields):
+        lead, x, idx = _zeros_along(f, valid, ps)
+        if x.size:
+            zk_.append(lead[:, 0])
+            kinds.append(np.full(x.size, kind))
+            loci.append(np.column_stack([zs[lead[:, 0]], rs[lead[:, 1]], x,
+                                         np.full(x.size, kind)]))
+            inside.append(adm[idx[:, 0], idx[:, 1], idx[:, 2]]
+                          & adm[idx[:, 0], idx[:, 1], idx[:, 2] + 1])
+    if loci:                            # rows by height, then kind (as z by z, kind by kind)
+        order = np.argsort(np.concatenate(zk_) * len(fields) + np.concatenate(kinds),
+                           kind="stable")
+        loci = [np.concatenate(loci)[order]]
+        inside = [np.concatenate(inside)[order]]
+    bar.update(res[0])
     lengths = _line_lengths(worst, hp)                        # (n_z, n_roll)
     area = np.trapezoid(lengths, rs, axis=1)
     volume = float(np.trapezoid(area, zs)) if len(zs) > 1 else 0.0
@@ -317,16 +319,17 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     sp = np.linspace(q0, q1, slice_resolution)
     for z in zk:
         pose = _poses(p, z, sr[:, None], sp[None, :])
-        ev = evaluate(p, pose, tol=tol)
-        adm = ev.admissible
+        ev = worst_margins(p, pose, tol=tol)
+        adm = ev["admissible"]
         cond = np.full(adm.shape, np.nan)
         if adm.any():
-            cond[adm] = homogeneous_condition(p, pose[adm], ev.q[adm])
-        reach = ev.reachable
-        sl.append({"z": float(z), "roll": sr, "pitch": sp, "worst": ev.normalised.min(-1),
-                   "binding": np.argmin(ev.normalised, axis=-1), "cond": cond,
-                   "type2": np.where(reach.all(-1), ev.measures["type2"], np.nan),
-                   "type1": np.where(reach, ev.measures["type1"], np.nan)})
+            q = np.concatenate([pose[..., 0:3], ev["theta"]], axis=-1)
+            cond[adm] = homogeneous_condition(p, pose[adm], q[adm])
+        reach = ev["reachable"]
+        sl.append({"z": float(z), "roll": sr, "pitch": sp, "worst": ev["worst"],
+                   "binding": ev["binding"].astype(np.intp), "cond": cond,
+                   "type2": np.where(reach.all(-1), ev["type2"], np.nan),
+                   "type1": np.where(reach, ev["type1"], np.nan)})
     loci_arr = np.concatenate(loci) if loci else np.zeros((0, 4))
     inside_arr = np.concatenate(inside) if inside else np.zeros(0, bool)
     ws = Workspace(volume=volume, box={"z": (z0, z1), "roll": (r0, r1), "pitch": (q0, q1)},
