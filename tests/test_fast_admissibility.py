@@ -389,3 +389,43 @@ def test_columns_of_the_kernel_are_constraint_names():
         cols = fa.columns(p)
         assert tuple(fa.ALL[i] for i in cols) == constraint_names(p)
         assert np.all(np.diff(cols) > 0)
+
+
+def _edge_poses(p, rng, n=200):
+    """Pairs of poses on both sides of the admissible set's boundary, 1e-16 apart relative:
+    bisection (60 halvings) on the reference's verdict between an admissible pose near home and
+    an inadmissible one, so that every kind of limit is met where it binds."""
+    ref = evaluate_reference
+    pool = p.home + rng.uniform(-1, 1, (40 * n, 6)) * [0.3, 0.3, 0.4, 1.2, 1.2, np.pi]
+    ok = ref(p, pool).admissible
+    inside = np.concatenate([pool[ok], np.tile(p.home, (1, 1))])
+    a = inside[rng.integers(0, len(inside), n)]
+    b = pool[~ok][rng.integers(0, max(1, (~ok).sum()), n)]
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        good = ref(p, mid).admissible
+        a = np.where(good[:, None], mid, a)
+        b = np.where(good[:, None], b, mid)
+    return np.concatenate([a, b])
+
+
+@pytest.mark.parametrize("name", ROBOT_IDS)
+def test_verdict_is_the_reference(name):
+    """pp3rss.admissibility.admissible (the verdict kernel, the reference for the poses it
+    leaves UNSURE) gives the reference's verdict at every kind of pose, and at pairs of poses
+    straddling the boundary 1e-16 apart; there the kernel leaves poses UNSURE (the band is
+    used: a test of the fallback, not only of clear cases)."""
+    from pp3rss import fast
+    from pp3rss.admissibility import _columns, admissible
+    from pp3rss.fast.admissibility_verdict import UNSURE
+    p = _robot(name)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    pose = np.concatenate([_poses(p, rng, 800), _edge_poses(p, rng)])
+    want = evaluate_reference(p, pose).admissible
+    assert np.array_equal(admissible(p, pose), want)
+    v = fast.admissibility_verdicts(p, pose, _columns(p)[1], kinematics.SINGULARITY_TOL)
+    decided = v != UNSURE
+    assert np.array_equal(v[decided] == 1, want[decided])
+    assert np.sum(~decided[-400:]) > 0          # on the edge: some left to the reference
+    assert decided[:-400].mean() > 0.9          # elsewhere nearly all decided by the kernel
+    assert admissible(p, pose[:7]).shape == (7,) and admissible(p, p.home).shape == ()

@@ -398,16 +398,34 @@ def worst_margins(p, pose, tol=SINGULARITY_TOL, backend="auto") -> dict:
         ev = evaluate_reference(p, pose, tol=tol)
         return {"worst": ev.worst, "binding": ev.binding.astype(np.int16),
                 "admissible": ev.admissible, "reachable": ev.reachable,
-                "theta": ev.q[..., 3:6], "type1": ev.measures["type1"], "type2": np.asarray(ev.measures["type2"]),
+                "theta": ev.q[..., 3:6], "type1": ev.measures["type1"],
+                "type2": np.asarray(ev.measures["type2"]),
                 "names": ev.names}
     r = fast.admissibility_worst(p, _check_pose(pose), scale, tol)
     r["names"] = names
     return r
 
 
-def admissible(p, pose, q=None, tol=SINGULARITY_TOL):
-    """(...) bool: poses (..., 6) admissible for robot ``p`` (see :func:`evaluate`)."""
-    return evaluate(p, pose, q=q, tol=tol).admissible
+def admissible(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto"):
+    """(...) bool: poses (..., 6) [m, rad] admissible for robot ``p``: every margin of
+    :func:`evaluate` >= 0, the numpy reference's verdict (:func:`evaluate_reference`).
+
+    Compiled (``backend`` "auto" or "numba", ``q`` None): the verdict kernel
+    :func:`pp3rss.fast.admissibility_verdict.admissible` decides every pose whose margins are
+    all clear of zero (its module doc: surrogates within 1e-11 of the margins, a band of
+    1e-9); the few it leaves undecided (within the band of a limit, or a leg about to lose
+    closure) are evaluated by the numpy reference.  With ``q``, ``backend="numpy"`` or without
+    numba: :func:`evaluate`'s margins."""
+    fast = backend_module(backend)
+    if fast is None or q is not None:
+        return evaluate(p, pose, q=q, tol=tol, backend=backend).admissible
+    pose = _check_pose(pose)
+    v = fast.admissibility_verdicts(p, pose, _columns(p)[1], tol)
+    out = v == 1
+    unsure = v == 2
+    if unsure.any():
+        out[unsure] = evaluate_reference(p, pose[unsure], tol=tol).admissible
+    return out
 
 
 # --- the robot file's home pose ------------------------------------------------------------------

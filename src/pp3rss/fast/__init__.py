@@ -41,19 +41,21 @@ Errors: the kernels do not raise.  Each sample or state gets a status (:data:`UN
 ``None`` or the status, and the callers run the reference path, which raises the exact located
 error.
 """
-from . import (admissibility, geometry, integrate, jit, joint, legs, record, reduce, task,
-               trig)
-from .api import (admissibility_arrays, admissibility_worst, evaluate, forward_dynamics,
-                  forward_kinematics, forward_kinematics_trajectory, inverse_dynamics,
-                  joint_accelerations, joint_motion, joint_state, kernels, singularity_margin,
-                  task_rates)
+from . import (admissibility, admissibility_verdict, conditioning, geometry, integrate, jit,
+               joint, legs, record, reduce, task, trig)
+from .api import (admissibility_arrays, admissibility_verdicts, admissibility_worst, evaluate,
+                  forward_dynamics, forward_kinematics, forward_kinematics_trajectory,
+                  homogeneous_condition, inverse_dynamics, joint_accelerations, joint_motion,
+                  joint_state, kernels, singularity_margin, task_rates)
 from .jit import NO_FK, NONFINITE, SINGULAR, UNREACHABLE, available
 from .layout import FK_MAXITER, FK_TOL, constants
 from .task import CHUNK
 
-__all__ = ["admissibility_arrays", "admissibility_worst", "available", "constants", "evaluate", "forward_dynamics",
-           "forward_kinematics", "forward_kinematics_trajectory", "inverse_dynamics",
+__all__ = ["admissibility_arrays", "admissibility_verdicts", "admissibility_worst", "available",
+           "constants", "evaluate", "forward_dynamics", "forward_kinematics",
+           "forward_kinematics_trajectory", "homogeneous_condition", "inverse_dynamics",
            "joint_accelerations", "joint_motion", "joint_state", "kernels",
            "singularity_margin", "task_rates", "UNREACHABLE", "SINGULAR", "NONFINITE", "NO_FK",
-           "FK_TOL", "FK_MAXITER", "CHUNK", "admissibility", "geometry", "integrate", "jit",
-           "joint", "legs", "record", "reduce", "task", "trig"]
+           "FK_TOL", "FK_MAXITER", "CHUNK", "admissibility", "admissibility_verdict",
+           "conditioning", "geometry", "integrate", "jit", "joint", "legs", "record", "reduce",
+           "task", "trig"]

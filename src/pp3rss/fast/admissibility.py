@@ -319,8 +319,9 @@ def worst(c, cols, scale, tol, pose, worst, binding, admissible, reachable, thet
     margins: per pose (N, 6) [m, rad], worst (N,) the smallest normalised margin
     (margin / scale), binding (N,) int its column (:func:`binding_of`), admissible (N,) bool
     (every margin >= 0), reachable (N, 3) bool, theta (N, 3) theta_i [rad] (as ``q[:, 3:6]``),
-    type1 (N, 3) and type2 (N,) the signed singularity measures.  The same columns as :func:`evaluate` (the same code), so the same
-    bits as ``evaluate``'s margins reduced in numpy; theta_i from the inverse kinematics."""
+    type1 (N, 3) and type2 (N,) the signed singularity measures.  The same columns as
+    :func:`evaluate` (the same code), so the same bits as ``evaluate``'s margins reduced in
+    numpy; theta_i from the inverse kinematics."""
     buf = np.zeros((_NR, CHUNK))
     geo = np.empty((_NG, CHUNK))
     out = np.empty((_NO, CHUNK))

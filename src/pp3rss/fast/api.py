@@ -1,7 +1,8 @@
 """Python entry points of the compiled kernels: argument checks, buffers, statuses.
 
 Task space: :func:`inverse_dynamics`, :func:`joint_motion`, :func:`evaluate`,
-:func:`admissibility_arrays`, :func:`admissibility_worst`.  Joint space: :func:`joint_state`, :func:`joint_accelerations`,
+:func:`admissibility_arrays`, :func:`admissibility_worst`,
+:func:`admissibility_verdicts`.  Joint space: :func:`joint_state`, :func:`joint_accelerations`,
 :func:`singularity_margin`, :func:`forward_kinematics`, :func:`forward_kinematics_trajectory`,
 :func:`forward_dynamics`.
 
@@ -18,13 +19,17 @@ from types import SimpleNamespace
 import numpy as np
 
 from ..kinematics import SINGULARITY_TOL, continuous_angles, fk_guess
-from . import admissibility, admissibility_layout as _adm, joint, reduce, task
+from . import admissibility, admissibility_layout as _adm, admissibility_verdict, joint, reduce
+from . import conditioning, task
 from .layout import FK_TOL, constants
+from .trig import SINCOS_MAX
 
 #: the kernels the entry points call, by name (a test may replace one)
 kernels = SimpleNamespace(
     single=task.single, batch=task.batch, batch_full=task.batch_full,
     admissibility=admissibility.evaluate, admissibility_worst=admissibility.worst,
+    admissibility_verdict=admissibility_verdict.admissible,
+    homogeneous_condition=conditioning.homogeneous_condition,
     column_extremes=reduce.column_extremes,
     series_extremes=reduce.series_extremes, joint_single=joint.joint_single,
     margin=joint.margin, fk=joint.fk, fk_trajectory=joint.fk_trajectory,
@@ -200,6 +205,41 @@ def admissibility_worst(p, pose, scale, tol=SINGULARITY_TOL):
             "admissible": admissible.reshape(shape), "reachable": reachable.reshape(shape + (3,)),
             "theta": theta.reshape(shape + (3,)), "type1": type1.reshape(shape + (3,)),
             "type2": type2.reshape(shape)}
+
+
+def admissibility_verdicts(p, pose, scale, tol=SINGULARITY_TOL):
+    """Verdicts (...) int8 of poses (..., 6) [m, rad] of robot ``p``, compiled
+    (:func:`pp3rss.fast.admissibility_verdict.admissible`: OUTSIDE 0, INSIDE 1, UNSURE 2, the
+    last for the caller to decide with the reference); scale : (K,) the robot's columns'
+    scales.  UNSURE too where an angle is beyond the polynomials' range
+    (:data:`pp3rss.fast.trig.SINCOS_MAX`) or a position beyond
+    :data:`pp3rss.fast.admissibility_verdict.POSITION_MAX`."""
+    pose = np.asarray(pose, dtype=np.float64)
+    shape = pose.shape[:-1]
+    X = np.require(pose.reshape(-1, 6), requirements=("C", "W"))
+    cols = _adm.columns(p)
+    present = np.zeros(_adm.NCOL, dtype=np.bool_)
+    present[cols] = True
+    inv = np.ones(_adm.NCOL)
+    inv[cols] = 1.0 / np.asarray(scale, dtype=np.float64)
+    out = np.empty(X.shape[0], dtype=np.int8)
+    kernels.admissibility_verdict(_adm.constants(p), inv, present, float(tol), X, out)
+    far = ((np.abs(X[:, 3:6]) > SINCOS_MAX).any(axis=1)
+           | (np.abs(X[:, 0:3]) > admissibility_verdict.POSITION_MAX).any(axis=1))
+    out[far] = admissibility_verdict.UNSURE
+    return out.reshape(shape)
+
+
+def homogeneous_condition(p, pose, theta):
+    """Condition numbers (M,) of the dimensionally homogeneous Jacobian J_h of
+    :mod:`pp3rss.rig.workspace` at poses (M, 6) [m, rad] with theta_i (M, 3) [rad], compiled
+    (:func:`pp3rss.fast.conditioning.homogeneous_condition`)."""
+    X = np.require(np.asarray(pose, dtype=np.float64).reshape(-1, 6), requirements=("C", "W"))
+    T = np.require(np.asarray(theta, dtype=np.float64).reshape(-1, 3), requirements=("C", "W"))
+    out = np.empty(X.shape[0])
+    bv = np.ascontiguousarray(p.b * p.v_prime, dtype=np.float64)
+    kernels.homogeneous_condition(float(p.a), float(p.b), float(p.l), bv, X, T, out)
+    return out
 
 
 # --- joint space -----------------------------------------------------------------------------------

@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..admissibility import evaluate, worst_margins
+from ..admissibility import admissible, worst_margins
 from ..errors import Pp3rssError
 from ..progress import bar as progress_bar
 from .paths import first_exits
@@ -168,7 +168,7 @@ def _bounding_box(p, tol):
     full = ((z0, z1), (-np.pi, np.pi), (-np.pi / 2, np.pi / 2))
     axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(full, COARSE)]
     Z, Rr, Pp = np.meshgrid(*axes, indexing="ij")
-    ok = evaluate(p, _poses(p, Z, Rr, Pp), tol=tol).admissible
+    ok = admissible(p, _poses(p, Z, Rr, Pp), tol=tol)
     home = np.array([p.home[2], 0.0, 0.0])
     out = []
     for k, ax in enumerate(axes):
@@ -211,9 +211,16 @@ def _zeros_along(f, valid, axis_vals):
     return idx[:, :-1], x0 + (x1 - x0) * a / (a - b), idx
 
 
-def homogeneous_condition(p, pose, q):
+def homogeneous_condition(p, pose, q, backend="auto"):
     """Condition number (...) of the dimensionally homogeneous Jacobian J_h (module doc) at
-    non-singular poses (..., 6) with joint coordinates q (..., 6)."""
+    non-singular poses (..., 6) with joint coordinates q (..., 6): compiled
+    (:func:`pp3rss.fast.conditioning.homogeneous_condition`, to round-off of this numpy
+    code: J from :func:`pp3rss.kinematics.jacobian`, numpy's SVD) where numba is present."""
+    from ..backend import backend_module
+    fast = backend_module(backend)
+    pose, q = np.broadcast_arrays(np.asarray(pose, dtype=float), np.asarray(q, dtype=float))
+    if fast is not None:
+        return fast.homogeneous_condition(p, pose, q[..., 3:6]).reshape(pose.shape[:-1])
     from ..kinematics import jacobian
     J = jacobian(p, pose, q)[0][..., 2:6, 2:6]
     Jh = J * np.array([1.0, p.b, p.b, p.b])[:, None] / np.array([1.0, p.a, p.a, p.a])[None, :]
@@ -277,7 +284,7 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     start = _poses(p, Zr, 0.0, 0.0).reshape(-1, 6)
     direc = np.zeros_like(start)
     direc[:, 3], direc[:, 4] = np.cos(Pr).ravel(), np.sin(Pr).ravel()
-    level_ok = evaluate(p, start, tol=tol).admissible
+    level_ok = admissible(p, start, tol=tol)
     tilt = np.full(start.shape[0], np.nan)
     bind = np.full(start.shape[0], -1)
     counted = 0                         # heights of the tilt scan shown on the bar
