@@ -830,7 +830,13 @@ def main(argv=None):
     ap.add_argument("--long-drive", type=float, default=None, metavar="S",
                     help="only the long-drive cueing rows, for a drive of S s")
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
+    ap.add_argument("--ws", action="store_true",
+                    help="only the admissibility verdict and workspace rows (bench_ws.py)")
     args = ap.parse_args(argv)
+    if args.ws:
+        import bench_ws  # (benchmarks/ is the script's folder: on sys.path)
+        bench_ws.main(args.quick)
+        return
     if args.cueing_only:
         cueing_side_by_side()
         cueing_long_drive()

@@ -429,3 +429,38 @@ def test_verdict_is_the_reference(name):
     assert np.sum(~decided[-400:]) > 0          # on the edge: some left to the reference
     assert decided[:-400].mean() > 0.9          # elsewhere nearly all decided by the kernel
     assert admissible(p, pose[:7]).shape == (7,) and admissible(p, p.home).shape == ()
+
+
+def test_reused_trig_is_invisible():
+    """The kernel reuses sin, cos and rho of the previous pose where its three angles are the
+    same double (a grid): every output equals that of the pose evaluated alone, bitwise, also
+    where +0 and -0 alternate (sin(-0) = -0) and where only x, y, z change; the reduction for
+    grids (worst_margins) is the margins' reduction, bitwise."""
+    from pp3rss.admissibility import worst_margins
+    p = _robot("random1")
+    rng = np.random.default_rng(3)
+    base = p.home + rng.uniform(-1, 1, (6, 6)) * [0.05, 0.05, 0.05, 0.3, 0.3, np.pi]
+    rows = []
+    for b in base:
+        for dz in (0.0, 0.01, -0.02):
+            for sgn in (1.0, -1.0):
+                x = b.copy()
+                x[2] += dz
+                x[3:6] = np.where(rng.uniform(size=3) < 0.5, sgn * 0.0, x[3:6])
+                rows.append(x)
+    pose = np.array(rows)
+    assert np.any(np.signbit(pose[:, 3:6]) & (pose[:, 3:6] == 0))
+    ev = evaluate(p, pose)
+    for k in range(len(pose)):
+        one = evaluate(p, pose[k:k + 1])
+        for name in ("margin", "value", "limit", "q", "reachable"):
+            assert np.array_equal(getattr(one, name)[0], getattr(ev, name)[k]), (k, name)
+        for name in ("type1", "type2", "euler"):
+            assert np.array_equal(one.measures[name][0], ev.measures[name][k]), (k, name)
+    g = worst_margins(p, pose)
+    assert np.array_equal(g["worst"], ev.worst) and np.array_equal(g["binding"], ev.binding)
+    assert np.array_equal(g["admissible"], ev.admissible)
+    assert np.array_equal(g["reachable"], ev.reachable)
+    assert np.array_equal(g["theta"], ev.q[:, 3:6])
+    assert np.array_equal(g["type1"], ev.measures["type1"])
+    assert np.array_equal(g["type2"], ev.measures["type2"])

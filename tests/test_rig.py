@@ -400,6 +400,27 @@ def test_homogeneous_condition_number_is_one_for_an_isotropic_map():
     assert homogeneous_condition(ps, ps.home, qs) == pytest.approx(c, rel=1e-10)
 
 
+def test_homogeneous_condition_compiled_is_numpys_to_round_off():
+    """The compiled condition number of J_h (fast.conditioning: W's adjugate, Jacobi SVD)
+    against the numpy route (kinematics.jacobian, LAPACK's SVD) at admissible poses of a
+    random robot.  Both SVDs are backward stable (each sigma moves by ~eps sigma_max, so the
+    smallest by eps cond relative) and J_p's two routes differ by ~eps cond(W): the bound
+    64 eps cond (1 + cond(W))."""
+    from pp3rss.rig.workspace import homogeneous_condition
+    p = random_params(11)
+    rng = np.random.default_rng(11)
+    pose = p.home + rng.uniform(-1, 1, (800, 6)) * [0.05, 0.05, 0.05, 0.4, 0.4, np.pi]
+    pose = pose[admissible(p, pose)][:400]
+    q = kinematics.inverse_kinematics(p, pose)
+    fast = homogeneous_condition(p, pose, q)
+    ref = homogeneous_condition(p, pose, q, backend="numpy")
+    _, W, _ = kinematics.jacobian_terms(p, pose, q)
+    bound = 64 * np.finfo(float).eps * ref * (1 + np.linalg.cond(W))
+    assert np.all(np.abs(fast - ref) <= bound * ref)
+    assert fast.shape == (400,) and np.all(fast >= 1.0)
+    assert np.ptp(fast) > 0.1                   # the poses span a range of conditions
+
+
 # --- command line ---------------------------------------------------------------------------------
 
 def test_cli_exit_statuses(tmp_path, capsys):

@@ -16,7 +16,8 @@ For each pose (x, y, z, roll, pitch, yaw) [m, rad] the kernel :func:`evaluate` c
    :func:`pp3rss.admissibility.constraint_names`) are copied out.
 
 In chunks of :data:`CHUNK` poses: the libm part pose by pose (:func:`gather`: sin and cos of
-the pose's angles, hypot(E1, E2), and with given joint coordinates sin and cos of theta_i),
+the pose's angles, hypot(E1, E2), and with given joint coordinates sin and cos of theta_i;
+reused from the previous pose where its angles are the same),
 then loops leg by leg (:func:`legs`), over the platform (:func:`platform`) and pair by pair
 (:func:`clearances`) that LLVM vectorises across poses (straight-line code: atan2, acos and the
 IK's sin and cos are the polynomials of :mod:`pp3rss.fast.trig`; each SIMD lane is one pose and
@@ -43,7 +44,7 @@ defined in :mod:`pp3rss.fast.admissibility_layout` (which does not import numba)
 from __future__ import annotations
 
 from collections import namedtuple
-from math import cos, hypot, pi, sin, sqrt
+from math import copysign, cos, hypot, pi, sin, sqrt
 
 import numpy as np
 
@@ -108,23 +109,36 @@ def rotation_at(buf, j):
 
 
 @jit(inline="always")
-def gather(c, pose, q, has_q, j0, m, buf):
+def same(x, y):
+    """x and y are the same double (equal, and zeros of the same sign: sin(-0) = -0)."""
+    return x == y and copysign(1.0, x) == copysign(1.0, y)
+
+
+@jit(inline="always")
+def gather(c, pose, q, has_q, j0, m, buf, memo):
     """Poses j0 .. j0 + m - 1 (and with ``has_q`` their theta_i) into the rows of the chunk
     buffer, with the cos and sin of their angles and rho = hypot(E1, E2) of each leg: by libm,
     pose by pose, as numpy computes them (the reference's bits, so that the acos of E3 / rho,
-    steep near +-1, starts from the same argument)."""
+    steep near +-1, starts from the same argument).  ``memo`` (12,) holds the last pose's
+    angles, their cos and sin and its rho: a pose with the same three angles (a grid's
+    neighbours, poses that differ in x, y, z only) reuses them, the same bits."""
     for j in range(m):
         k = j0 + j
         buf[_R.x, j], buf[_R.y, j], buf[_R.z, j] = pose[k, 0], pose[k, 1], pose[k, 2]
-        cf, sf = cos(pose[k, 3]), sin(pose[k, 3])
-        ct, st = cos(pose[k, 4]), sin(pose[k, 4])
-        cp, sp = cos(pose[k, 5]), sin(pose[k, 5])
-        buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j] = cf, sf, ct
-        buf[_R.st, j], buf[_R.cp, j], buf[_R.sp, j] = st, cp, sp
-        R = rotation(cf, sf, ct, st, cp, sp)
+        if not (same(pose[k, 3], memo[0]) and same(pose[k, 4], memo[1])
+                and same(pose[k, 5], memo[2])):
+            memo[0], memo[1], memo[2] = pose[k, 3], pose[k, 4], pose[k, 5]
+            memo[3], memo[4] = cos(pose[k, 3]), sin(pose[k, 3])
+            memo[5], memo[6] = cos(pose[k, 4]), sin(pose[k, 4])
+            memo[7], memo[8] = cos(pose[k, 5]), sin(pose[k, 5])
+            R = rotation(memo[3], memo[4], memo[5], memo[6], memo[7], memo[8])
+            for i in range(3):
+                px, py, _ = leg_p(c, i, R)
+                memo[9 + i] = hypot(c[OFF.two_a] * py, c[OFF.two_a] * px)
+        buf[_R.cf, j], buf[_R.sf, j], buf[_R.ct, j] = memo[3], memo[4], memo[5]
+        buf[_R.st, j], buf[_R.cp, j], buf[_R.sp, j] = memo[6], memo[7], memo[8]
         for i in range(3):
-            px, py, _ = leg_p(c, i, R)
-            buf[_R.rho + i, j] = hypot(c[OFF.two_a] * py, c[OFF.two_a] * px)
+            buf[_R.rho + i, j] = memo[9 + i]
     if has_q:
         for j in range(m):
             k = j0 + j
@@ -264,11 +278,12 @@ def evaluate(c, cols, tol, pose, q, has_q, margin, value, limit, reachable, qout
     buf = np.zeros((_NR, CHUNK))
     geo = np.empty((_NG, CHUNK))
     out = np.empty((_NO, CHUNK))
+    memo = np.full(12, np.nan)
     N = pose.shape[0]
     K = cols.shape[0]
     for j0 in range(0, N, CHUNK):
         m = min(CHUNK, N - j0)
-        gather(c, pose, q, has_q, j0, m, buf)
+        gather(c, pose, q, has_q, j0, m, buf, memo)
         legs(c, tol, m, has_q, buf, geo, out)
         platform(c, tol, m, buf, geo, out)
         clearances(c, m, buf, geo, out)
@@ -325,10 +340,11 @@ def worst(c, cols, scale, tol, pose, worst, binding, admissible, reachable, thet
     buf = np.zeros((_NR, CHUNK))
     geo = np.empty((_NG, CHUNK))
     out = np.empty((_NO, CHUNK))
+    memo = np.full(12, np.nan)
     N = pose.shape[0]
     for j0 in range(0, N, CHUNK):
         m = min(CHUNK, N - j0)
-        gather(c, pose, pose, False, j0, m, buf)
+        gather(c, pose, pose, False, j0, m, buf, memo)
         legs(c, tol, m, False, buf, geo, out)
         platform(c, tol, m, buf, geo, out)
         clearances(c, m, buf, geo, out)

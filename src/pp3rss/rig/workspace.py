@@ -250,13 +250,15 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     zs, rs, ps = (np.linspace(a, b, n) for (a, b), n in zip(((z0, z1), (r0, r1), (q0, q1)), res))
     hp = ps[1] - ps[0]
     bar = progress_bar(res[0] + heights, "workspace", "z", enabled=progress)
-    # the fine grid in one call of the reduced predicate (no (..., K) arrays)
-    g = worst_margins(p, _poses(p, zs[:, None, None], rs[None, :, None], ps[None, None, :]),
+    # the fine grid in one call of the reduced predicate (no (..., K) arrays), z fastest (the
+    # poses of one (roll, pitch) share R, the kernel's libm part), then back to (z, roll, pitch)
+    g = worst_margins(p, _poses(p, zs[None, None, :], rs[:, None, None], ps[None, :, None]),
                       tol=tol)
-    names, worst, binding, adm = g["names"], g["worst"], g["binding"], g["admissible"]
-    reach = g["reachable"]
-    fields = [(g["type2"], reach.all(axis=-1))] + [
-        (g["type1"][..., i], reach[..., i]) for i in range(3)]
+    names = g["names"]
+    worst, binding, adm, reach, type1, type2 = (
+        np.ascontiguousarray(np.moveaxis(g[k], 2, 0))
+        for k in ("worst", "binding", "admissible", "reachable", "type1", "type2"))
+    fields = [(type2, reach.all(axis=-1))] + [(type1[..., i], reach[..., i]) for i in range(3)]
     zk_, kinds, loci, inside = [], [], [], []
     for kind, (f, valid) in enumerate(fields):
         lead, x, idx = _zeros_along(f, valid, ps)
