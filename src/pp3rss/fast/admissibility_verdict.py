@@ -32,7 +32,8 @@ products of quantities of order 1 in the robot's own lengths): below 1e-11, a hu
 under the band; tests/test_fast_admissibility.py measures the largest difference on random
 robots and puts poses within 1e-14 of every limit.
 
-Layout: the constants vector and the columns of :mod:`pp3rss.fast.admissibility_layout`, and
+Layout: the constants vector of :mod:`pp3rss.fast.admissibility_layout` (but -inf and inf for
+the ends of an absent stroke: :func:`verdict_constants`), and
 ``inv`` (NCOL,) 1 / scale of every column of ``ALL`` with ``present`` (NCOL,) bool (the robot's
 columns).  In chunks of :data:`CHUNK` poses: :func:`pose_rows` (the pose's rows, R, the strokes,
 cos(pitch), the tilt), :func:`leg_rows` (leg by leg), :func:`pair_rows` (det W, the
@@ -61,11 +62,23 @@ CLOSE = 1e-6
 CHUNK = 64
 #: the largest |x|, |y|, |z| [m] the kernel takes (its squares stay finite)
 POSITION_MAX = 1e100
-#: rows of the chunk buffer: z, R (9), the running minimum x, the stroke flag, then per leg
-#: (three rows each, leg i at row + i) A_i (x, y), B_i - B (x, y, z), w_i = p_i x n_i
-_B = namedtuple("Rows", "z r00 r01 r02 r10 r11 r12 r20 r21 r22 x bad "
-                        "ax ay bx by bz wx wy wz")(*range(12), *range(12, 36, 3))
-_NB = 36
+#: rows of the chunk buffer: the pose (x, y, z, roll, pitch, yaw), R (9), the running minimum
+#: x, the stroke flag, then per leg (three rows each, leg i at row + i) A_i (x, y), B_i - B
+#: (x, y, z), w_i = p_i x n_i
+_B = namedtuple("Rows", "px py z roll pitch yaw r00 r01 r02 r10 r11 r12 r20 r21 r22 x bad "
+                        "ax ay bx by bz wx wy wz")(*range(17), *range(17, 41, 3))
+_NB = 41
+
+
+def verdict_constants(c, present):
+    """The kernel's constants: ``c`` (:func:`pp3rss.fast.admissibility_layout.constants`) with
+    the ends of each absent stroke -inf and inf (read-only copy)."""
+    c = np.array(c)
+    for i in range(3):
+        if not present[COL.stroke_x + i]:
+            c[OFF.lo + i], c[OFF.hi + i] = -np.inf, np.inf
+    c.setflags(write=False)
+    return c
 
 
 @jit(inline="always")
@@ -78,25 +91,24 @@ def lower(x, v, on):
 @jit(inline="always")
 def pose_rows(c, inv, present, tol, pose, j0, m, buf):
     """Poses j0 .. j0 + m - 1: R (eq. 2) from the polynomial sin and cos, the stroke flag
-    (exact), and x = the smallest of cos(pitch)'s singularity surrogate |cos pitch| - tol and
+    (exact; c's stroke ends are -inf and inf where the robot has no stroke), and x = the smallest of cos(pitch)'s singularity surrogate |cos pitch| - tol and
     the tilt's r22 - cos(cone_M) over its scale."""
     cos_M = cos(c[OFF.cone_M])
+    for j in range(m):                      # the chunk's poses by rows (then unit strides)
+        for r in range(6):
+            buf[_B.px + r, j] = pose[j0 + j, r]
     for j in range(m):
-        k = j0 + j
-        sf, cf = sincos(pose[k, 3])
-        st, ct = sincos(pose[k, 4])
-        sp, cp = sincos(pose[k, 5])
+        sf, cf = sincos(buf[_B.roll, j])
+        st, ct = sincos(buf[_B.pitch, j])
+        sp, cp = sincos(buf[_B.yaw, j])
         R = rotation(cf, sf, ct, st, cp, sp)
-        buf[_B.z, j] = pose[k, 2]
         buf[_B.r00, j], buf[_B.r01, j], buf[_B.r02, j] = R.r00, R.r01, R.r02
         buf[_B.r10, j], buf[_B.r11, j], buf[_B.r12, j] = R.r10, R.r11, R.r12
         buf[_B.r20, j], buf[_B.r21, j], buf[_B.r22, j] = R.r20, R.r21, R.r22
-        bad = 0.0
-        for i in range(3):
-            v = pose[k, i]
-            if present[COL.stroke_x + i] and not (c[OFF.lo + i] <= v <= c[OFF.hi + i]):
-                bad = 1.0
-        buf[_B.bad, j] = bad
+        x0, y0, z0 = buf[_B.px, j], buf[_B.py, j], buf[_B.z, j]
+        out = ((x0 < c[OFF.lo]) | (x0 > c[OFF.hi]) | (y0 < c[OFF.lo + 1])
+               | (y0 > c[OFF.hi + 1]) | (z0 < c[OFF.lo + 2]) | (z0 > c[OFF.hi + 2]))
+        buf[_B.bad, j] = 1.0 if out else 0.0          # (| not or: no branch, vectorises)
         x = abs(ct) - tol                                   # singularity, platform (euler)
         x = lower(x, (R.r22 - cos_M) * inv[COL.cM], present[COL.cM])
         buf[_B.x, j] = x
@@ -201,7 +213,7 @@ def verdict(x, bad):
 def admissible(c, inv, present, tol, pose, out):
     """Verdicts (int8: :data:`OUTSIDE`, :data:`INSIDE`, :data:`UNSURE`) of N poses.
 
-    c : constants (SIZE,) (:func:`pp3rss.fast.admissibility_layout.constants`); inv (NCOL,)
+    c : constants (SIZE,) (:func:`verdict_constants`); inv (NCOL,)
     1 / scale of each column of ``ALL``; present (NCOL,) bool the robot's columns; tol :
     singularity tolerance; pose (N, 6) C-contiguous [m, rad]; written: out (N,) int8.
     """

@@ -223,7 +223,8 @@ def admissibility_verdicts(p, pose, scale, tol=SINGULARITY_TOL):
     inv = np.ones(_adm.NCOL)
     inv[cols] = 1.0 / np.asarray(scale, dtype=np.float64)
     out = np.empty(X.shape[0], dtype=np.int8)
-    kernels.admissibility_verdict(_adm.constants(p), inv, present, float(tol), X, out)
+    c = admissibility_verdict.verdict_constants(_adm.constants(p), present)
+    kernels.admissibility_verdict(c, inv, present, float(tol), X, out)
     far = ((np.abs(X[:, 3:6]) > SINCOS_MAX).any(axis=1)
            | (np.abs(X[:, 0:3]) > admissibility_verdict.POSITION_MAX).any(axis=1))
     out[far] = admissibility_verdict.UNSURE
