@@ -429,6 +429,10 @@ def test_verdict_is_the_reference(name):
     assert np.sum(~decided[-400:]) > 0          # on the edge: some left to the reference
     assert decided[:-400].mean() > 0.9          # elsewhere nearly all decided by the kernel
     assert admissible(p, pose[:7]).shape == (7,) and admissible(p, p.home).shape == ()
+    k = len(pose) - 400 + int(np.argmax(~decided[-400:]))        # one UNSURE pose, alone
+    assert admissible(p, pose[k]) == want[k] and admissible(p, pose[k]).shape == ()
+    assert np.array_equal(admissible(p, pose[-400:].reshape(20, 20, 6)),
+                          want[-400:].reshape(20, 20))
 
 
 def test_reused_trig_is_invisible():

@@ -420,12 +420,12 @@ def admissible(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto"):
     if fast is None or q is not None:
         return evaluate(p, pose, q=q, tol=tol, backend=backend).admissible
     pose = _check_pose(pose)
-    v = fast.admissibility_verdicts(p, pose, _columns(p)[1], tol)
+    v = fast.admissibility_verdicts(p, pose, _columns(p)[1], tol).reshape(-1)
     out = v == 1
     unsure = v == 2
     if unsure.any():
-        out[unsure] = evaluate_reference(p, pose[unsure], tol=tol).admissible
-    return out
+        out[unsure] = evaluate_reference(p, pose.reshape(-1, 6)[unsure], tol=tol).admissible
+    return out.reshape(pose.shape[:-1])
 
 
 # --- the robot file's home pose ------------------------------------------------------------------
