@@ -5,8 +5,11 @@ for N poses from cheaper surrogates of the margins of :mod:`pp3rss.fast.admissib
 module doc, and :func:`pp3rss.admissibility.evaluate_reference`'s, define the columns), each with
 the sign of the reference's margin wherever it is more than :data:`BAND` from zero:
 
-- the pose's sin and cos, and theta_i's, by the polynomials of :mod:`pp3rss.fast.trig` (no libm
-  call: the whole kernel vectorises across poses), rho = sqrt(E1^2 + E2^2) for hypot;
+- the pose's sin and cos by the polynomials of :mod:`pp3rss.fast.trig` (no libm call: the whole
+  kernel vectorises across poses), rho = sqrt(E1^2 + E2^2) for hypot, and theta_i not as an
+  angle: cos and sin of phi + s_i psi (eq. 8, phi = atan2(E1, E2), psi = acos(E3 / rho)) from
+  cos phi = E2 / rho, sin phi = E1 / rho, cos psi = E3 / rho, sin psi = sqrt((1 - c)(1 + c))
+  (no atan2, acos or sincos);
 - a cone as cosines: angle(a, b) <= cone  <=>  a . b >= cos(cone) for unit a, b (cos decreases
   on [0, pi], |cos x - cos y| <= |x - y|), no atan2; the tilt as (R e3) . e3 = r22 >= cos(cone_M);
 - the strokes exactly: min(q - lo, hi - q) >= 0  <=>  lo <= q <= hi (a difference of two
@@ -22,15 +25,16 @@ acos(E3 / rho), is steep in its argument and the few-ulp differences of the poly
 grow beyond the band).  No surrogate is NaN for poses with |x|, |y|, |z| <=
 :data:`POSITION_MAX` and angles within :data:`pp3rss.fast.trig.SINCOS_MAX` (every square stays
 finite, every division is guarded as in the margin kernel); the entry point makes other poses
-UNSURE.  The caller re-evaluates the UNSURE poses with the numpy
-reference (:func:`pp3rss.admissibility.admissible`), so the verdict is the reference's.
+UNSURE.  The caller re-evaluates the UNSURE poses with the numpy reference
+(:func:`pp3rss.admissibility.admissible`), so the verdict is the reference's.
 
 Why BAND = 1e-9 suffices: every surrogate differs from the reference's margin (normalised, or
-as a cosine) by a few ulp of the quantities it is built from (pose trig 1 ulp, atan2 and acos 2,
-theta_i by at most ~4 eps / sqrt(1e-6) = 5e-13 rad away from the reach boundary, then a few
-products of quantities of order 1 in the robot's own lengths): below 1e-11, a hundred times
-under the band; tests/test_fast_admissibility.py measures the largest difference on random
-robots and puts poses within 1e-14 of every limit.
+as a cosine) by a few ulp of the quantities it is built from (pose trig 1 ulp; cos and sin of
+theta_i a few eps, but for sin psi, whose error ~4 eps / sqrt(1 - c^2) is at most 4 eps /
+sqrt(1e-6) = 5e-13 away from the reach boundary; then a few products of quantities of order 1
+in the robot's own lengths): below 1e-11, a hundred times under the band.
+tests/test_fast_admissibility.py checks the verdicts against the reference on 9 robots at
+every kind of pose and at pose pairs 1e-16 apart on the boundary (and fails with BAND = 0).
 
 Layout: the constants vector of :mod:`pp3rss.fast.admissibility_layout` (but -inf and inf for
 the ends of an absent stroke: :func:`verdict_constants`), and
@@ -50,7 +54,7 @@ from .admissibility_layout import COL, NCOL, OFF  # noqa: F401 (NCOL: the caller
 from .geometry import distance
 from .jit import jit
 from .legs import rotation
-from .trig import acos, atan2, sincos
+from .trig import sincos
 
 #: verdicts (int8)
 OUTSIDE, INSIDE, UNSURE = 0, 1, 2
@@ -91,8 +95,9 @@ def lower(x, v, on):
 @jit(inline="always")
 def pose_rows(c, inv, present, tol, pose, j0, m, buf):
     """Poses j0 .. j0 + m - 1: R (eq. 2) from the polynomial sin and cos, the stroke flag
-    (exact; c's stroke ends are -inf and inf where the robot has no stroke), and x = the smallest of cos(pitch)'s singularity surrogate |cos pitch| - tol and
-    the tilt's r22 - cos(cone_M) over its scale."""
+    (exact; c's stroke ends are -inf and inf where the robot has no stroke), and x = the
+    smaller of cos(pitch)'s singularity surrogate |cos pitch| - tol and the tilt's
+    r22 - cos(cone_M) over its scale."""
     cos_M = cos(c[OFF.cone_M])
     for j in range(m):                      # the chunk's poses by rows (then unit strides)
         for r in range(6):
@@ -140,10 +145,16 @@ def leg_rows(c, inv, present, tol, m, buf):
             E3 = (((px * px + py * py) + bz * bz) + c[OFF.a2]) - c[OFF.l2]
             rho = sqrt(E1 * E1 + E2 * E2)
             reach = rho - abs(E3)
+            # theta_i = phi + s_i psi, phi = atan2(E1, E2), psi = acos(c) (eq. 8): its cos and
+            # sin from those of phi (E2 / rho, E1 / rho) and psi (c, sqrt((1 - c)(1 + c)))
             cc = E3 / rho if rho > 0 else 0.0
             cc = -1.0 if cc < -1.0 else (1.0 if cc > 1.0 else cc)
-            theta = atan2(E1, E2) + s_i * acos(cc)
-            st, ct = sincos(theta)
+            cphi = E2 / rho if rho > 0 else 1.0
+            sphi = E1 / rho if rho > 0 else 0.0
+            s2 = (1.0 - cc) * (1.0 + cc)
+            spsi = s_i * sqrt(s2 if s2 >= 0.0 else 0.0)
+            ct = cphi * cc - sphi * spsi
+            st = sphi * cc + cphi * spsi
             Ax, Ay = a * ct, a * st
             dx, dy, dz = px - Ax, py - Ay, bz
             dn = sqrt(dx * dx + dy * dy + dz * dz)
