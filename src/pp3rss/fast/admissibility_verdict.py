@@ -40,8 +40,9 @@ Layout: the constants vector of :mod:`pp3rss.fast.admissibility_layout` (but -in
 the ends of an absent stroke: :func:`verdict_constants`), and
 ``inv`` (NCOL,) 1 / scale of every column of ``ALL`` with ``present`` (NCOL,) bool (the robot's
 columns).  In chunks of :data:`CHUNK` poses: :func:`pose_rows` (the pose's rows, R, the strokes,
-cos(pitch), the tilt), :func:`leg_rows` (leg by leg), :func:`pair_rows` (det W, the
-clearances, to their own rows so that the loops vectorise), then :func:`verdict`.
+cos(pitch), the tilt), :func:`leg_rows` (leg by leg), :func:`platform_rows` (det W), then
+:func:`compact` (the poses not yet OUTSIDE to the front) and :func:`pair_rows` (the clearances,
+to their own rows so that the loops vectorise) on those, then :func:`verdict`.
 """
 from __future__ import annotations
 
@@ -178,10 +179,8 @@ def leg_rows(c, inv, present, tol, m, buf):
 
 
 @jit(inline="always")
-def pair_rows(c, inv, present, tol, m, buf, dst):
-    """Over the chunk (vectorised): the type II surrogate |det W| / b^3 - tol, then the
-    clearances of the three pairs of middle links and of each link and the piston (the
-    segment distance minus 2 r, or r + r_p, over l)."""
+def platform_rows(c, tol, m, buf):
+    """Over the chunk (vectorised): the type II surrogate |det W| / b^3 - tol."""
     for j in range(m):
         w1x, w1y, w1z = buf[_B.wx, j], buf[_B.wy, j], buf[_B.wz, j]
         w2x, w2y, w2z = buf[_B.wx + 1, j], buf[_B.wy + 1, j], buf[_B.wz + 1, j]
@@ -189,6 +188,30 @@ def pair_rows(c, inv, present, tol, m, buf, dst):
         det = (w1x * (w2y * w3z - w2z * w3y) - w1y * (w2x * w3z - w2z * w3x)
                + w1z * (w2x * w3y - w2y * w3x))
         buf[_B.x, j] = lower(buf[_B.x, j], abs(det / c[OFF.b3]) - tol, True)
+
+
+@jit(inline="always")
+def compact(m, buf, live):
+    """Moves the chunk's poses not yet OUTSIDE (no stroke violated, x >= -BAND) to the front
+    of the rows the clearances read (z, x, A_i, B_i), their columns to ``live``; returns how
+    many (the clearances, the costliest part, then run on those only)."""
+    n = 0
+    for j in range(m):
+        if buf[_B.bad, j] == 0.0 and buf[_B.x, j] >= -BAND:
+            live[n] = j
+            if n != j:
+                buf[_B.z, n], buf[_B.x, n] = buf[_B.z, j], buf[_B.x, j]
+                for r in range(_B.ax, _B.wx):
+                    buf[r, n] = buf[r, j]
+            n += 1
+    return n
+
+
+@jit(inline="always")
+def pair_rows(c, inv, present, m, buf, dst):
+    """Over the first m columns (vectorised): the clearances of the three pairs of middle links
+    and of each link and the piston (the segment distance minus 2 r, or r + r_p, over l), to
+    the rows of ``dst`` (inf where absent)."""
     two_r, rr = c[OFF.two_r], c[OFF.rr]
     for k in range(6):
         for j in range(m):
@@ -230,14 +253,19 @@ def admissible(c, inv, present, tol, pose, out):
     """
     buf = np.empty((_NB, CHUNK))
     dst = np.empty((6, CHUNK))
+    live = np.empty(CHUNK, dtype=np.int64)
     N = pose.shape[0]
     for j0 in range(0, N, CHUNK):
         m = min(CHUNK, N - j0)
         pose_rows(c, inv, present, tol, pose, j0, m, buf)
         leg_rows(c, inv, present, tol, m, buf)
-        pair_rows(c, inv, present, tol, m, buf, dst)
+        platform_rows(c, tol, m, buf)
         for j in range(m):
-            x = buf[_B.x, j]
+            out[j0 + j] = OUTSIDE
+        n = compact(m, buf, live)
+        pair_rows(c, inv, present, n, buf, dst)
+        for jj in range(n):
+            x = buf[_B.x, jj]
             for k in range(6):
-                x = lower(x, dst[k, j], True)
-            out[j0 + j] = verdict(x, buf[_B.bad, j])
+                x = lower(x, dst[k, jj], True)
+            out[j0 + live[jj]] = verdict(x, 0.0)
