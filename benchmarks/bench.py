@@ -1,6 +1,6 @@
 """Performance of pp3rss against Pinocchio (issue 5): `make bench`, or
 
-    .venv/bin/python benchmarks/bench.py [--quick] [--sim-rate HZ] [--no-subprocess]
+    .venv/bin/python benchmarks/bench.py [--quick] [--sim-rate HZ] [--no-subprocess] [--ws]
 
 Everything runs on one core: the process is pinned to one CPU (sched_setaffinity) and numba,
 OpenMP, OpenBLAS and MKL get one thread each (OPENBLAS_CORETYPE is left as it is).  Both sides are
@@ -47,6 +47,9 @@ Rows
 - rig (issue 10, benchmarks/bench_rig.py, printed last): admissibility checks per second,
   vectorised against pose by pose, the compiled predicate against its numpy reference (same
   poses, same process), and the workspace's wall time at its default resolution.
+- ws (issue 25 targets 2 and 3, benchmarks/bench_ws.py, only with ``--ws``): the admissibility
+  verdict and the workspace side by side with the code before issue 25, and the workspace
+  volume's convergence.
 - sweep (issue 14, benchmarks/bench_sweep.py, printed last; every CPU given back): designs per
   second of a standard sweep on 1 and 2 workers (local pool cold and warm, a Dask
   LocalCluster), with and without the workspace, and the speed-up next to the machine's own
