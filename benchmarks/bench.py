@@ -1,6 +1,6 @@
 """Performance of pp3rss against Pinocchio (issue 5): `make bench`, or
 
-    .venv/bin/python benchmarks/bench.py [--quick] [--sim-rate HZ] [--no-subprocess]
+    .venv/bin/python benchmarks/bench.py [--quick] [--sim-rate HZ] [--no-subprocess] [--ws]
 
 Everything runs on one core: the process is pinned to one CPU (sched_setaffinity) and numba,
 OpenMP, OpenBLAS and MKL get one thread each (OPENBLAS_CORETYPE is left as it is).  Both sides are
@@ -49,6 +49,9 @@ Rows
   poses, same process), and the workspace's wall time at its default resolution.
 - codegen (issue 26, benchmarks/bench_codegen.py, printed last; alone with --codegen): ns per
   call of each function of the generated C against the numba kernel it is translated from.
+- ws (issue 25 targets 2 and 3, benchmarks/bench_ws.py, only with ``--ws``): the admissibility
+  verdict and the workspace side by side with the code before issue 25, and the workspace
+  volume's convergence.
 - sweep (issue 14, benchmarks/bench_sweep.py, printed last; every CPU given back): designs per
   second of a standard sweep on 1 and 2 workers (local pool cold and warm, a Dask
   LocalCluster), with and without the workspace, and the speed-up next to the machine's own
@@ -836,6 +839,8 @@ def main(argv=None):
                     help="only the generated-C rows (benchmarks/bench_codegen.py)")
     ap.add_argument("--cue", action="store_true",
                     help="only benchmarks/bench_cue.py (cueing speed against a peer commit)")
+    ap.add_argument("--ws", action="store_true",
+                    help="only the admissibility verdict and workspace rows (bench_ws.py)")
     args = ap.parse_args(argv)
     if args.codegen:
         import bench_codegen  # (benchmarks/ is the script's folder: on sys.path)
@@ -844,6 +849,10 @@ def main(argv=None):
     if args.cue:
         import bench_cue
         bench_cue.main([])
+        return
+    if args.ws:
+        import bench_ws
+        bench_ws.main(args.quick)
         return
     if args.cueing_only:
         cueing_side_by_side()

@@ -382,9 +382,50 @@ def evaluate_reference(p, pose, q=None, tol=SINGULARITY_TOL, segments="auto") ->
                          measures={"type1": type1, "type2": type2, "euler": euler}, tol=tol)
 
 
-def admissible(p, pose, q=None, tol=SINGULARITY_TOL):
-    """(...) bool: poses (..., 6) admissible for robot ``p`` (see :func:`evaluate`)."""
-    return evaluate(p, pose, q=q, tol=tol).admissible
+def worst_margins(p, pose, tol=SINGULARITY_TOL, backend="auto") -> dict:
+    """What a grid of poses needs from :func:`evaluate`, without its (..., K) arrays: for poses
+    (..., 6) [m, rad] of robot ``p`` (theta_i from the inverse kinematics), a dict of
+    worst (...) the smallest normalised margin (:attr:`Admissibility.worst`), binding (...)
+    int16 its column (:attr:`Admissibility.binding`), admissible (...) bool, reachable
+    (..., 3) bool, theta (..., 3) theta_i [rad] (``q[..., 3:6]``), type1 (..., 3) and type2
+    (...) the signed singularity measures, and names
+    (the columns).  Compiled (:func:`pp3rss.fast.admissibility.worst`: the same bits as
+    :func:`evaluate`'s arrays reduced) or, with ``backend="numpy"`` or without numba, from
+    :func:`evaluate_reference`."""
+    fast = backend_module(backend)
+    names, scale = _columns(p)
+    if fast is None:
+        ev = evaluate_reference(p, pose, tol=tol)
+        return {"worst": ev.worst, "binding": ev.binding.astype(np.int16),
+                "admissible": ev.admissible, "reachable": ev.reachable,
+                "theta": ev.q[..., 3:6], "type1": ev.measures["type1"],
+                "type2": np.asarray(ev.measures["type2"]),
+                "names": ev.names}
+    r = fast.admissibility_worst(p, _check_pose(pose), scale, tol)
+    r["names"] = names
+    return r
+
+
+def admissible(p, pose, q=None, tol=SINGULARITY_TOL, backend="auto"):
+    """(...) bool: poses (..., 6) [m, rad] admissible for robot ``p``: every margin of
+    :func:`evaluate` >= 0, the numpy reference's verdict (:func:`evaluate_reference`).
+
+    Compiled (``backend`` "auto" or "numba", ``q`` None): the verdict kernel
+    :func:`pp3rss.fast.admissibility_verdict.admissible` decides every pose whose margins are
+    all clear of zero (its module doc: surrogates within 1e-11 of the margins, a band of
+    1e-9); the few it leaves undecided (within the band of a limit, or a leg about to lose
+    closure) are evaluated by the numpy reference.  With ``q``, ``backend="numpy"`` or without
+    numba: :func:`evaluate`'s margins."""
+    fast = backend_module(backend)
+    if fast is None or q is not None:
+        return evaluate(p, pose, q=q, tol=tol, backend=backend).admissible
+    pose = _check_pose(pose)
+    v = fast.admissibility_verdicts(p, pose, _columns(p)[1], tol).reshape(-1)
+    out = v == 1
+    unsure = v == 2
+    if unsure.any():
+        out[unsure] = evaluate_reference(p, pose.reshape(-1, 6)[unsure], tol=tol).admissible
+    return out.reshape(pose.shape[:-1])
 
 
 # --- the robot file's home pose ------------------------------------------------------------------

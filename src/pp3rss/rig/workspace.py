@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..admissibility import evaluate
+from ..admissibility import admissible, worst_margins
 from ..errors import Pp3rssError
 from ..progress import bar as progress_bar
 from .paths import first_exits
@@ -168,7 +168,7 @@ def _bounding_box(p, tol):
     full = ((z0, z1), (-np.pi, np.pi), (-np.pi / 2, np.pi / 2))
     axes = [np.linspace(lo, hi, n) for (lo, hi), n in zip(full, COARSE)]
     Z, Rr, Pp = np.meshgrid(*axes, indexing="ij")
-    ok = evaluate(p, _poses(p, Z, Rr, Pp), tol=tol).admissible
+    ok = admissible(p, _poses(p, Z, Rr, Pp), tol=tol)
     home = np.array([p.home[2], 0.0, 0.0])
     out = []
     for k, ax in enumerate(axes):
@@ -211,9 +211,16 @@ def _zeros_along(f, valid, axis_vals):
     return idx[:, :-1], x0 + (x1 - x0) * a / (a - b), idx
 
 
-def homogeneous_condition(p, pose, q):
+def homogeneous_condition(p, pose, q, backend="auto"):
     """Condition number (...) of the dimensionally homogeneous Jacobian J_h (module doc) at
-    non-singular poses (..., 6) with joint coordinates q (..., 6)."""
+    non-singular poses (..., 6) with joint coordinates q (..., 6): compiled
+    (:func:`pp3rss.fast.conditioning.homogeneous_condition`, to round-off of this numpy
+    code: J from :func:`pp3rss.kinematics.jacobian`, numpy's SVD) where numba is present."""
+    from ..backend import backend_module
+    fast = backend_module(backend)
+    pose, q = np.broadcast_arrays(np.asarray(pose, dtype=float), np.asarray(q, dtype=float))
+    if fast is not None:
+        return fast.homogeneous_condition(p, pose, q[..., 3:6]).reshape(pose.shape[:-1])
     from ..kinematics import jacobian
     J = jacobian(p, pose, q)[0][..., 2:6, 2:6]
     Jh = J * np.array([1.0, p.b, p.b, p.b])[:, None] / np.array([1.0, p.a, p.a, p.a])[None, :]
@@ -242,28 +249,32 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     (z0, z1), (r0, r1), (q0, q1) = _bounding_box(p, tol)
     zs, rs, ps = (np.linspace(a, b, n) for (a, b), n in zip(((z0, z1), (r0, r1), (q0, q1)), res))
     hp = ps[1] - ps[0]
-    worst = np.empty(res)
-    binding = np.empty(res, dtype=np.int16)
-    loci, inside = [], []
     bar = progress_bar(res[0] + heights, "workspace", "z", enabled=progress)
-    names = None
-    for k, z in enumerate(zs):
-        ev = evaluate(p, _poses(p, z, rs[:, None], ps[None, :]), tol=tol)
-        names = ev.names
-        nm = ev.normalised
-        worst[k] = nm.min(axis=-1)
-        binding[k] = np.argmin(nm, axis=-1)
-        reach = ev.reachable
-        adm = ev.admissible
-        fields = [(ev.measures["type2"], reach.all(axis=-1))] + [
-            (ev.measures["type1"][..., i], reach[..., i]) for i in range(3)]
-        for kind, (f, valid) in enumerate(fields):
-            lead, x, idx = _zeros_along(f, valid, ps)
-            if x.size:
-                loci.append(np.column_stack([np.full(x.size, z), rs[lead[:, 0]], x,
-                                             np.full(x.size, kind)]))
-                inside.append(adm[idx[:, 0], idx[:, 1]] & adm[idx[:, 0], idx[:, 1] + 1])
-        bar.update(1)
+    # the fine grid in one call of the reduced predicate (no (..., K) arrays), z fastest (the
+    # poses of one (roll, pitch) share R, the kernel's libm part), then back to (z, roll, pitch)
+    g = worst_margins(p, _poses(p, zs[None, None, :], rs[:, None, None], ps[None, :, None]),
+                      tol=tol)
+    names = g["names"]
+    worst, binding, adm, reach, type1, type2 = (
+        np.ascontiguousarray(np.moveaxis(g[k], 2, 0))
+        for k in ("worst", "binding", "admissible", "reachable", "type1", "type2"))
+    fields = [(type2, reach.all(axis=-1))] + [(type1[..., i], reach[..., i]) for i in range(3)]
+    zk_, kinds, loci, inside = [], [], [], []
+    for kind, (f, valid) in enumerate(fields):
+        lead, x, idx = _zeros_along(f, valid, ps)
+        if x.size:
+            zk_.append(lead[:, 0])
+            kinds.append(np.full(x.size, kind))
+            loci.append(np.column_stack([zs[lead[:, 0]], rs[lead[:, 1]], x,
+                                         np.full(x.size, kind)]))
+            inside.append(adm[idx[:, 0], idx[:, 1], idx[:, 2]]
+                          & adm[idx[:, 0], idx[:, 1], idx[:, 2] + 1])
+    if loci:                            # rows by height, then kind (as z by z, kind by kind)
+        order = np.argsort(np.concatenate(zk_) * len(fields) + np.concatenate(kinds),
+                           kind="stable")
+        loci = [np.concatenate(loci)[order]]
+        inside = [np.concatenate(inside)[order]]
+    bar.update(res[0])
     lengths = _line_lengths(worst, hp)                        # (n_z, n_roll)
     area = np.trapezoid(lengths, rs, axis=1)
     volume = float(np.trapezoid(area, zs)) if len(zs) > 1 else 0.0
@@ -275,7 +286,7 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     start = _poses(p, Zr, 0.0, 0.0).reshape(-1, 6)
     direc = np.zeros_like(start)
     direc[:, 3], direc[:, 4] = np.cos(Pr).ravel(), np.sin(Pr).ravel()
-    level_ok = evaluate(p, start, tol=tol).admissible
+    level_ok = admissible(p, start, tol=tol)
     tilt = np.full(start.shape[0], np.nan)
     bind = np.full(start.shape[0], -1)
     counted = 0                         # heights of the tilt scan shown on the bar
@@ -317,16 +328,17 @@ def workspace(robot, resolution=None, slices=6, slice_resolution=121, heights=25
     sp = np.linspace(q0, q1, slice_resolution)
     for z in zk:
         pose = _poses(p, z, sr[:, None], sp[None, :])
-        ev = evaluate(p, pose, tol=tol)
-        adm = ev.admissible
+        ev = worst_margins(p, pose, tol=tol)
+        adm = ev["admissible"]
         cond = np.full(adm.shape, np.nan)
         if adm.any():
-            cond[adm] = homogeneous_condition(p, pose[adm], ev.q[adm])
-        reach = ev.reachable
-        sl.append({"z": float(z), "roll": sr, "pitch": sp, "worst": ev.normalised.min(-1),
-                   "binding": np.argmin(ev.normalised, axis=-1), "cond": cond,
-                   "type2": np.where(reach.all(-1), ev.measures["type2"], np.nan),
-                   "type1": np.where(reach, ev.measures["type1"], np.nan)})
+            q = np.concatenate([pose[..., 0:3], ev["theta"]], axis=-1)
+            cond[adm] = homogeneous_condition(p, pose[adm], q[adm])
+        reach = ev["reachable"]
+        sl.append({"z": float(z), "roll": sr, "pitch": sp, "worst": ev["worst"],
+                   "binding": ev["binding"].astype(np.intp), "cond": cond,
+                   "type2": np.where(reach.all(-1), ev["type2"], np.nan),
+                   "type1": np.where(reach, ev["type1"], np.nan)})
     loci_arr = np.concatenate(loci) if loci else np.zeros((0, 4))
     inside_arr = np.concatenate(inside) if inside else np.zeros(0, bool)
     ws = Workspace(volume=volume, box={"z": (z0, z1), "roll": (r0, r1), "pitch": (q0, q1)},
