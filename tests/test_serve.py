@@ -600,3 +600,75 @@ def test_a_port_that_is_not_ascii_digits_is_named():
     from pp3rss.serve.telemetry import parse_address
     with pytest.raises(Pp3rssError, match="--setpoints .*port number"):
         parse_address("udp:127.0.0.1:\u00b2", "--setpoints", scheme="udp")
+
+
+def _open_fds():
+    return len(os.listdir("/proc/self/fd"))
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="counts /proc/self/fd")
+def test_a_server_that_fails_to_start_closes_its_sockets(example, tmp_path):
+    """Server.__init__ failing after its sockets are open (here the log's folder is missing)
+    closes them: before, the set-point and control sockets stayed open while the error (and
+    its traceback) lived, and the control port stayed taken."""
+    from pp3rss.errors import Pp3rssError
+    cue_cfg, serve_cfg = scfg.load(None)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s0:
+        s0.bind(("127.0.0.1", 0))
+        port = s0.getsockname()[1]
+    tel = OutSimInput("127.0.0.1", 0, serve_cfg)
+    n0 = _open_fds()
+    with pytest.raises(Pp3rssError, match="--log") as info:
+        Server(example, cue_cfg, serve_cfg, tel, ("127.0.0.1", 9), control=("127.0.0.1", port),
+               log=str(tmp_path / "no" / "such" / "log.csv"))
+    assert info.value is not None and _open_fds() == n0        # the traceback still held
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s1:
+        s1.bind(("127.0.0.1", port))                             # the control port is free
+    tel.close()
+
+
+@pytest.mark.parametrize("name", ["log.csv", "log.parquet"])
+def test_a_killed_serve_loses_at_most_a_second_of_log(tmp_path, name):
+    """SIGKILL (no clean-up at all) after 2.5 s of set-points: the log holds every tick up to
+    at most about a second before the kill, each row the datagram of its seq (the Parquet
+    log's rows are in its partial stream, FILE.partial, until serve closes it; before, the
+    Parquet file had no footer and could not be read at all)."""
+    from pp3rss.cueing.vehicle import write_vehicle
+    from pp3rss.serve.loop import read_log
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("lane-change", rate=100, duration=30.0))
+    rx = receiver()
+    log = tmp_path / name
+    env = dict(os.environ)
+    src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    rate = 200
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pp3rss", "serve", "--robot", EXAMPLE, "--replay", str(v),
+         "--setpoints", f"udp:127.0.0.1:{rx.getsockname()[1]}", "--rate", str(rate), "--start",
+         "--log", str(log)], env=env, stderr=subprocess.DEVNULL)
+    got = []
+    t0 = time.monotonic()
+    try:
+        while len(got) < 2.5 * rate and time.monotonic() - t0 < 120 and proc.poll() is None:
+            drain(rx, got)
+            time.sleep(0.005)
+    finally:
+        proc.kill()
+        proc.wait()
+    drain(rx, got)
+    rx.close()
+    assert len(got) >= 2.5 * rate
+    path = log if name.endswith(".csv") else tmp_path / (name + ".partial")
+    assert not (name.endswith(".parquet") and log.exists())     # never a half-written file
+    rows = read_log(path)
+    from pp3rss.serve.loop import LOG_COLUMNS
+    assert list(rows) == LOG_COLUMNS
+    n = rows["seq"].size
+    # at most the block in hand (< 1 s of ticks) is lost (and a quarter of a second for the
+    # writer thread to write the block before it on a loaded machine)
+    assert n >= len(got) - 1.25 * rate, (n, len(got))
+    d = [P.decode_setpoint(x) for x in got[:n]]
+    assert np.array_equal(rows["seq"], np.arange(n))
+    assert np.array_equal(np.column_stack([rows[c] for c in ("q_x", "q_y", "theta1")]),
+                          np.array([x["q"][[0, 1, 3]] for x in d]))

@@ -51,5 +51,9 @@ def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, con
         tel.close()
         raise
     if on_ready is not None:
-        on_ready(server)
+        try:
+            on_ready(server)
+        except BaseException:
+            server.close()
+            raise
     return server.run(install_signals=install_signals)

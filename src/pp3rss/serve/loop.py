@@ -41,7 +41,9 @@ at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; th
 """
 from __future__ import annotations
 
+import collections
 import math
+import os
 import queue
 import signal
 import socket
@@ -119,18 +121,29 @@ PLANT_COLUMNS = [f"plant_{a}" for a in ACTUATORS]
 
 
 class _Log:
-    """Rows handed in blocks of about a second to a writer thread (CSV or Parquet); each
-    block is written and flushed as it comes, so a crash loses at most the block in hand."""
+    """Rows handed in blocks of at most a second (``rows`` rows, or one second of tick time
+    when ticks were skipped) to a writer thread, which writes, flushes and fsyncs each block as
+    it comes, so that a crash (even SIGKILL) loses at most the block in hand.
 
-    def __init__(self, path, rows, columns=LOG_COLUMNS):
+    CSV (any other suffix) is written to ``path`` directly.  Parquet (``.parquet``) keeps its
+    row index in a footer written only at the end, so a crashed Parquet file could not be read
+    at all: the blocks go to ``path + ".partial"`` as an Arrow IPC stream (one record batch per
+    block; a stream cut short is readable up to its last whole batch), which :meth:`close`
+    converts to ``path`` (written atomically) and removes.  :func:`read_log` reads all three.
+    """
+
+    def __init__(self, path, rows, columns=LOG_COLUMNS, seconds=1.0):
         self.path = str(path)
         self.columns = list(columns)
         self.rows = max(1, int(rows))
+        self.seconds = float(seconds)
         self.block = np.empty((self.rows, len(self.columns)))
         self.n = 0
+        self.t0 = None
         self.q = queue.Queue()
         self.error = None
         self.parquet = self.path.endswith(".parquet")
+        self.partial = self.path + ".partial" if self.parquet else None
         self._open()
         self.thread = threading.Thread(target=self._run, name="pp3rss-serve-log", daemon=True)
         self.thread.start()
@@ -139,22 +152,29 @@ class _Log:
         try:
             if self.parquet:
                 import pyarrow as pa
-                import pyarrow.parquet as pq
                 self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
-                self.fh = pq.ParquetWriter(self.path, self.schema)
+                self.fh = open(self.partial, "wb")
+                self.writer = pa.ipc.new_stream(self.fh, self.schema)
             else:
                 self.fh = open(self.path, "w", newline="")
                 self.fh.write(",".join(self.columns) + "\n")
-                self.fh.flush()
+            self._sync()
         except OSError as exc:
             raise Pp3rssError(f"--log {self.path}: cannot write ({exc.strerror or exc})") \
                 from None
 
+    def _sync(self):
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
     def add(self, row):
+        """One tick's row (its time [s] first)."""
+        if self.n == 0:
+            self.t0 = row[0]
         self.block[self.n] = row
         self.n += 1
-        if self.n == self.rows:
-            self.q.put(self.block)
+        if self.n == self.rows or row[0] - self.t0 >= self.seconds:
+            self.q.put(self.block[:self.n])
             self.block = np.empty_like(self.block)
             self.n = 0
 
@@ -166,23 +186,69 @@ class _Log:
             try:
                 if self.parquet:
                     import pyarrow as pa
-                    self.fh.write_table(pa.Table.from_arrays(
+                    self.writer.write_batch(pa.RecordBatch.from_arrays(
                         [pa.array(block[:, j]) for j in range(block.shape[1])],
                         schema=self.schema))
                 else:
                     np.savetxt(self.fh, block, delimiter=",", fmt="%.17g")
-                    self.fh.flush()
+                self._sync()
             except (OSError, ValueError) as exc:
                 self.error = str(exc)
 
     def close(self):
         if self.n:
             self.q.put(self.block[:self.n].copy())
+            self.n = 0
         self.q.put(None)
         self.thread.join()
+        if self.parquet:
+            self.writer.close()
         self.fh.close()
         if self.error:
             raise Pp3rssError(f"--log {self.path}: {self.error}")
+        if self.parquet:
+            import pyarrow.parquet as pq
+            from ..io import atomic_write
+            try:
+                with atomic_write(self.path, "wb") as fh:
+                    pq.write_table(_read_stream(self.partial), fh)
+                os.remove(self.partial)
+            except OSError as exc:
+                raise Pp3rssError(f"--log {self.path}: cannot write ({exc.strerror or exc}); "
+                                  f"the rows are in {self.partial}") from None
+
+
+def _read_stream(path):
+    """The whole batches of an Arrow IPC stream (a pyarrow Table), up to where it was cut."""
+    import pyarrow as pa
+    batches = []
+    with pa.OSFile(str(path), "rb") as fh:
+        reader = pa.ipc.open_stream(fh)
+        schema = reader.schema
+        try:
+            for b in reader:
+                batches.append(b)
+        except (pa.ArrowInvalid, OSError):
+            pass                             # cut short (a crash): the whole batches before
+    return pa.Table.from_batches(batches, schema=schema)
+
+
+def read_log(path):
+    """A tick log of ``serve --log`` as {column: (n,) float64 array}: CSV, Parquet, or the
+    partial Arrow stream (``FILE.parquet.partial``) a crashed Parquet log leaves."""
+    path = str(path)
+    if path.endswith(".csv") or not (path.endswith(".parquet") or path.endswith(".partial")):
+        with open(path) as fh:
+            cols = fh.readline().strip().split(",")
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        data = data.reshape(-1, len(cols))
+        return {c: data[:, j] for j, c in enumerate(cols)}
+    if path.endswith(".partial"):
+        tab = _read_stream(path)
+    else:
+        import pyarrow.parquet as pq
+        tab = pq.read_table(path)
+    return {c: tab.column(c).to_numpy() for c in tab.column_names}
 
 
 class Server:
@@ -274,6 +340,17 @@ class Server:
                 np.any(q[0][:3] > self.stroke[:3, 1]):
             raise Pp3rssError(f"serve.park {self.park.tolist()}: outside the strokes")
         self.theta = q[0][3:6].copy()
+        # the limiter's and the washout's compiled steps loaded (or compiled) here, not in the
+        # first ticks of the fixed-rate loop (0.06 to 0.3 s each when warm, seconds on a loaded
+        # machine): a ramp's step and a cue's, then both reset
+        z, g = np.zeros(6), np.array([0.0, 0.0, 9.81])
+        for follow in (False, True):
+            self.limiter.reset(self.park, z, z)
+            self.limiter.step(self.T, *((self.park, z, z) if follow else (None, None, None)),
+                              a_ref=None if follow else z)
+        self.cue.step(0.0, g, np.zeros(3))
+        self.cue.step(self.T, g, np.zeros(3), h=self.T)
+        self.cue.reset()
         # the simulated rig, starting at rest on the first set-point
         self.cl = None
         self.plant_error = None
@@ -312,24 +389,31 @@ class Server:
         self.exit = False
         self.duration = duration
         self.start_now = bool(start)
+        self.posted = collections.deque()     # commands of other threads (the live page's)
+        self.plant_view = None                # (pose, q) of the simulated rig, newest
         self.seq = 0
         self.k = 0
-        # sockets
-        self.out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # sockets and files: what was opened is closed again if a later one fails
+        self.out = self.ctl = self.log = None
         self.dest = setpoints
-        self.ctl = None
-        if control is not None:
-            from .telemetry import udp_listener
-            self.ctl = udp_listener(control[0], control[1], "--control")
-            self.control_address = self.ctl.getsockname()
         self.buf = bytearray(P.SETPOINT_SIZE)
-        self.log = None if log is None else _Log(
-            log, int(round(self.rate)), LOG_COLUMNS + (PLANT_COLUMNS if self.cl else []))
+        try:
+            self.out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            if control is not None:
+                from .telemetry import udp_listener
+                self.ctl = udp_listener(control[0], control[1], "--control")
+                self.control_address = self.ctl.getsockname()
+            if log is not None:
+                self.log = _Log(log, int(round(self.rate)),
+                                LOG_COLUMNS + (PLANT_COLUMNS if self.cl else []))
+        except BaseException:
+            self._close_sockets()
+            raise
         self.clock = clock
         # statistics
         self.n = dict(ticks=0, late=0, skipped=0, limited=0, infeasible=0, braking=0,
                       overrides=0, violations=0, send_errors=0, control=0,
-                      control_refused=0, limiter_errors=0)
+                      control_refused=0, limiter_errors=0, page=0)
         self._last = (q[0], np.zeros(6), np.zeros(6), q[3])
         self.binding = {}
         self.transitions = []
@@ -485,6 +569,11 @@ class Server:
             return False                 # shutting down: a signal's stop is not undone
         return self._event(name, t)
 
+    def post(self, cmd):
+        """A control command (1 start, 2 stop, 3 e-stop) from another thread (the live page's
+        buttons): taken at the next tick as a control datagram is."""
+        self.posted.append(int(cmd))
+
     def request_stop(self):
         """SIGINT / SIGTERM (or the end of --duration): ramp to park, then exit; a second one
         changes nothing."""
@@ -572,6 +661,9 @@ class Server:
                     continue
                 self.n["control"] += 1
                 self.command(cmd, t)
+        while self.posted:
+            self.n["page"] += 1
+            self.command(self.posted.popleft(), t)
         if self.start_now:
             self.start_now = False
             self.command(P.START, t)
@@ -713,6 +805,7 @@ class Server:
             np.maximum(self._emax, np.abs(e), out=self._emax)
             self._nplant += 1
             self._plant_q = cl.q.copy()
+            self.plant_view = (cl.pose.copy(), self._plant_q)    # one reference: never torn
             cl.control(q, qd, qdd)
             self._nsat += cl.saturated
         except Pp3rssError as exc:
@@ -721,6 +814,7 @@ class Server:
                 self.messages(f"serve: --plant: {self.plant_error}; the simulation stops here")
             self.cl = None
             self._plant_q = np.full(6, np.nan)
+            self.plant_view = None
 
     def plant_stats(self):
         """The simulated rig's statistics: tracking error {q_x ..: {rms, max}} [m, rad] of the
@@ -783,10 +877,13 @@ class Server:
             self.close()
         return self.stats()
 
-    def close(self):
+    def _close_sockets(self):
         for s in (self.out, self.ctl):
             if s is not None:
                 s.close()
+
+    def close(self):
+        self._close_sockets()
         self.tel.close()
         if self.log is not None:
             log, self.log = self.log, None
@@ -819,7 +916,8 @@ class Server:
             "latency": {"packets": int(lat.size), "s": lat_pct(lat),
                         "ticks": lat_pct(lat * self.rate)},
             "telemetry": self.tel.counts(),
-            "control": {"accepted": n["control"], "refused": n["control_refused"]},
+            "control": {"accepted": n["control"], "refused": n["control_refused"],
+                        "page": n["page"]},
             "limiter": {"ticks_acted": n["limited"],
                         "fraction": n["limited"] / max(1, n["ticks"]),
                         "infeasible": n["infeasible"], "braking": n["braking"],
