@@ -132,14 +132,14 @@ def check_contract(robot, datagrams, rate):
 class Bench:
     """A Server with real sockets, ticked at t = k / rate by the test."""
 
-    def __init__(self, robot, rate=500.0, clock=time.perf_counter, **serve_keys):
+    def __init__(self, robot, rate=500.0, clock=time.perf_counter, text_to=None, **serve_keys):
         cue_cfg, serve_cfg = scfg.load(None)
         serve_cfg.update(rate=rate, **serve_keys)
         self.rate = rate
         self.rx = receiver()
         tel = OutSimInput("127.0.0.1", 0, serve_cfg)
         self.srv = Server(robot, cue_cfg, serve_cfg, tel, self.rx.getsockname(),
-                          control=("127.0.0.1", 0), clock=clock)
+                          control=("127.0.0.1", 0), clock=clock, text=text_to)
         self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.tel_addr = tel.address
         self.ctl_addr = self.srv.control_address
@@ -672,3 +672,90 @@ def test_a_killed_serve_loses_at_most_a_second_of_log(tmp_path, name):
     assert np.array_equal(rows["seq"], np.arange(n))
     assert np.array_equal(np.column_stack([rows[c] for c in ("q_x", "q_y", "theta1")]),
                           np.array([x["q"][[0, 1, 3]] for x in d]))
+
+
+def _expected_int(v, lo, hi, vmin, vmax):
+    """The test's own mapping: v in [vmin, vmax] onto the integers lo..hi, nearest, clamped."""
+    x = lo + (v - vmin) / (vmax - vmin) * (hi - lo)
+    return int(np.clip(np.floor(x + 0.5), min(lo, hi), max(lo, hi)))
+
+
+def test_text_output_for_diy_controllers_over_a_serial_loop(random_rig):
+    """--text serial:loop://:115200: every line decoded (the template's fields by a regular
+    expression of the test) is its set-point's q, q_dot and pose scaled as the template says
+    (strokes and speed limits of the random rig, given ranges, padding, hexadecimal, an
+    inverted axis, clamping), one line per text_rate; a bad template is one clear error."""
+    import re
+    from pp3rss.errors import Pp3rssError
+    rig = random_rig
+    L = rig.limits
+    template = ("S<seq>,<state>:X<q_x:0..4095>Y<q_y:0000..4095>Z<q_z:4095..0>"
+                "T<theta1:0x000..0xFFF:-3.2..3.2>V<q_x_dot:0..255>R<roll:0..999:-0.01..0.01>"
+                "<<\r\n")
+    v = test_drive("lane-change", rate=100, duration=3.0, start=0.2, period=1.0)
+    b = Bench(rig, rate=500.0, text_to=("serial", "loop://", 115200), ramp_time=0.3,
+              text=template, text_rate=100.0)
+    port, out = b.srv.text.port, []
+    b.control("start")
+    ms = [1000]
+
+    def before(k):
+        j = k // 5 - 40
+        if 0 <= j < v.t.size and k % 5 == 0:
+            ms[0] += 10
+            b.send(outsim_of(v.f[j], v.omega[j], ms[0]))
+        if k % 5 == 1:                       # the thread writes each line (newest wins)
+            b.srv.text.wait_idle()
+            if port.in_waiting:
+                out.append(port.read(port.in_waiting))
+    b.run(int(3.0 * 500), before)
+    b.srv.text.wait_idle()
+    out.append(port.read(port.in_waiting))
+    d = {x["seq"]: x for x in (P.decode_setpoint(g) for g in b.got)}
+    lines = b"".join(out).decode("ascii").split("\r\n")
+    assert lines[-1] == ""
+    pat = re.compile(r"^S(\d+),(\d):X(\d+)Y(\d{4})Z(\d+)T([0-9A-F]{3})V(\d+)R(\d+)<$")
+    stroke = [L.actuator(j)["stroke"] for j in range(3)]
+    speed = L.actuator(0)["speed"]
+    clipped_roll = 0
+    seqs = []
+    for line in lines[:-1]:
+        m = pat.match(line)
+        assert m, line
+        seq = int(m.group(1))
+        seqs.append(seq)
+        x = d[seq]
+        q, qd, pose = x["q"], x["q_dot"], x["pose"]
+        assert int(m.group(2)) == x["state"]
+        assert int(m.group(3)) == _expected_int(q[0], 0, 4095, *stroke[0])
+        assert int(m.group(4)) == _expected_int(q[1], 0, 4095, *stroke[1])
+        assert int(m.group(5)) == _expected_int(q[2], 4095, 0, *stroke[2])
+        assert int(m.group(6), 16) == _expected_int(q[3], 0, 4095, -3.2, 3.2)
+        assert int(m.group(7)) == _expected_int(qd[0], 0, 255, -speed, speed)
+        assert int(m.group(8)) == _expected_int(pose[3], 0, 999, -0.01, 0.01)
+        clipped_roll += not -0.01 <= pose[3] <= 0.01
+    # one line every 5th set-point (500 Hz / 100 Hz), each written (the test waits for it)
+    assert seqs == list(range(0, 5 * len(seqs), 5)) and len(seqs) == 300
+    s = b.srv.stats()["text"]
+    assert s["lines"] == 300 and s["dropped"] == 0 and s["errors"] == 0
+    assert s["clipped"] == clipped_roll and clipped_roll > 0      # the lane change's roll
+    assert {int(x) for x in re.findall(r"S\d+,(\d)", "".join(lines))} >= {1, 2}
+    b.close()
+    for bad, words in (("A<q_x:0..4095", "no field"), ("<q_w:0..9>", "unknown name 'q_w'"),
+                       ("<theta1:0..4095>", "give its range"), ("<q_x>", "integer range"),
+                       ("<q_x:0..0>", "differ"), ("<seq:0..9>", "as it is"),
+                       ("<q_x:0x0..99>", "hexadecimal")):
+        with pytest.raises(Pp3rssError, match=re.escape(words)):
+            from pp3rss.serve.text import parse_template
+            parse_template(bad, rig)
+
+
+def test_text_destinations_are_parsed_or_named():
+    from pp3rss.errors import Pp3rssError
+    from pp3rss.serve.text import parse_destination
+    assert parse_destination("serial:/dev/ttyUSB0:115200") == ("serial", "/dev/ttyUSB0", 115200)
+    assert parse_destination("serial:loop://:9600") == ("serial", "loop://", 9600)
+    assert parse_destination("udp:127.0.0.1:4444") == ("udp", "127.0.0.1", 4444)
+    for bad in ("serial:/dev/ttyUSB0", "tcp:1:2", "udp:127.0.0.1:0", "serial::9600"):
+        with pytest.raises(Pp3rssError, match="--text"):
+            parse_destination(bad)

@@ -37,6 +37,15 @@ def cmd_serve(args):
     telemetry = (parse_address(args.telemetry, "--telemetry", scheme="outsim")
                  if args.telemetry else None)
     control = parse_address(args.control, "--control") if args.control else None
+    text = None
+    if args.text is not None:
+        from ..serve.text import parse_destination
+        text = parse_destination(args.text)
+    view_addr = None
+    if args.view is not None:
+        view_addr = parse_address(args.view if ":" in args.view else f":{args.view}", "--view")
+        from ..viewer.live import require_websockets
+        require_websockets()
     if args.duration is not None and not args.duration > 0:
         raise Pp3rssError(f"--duration must be > 0 s, got {args.duration!r}")
     try:
@@ -69,19 +78,31 @@ def cmd_serve(args):
         from ..cueing.vehicle import read_vehicle
         replay = read_vehicle(args.replay)
 
+    view = {}
+
     def ready(server):
+        if view_addr is not None:
+            from ..viewer.live import LiveView
+            view["page"] = LiveView(server, *view_addr)
         where = (f"OutSim on UDP {server.tel.address[0]}:{server.tel.address[1]}" if telemetry
                  else f"replay of {args.replay} ({replay.t[-1] - replay.t[0]:.4g} s)")
         ctl = (f", control on UDP {server.control_address[0]}:{server.control_address[1]}"
                if control else "")
         _info(f"serve: {server.rate:g} Hz, telemetry {where}, set-points to udp:"
               f"{setpoints[0]}:{setpoints[1]}{ctl}"
-              f"{f'; simulated rig {args.plant} under {controller}' if plant else ''}; "
+              f"{f'; simulated rig {args.plant} under {controller}' if plant else ''}"
+              f"{'; live page on ' + view['page'].url if view else ''}; "
               f"Ctrl-C ramps to park and exits")
-    stats = serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=telemetry, replay=replay,
-                  control=control, start=args.start, duration=args.duration, log=args.log,
-                  messages=_info, on_ready=ready, opts=opts, frame=args.frame, plant=plant,
-                  controller=controller)
+    try:
+        stats = serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=telemetry, replay=replay,
+                      control=control, start=args.start, duration=args.duration, log=args.log,
+                      messages=_info, on_ready=ready, opts=opts, frame=args.frame, plant=plant,
+                      controller=controller, text=text)
+    finally:
+        if view:
+            view["page"].close()
+    if view:
+        stats["view"] = view["page"].stats()
     if args.stats:
         stats["robot"] = str(robot.params.source)
         write_json(args.stats, stats)
@@ -152,6 +173,17 @@ def register(sub):
                         "gains its tracking error and saturation, --log its q")
     p.add_argument("--controller", metavar="ctc|pd",
                    help="the controller of the simulated rig (default ctc; pp3rss track's)")
+    p.add_argument("--text", metavar="serial:PORT:BAUD|udp:HOST:PORT",
+                   help="also write the set-points as text lines for DIY controllers: scaled "
+                        "integers in the template serve.text (e.g. \"A<q_x:0..4095>B<q_y:0..4095>"
+                        "\\n\"), serve.text_rate lines per second, to a serial port (pyserial, "
+                        "the serve extra; PORT a device or a pyserial URL such as loop://) or UDP")
+    p.add_argument("--view", metavar="[HOST:]PORT",
+                   help="serve the live page on http://HOST:PORT/ (default host 127.0.0.1; "
+                        "port 0: any free one): the robot as driven (the simulated rig with "
+                        "--plant, else the set-points), its state, and start, stop and e-stop "
+                        "buttons, over a WebSocket (needs the serve extra: websockets); works "
+                        "offline")
     p.add_argument("--duration", type=float, metavar="S",
                    help="stop after S seconds as after a signal (ramp to park, exit)")
     p.add_argument("--print-config", action="store_true",

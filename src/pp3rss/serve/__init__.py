@@ -21,7 +21,7 @@ from __future__ import annotations
 
 def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, control=None,
           start=False, duration=None, log=None, messages=None, on_ready=None, opts=0,
-          frame="world", install_signals=True, plant=None, controller="ctc"):
+          frame="world", install_signals=True, plant=None, controller="ctc", text=None):
     """Run the live loop until it has parked after a signal or ``duration`` [s]; returns its
     statistics (:meth:`pp3rss.serve.loop.Server.stats`).
 
@@ -33,7 +33,8 @@ def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, con
     tick log; messages : callable for progress lines; on_ready(server) : called once the
     sockets are bound, before the first tick; plant : a :class:`~pp3rss.Robot` to simulate the
     rig with (test mode without hardware), under ``controller`` ("ctc" or "pd", as ``pp3rss
-    track``).
+    track``); text : the destination of the text output for DIY controllers
+    (:func:`pp3rss.serve.text.parse_destination`; template ``serve.text``).
     """
     from .loop import Server
     from .telemetry import OutSimInput, ReplayInput
@@ -46,7 +47,7 @@ def serve(robot, cue_cfg, serve_cfg, setpoints, telemetry=None, replay=None, con
     try:
         server = Server(robot, cue_cfg, serve_cfg, tel, setpoints, control=control, start=start,
                         duration=duration, log=log, messages=messages, plant=plant,
-                        controller=controller)
+                        controller=controller, text=text)
     except BaseException:
         tel.close()
         raise

@@ -7,6 +7,7 @@ writes both with their defaults and what each key means.
 """
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -20,7 +21,7 @@ class ServeConfigError(Pp3rssError, ValueError):
 
 
 #: key -> (default, kind, doc); kinds "pos" (> 0), "nonneg" (>= 0), "pose" (6 finite numbers
-#: or absent), "pos6" (6 numbers > 0), "bool"
+#: or absent), "pos6" (6 numbers > 0), "str" (a non-empty string or absent)
 SCHEMA = {
     "rate": (1000.0, "pos", "Hz, the control loop's rate (one set-point datagram per tick)"),
     "park": (None, "pose", "x y z roll pitch yaw [m, rad] of the park pose; default: the "
@@ -39,6 +40,12 @@ SCHEMA = {
                             "is refused (implausible)"),
     "max_omega": (20.0, "pos", "rad/s, telemetry whose angular velocity exceeds this on an "
                                "axis is refused (implausible)"),
+    "text": (None, "str", "the template of --text (the DIY controllers' output): literal text "
+                          "and fields <NAME:LO..HI> or <NAME:LO..HI:MIN..MAX>, e.g. "
+                          "\"A<q_x:0..4095>B<q_y:0..4095>C<q_z:0..4095>\\n\" (README, "
+                          "'Text output')"),
+    "text_rate": (100.0, "pos", "Hz, lines of --text per second (every round(rate / text_rate)-th "
+                                "set-point)"),
     "resync": (1.0, "pos", "s, a sender whose packet times run behind the newest accepted "
                            "one, increasing, for this long has restarted: its time is taken "
                            "(before that, such packets are dropped as out of order)"),
@@ -69,6 +76,10 @@ def from_mapping(data, source="<mapping>"):
                 raise ServeConfigError(f"{where}: must be {'> 0' if kind == 'pos' else '>= 0'}, "
                                        f"got {value!r}")
             cfg[key] = float(value)
+        elif kind == "str":
+            if not isinstance(value, str) or not value:
+                raise ServeConfigError(f"{where}: must be a non-empty string, got {value!r}")
+            cfg[key] = value
         else:
             if (not isinstance(value, list) or len(value) != 6 or any(
                     isinstance(x, bool) or not isinstance(x, (int, float)) for x in value)):
@@ -104,6 +115,8 @@ def to_toml(cue_cfg=None, serve_cfg=None):
         v = serve_cfg[key]
         if v is None:
             lines.append(f"# {key} = ...    # {doc}")
+        elif isinstance(v, str):
+            lines.append(f"{key} = {json.dumps(v)}    # {doc}")
         elif isinstance(v, np.ndarray):
             lines.append(f"{key} = [{', '.join(repr(float(x)) for x in v)}]    # {doc}")
         else:

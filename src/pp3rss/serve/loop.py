@@ -263,12 +263,14 @@ class Server:
     :class:`~pp3rss.Robot` to close the loop on (a simulated rig: each tick it advances to the
     tick's time under the force held since the previous one, then ``controller``, "ctc" or
     "pd", tracks the set-point's q, q_dot, q_ddot: :class:`pp3rss.control.track.ClosedLoop`,
-    the closed loop of ``pp3rss track``), or None.
+    the closed loop of ``pp3rss track``), or None; text : the destination of the DIY
+    controllers' text output (:func:`pp3rss.serve.text.parse_destination`), its template
+    ``serve.text``, or None.
     """
 
     def __init__(self, robot, cue_cfg, serve_cfg, telemetry, setpoints, control=None,
                  start=False, duration=None, log=None, clock=time.perf_counter,
-                 messages=None, plant=None, controller="ctc"):
+                 messages=None, plant=None, controller="ctc", text=None):
         missing = missing_limits(robot)
         if missing:
             raise Pp3rssError(f"{robot.params.source}: serve needs the limits "
@@ -394,7 +396,7 @@ class Server:
         self.seq = 0
         self.k = 0
         # sockets and files: what was opened is closed again if a later one fails
-        self.out = self.ctl = self.log = None
+        self.out = self.ctl = self.log = self.text = None
         self.dest = setpoints
         self.buf = bytearray(P.SETPOINT_SIZE)
         try:
@@ -406,6 +408,13 @@ class Server:
             if log is not None:
                 self.log = _Log(log, int(round(self.rate)),
                                 LOG_COLUMNS + (PLANT_COLUMNS if self.cl else []))
+            if text is not None:
+                from .text import TextOutput, parse_template
+                if serve_cfg.get("text") is None:
+                    raise Pp3rssError("--text needs its template: serve.text in the --cue file "
+                                      "(e.g. text = \"A<q_x:0..4095>B<q_y:0..4095>\\n\")")
+                self.text_every = max(1, int(round(self.rate / serve_cfg["text_rate"])))
+                self.text = TextOutput(parse_template(serve_cfg["text"], robot), text)
         except BaseException:
             self._close_sockets()
             raise
@@ -754,6 +763,8 @@ class Server:
         except OSError:
             self.n["send_errors"] += 1
         self.seq += 1
+        if self.text is not None and (self.seq - 1) % self.text_every == 0:
+            self.text.offer(self.buf)
         c5 = self.clock()
         if tel.unused:
             # the first set-point since the newest packet arrived: from its arrival to the
@@ -881,13 +892,17 @@ class Server:
         for s in (self.out, self.ctl):
             if s is not None:
                 s.close()
-
-    def close(self):
-        self._close_sockets()
-        self.tel.close()
         if self.log is not None:
             log, self.log = self.log, None
             log.close()
+        if self.text is not None:
+            text, self.text = self.text, None
+            self.text_stats = text.stats()
+            text.close()
+
+    def close(self):
+        self.tel.close()
+        self._close_sockets()
 
     def stats(self):
         """JSON-ready statistics: per-tick compute time (p50, p99, max) and its parts [us],
@@ -929,4 +944,6 @@ class Server:
             "transitions": self.transitions[:200],
             "final_state": P.STATES[self.state], "seq": self.seq,
             **({"plant": self.plant_stats()} if self.has_plant else {}),
+            **({"text": self.text.stats() if self.text is not None else self.text_stats}
+               if self.text is not None or hasattr(self, "text_stats") else {}),
         }
