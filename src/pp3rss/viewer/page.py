@@ -27,10 +27,15 @@ def _script(text):
     return re.sub(r"</(script)", r"<\\/\1", text, flags=re.IGNORECASE)
 
 
-def page_html(scene):
-    """The page (str) for a scene of :func:`~pp3rss.viewer.data.scene_data`."""
+def page_html(scene, live=False):
+    """The page (str) for a scene of :func:`~pp3rss.viewer.data.scene_data`; ``live``: the live
+    page of ``pp3rss serve --view`` (:mod:`pp3rss.viewer.live`): live.js after viewer.js, and
+    the Content-Security-Policy lets the page connect to the origin it came from (its
+    WebSocket), nothing else."""
     from .. import __version__
     slots = {
+        "CONNECT": "; connect-src 'self'" if live else "",
+        "LIVE": f"<script>\n{_script(_resource('live.js'))}\n</script>\n" if live else "",
         "TITLE": html.escape(scene["title"]),
         "VERSION": __version__,
         "THREE": THREE_VERSION,

@@ -19,6 +19,9 @@
  *   margins(k)          {item: margin at sample k (default: displayed)}
  *   violations          [{limit, item, samples, label}]
  *   canvas()            the WebGL canvas (null without WebGL); ready: true once set up
+ *   setPose(pose, theta) show this pose [x, y, z m, roll, pitch, yaw rad] and these rotary
+ *                       angles theta_1..3 [rad] in place of the displayed sample (the live page
+ *                       of pp3rss serve --view streams them); renders at once
  */
 (function () {
   "use strict";
@@ -589,7 +592,14 @@
       return out;
     },
     violations: VIOLATIONS,
-    canvas: function () { return view ? view.canvas : null; }
+    canvas: function () { return view ? view.canvas : null; },
+    setPose: function (pose, theta) {
+      var k = state.k, j;
+      for (j = 0; j < 6; j++) POSE[6 * k + j] = Number(pose[j]);
+      for (j = 0; j < 3; j++) THETA[3 * k + j] = Number(theta[j]);
+      if (view) { view.update(k); view.render(); }
+      updateReadout(k);
+    }
   };
   Object.defineProperty(api, "playing", { get: function () { return state.playing; } });
   Object.defineProperty(api, "speed", { get: function () { return state.speed; } });
