@@ -64,12 +64,13 @@ def outsim_of(f, w, time_ms):
 
 # --- the independent check ----------------------------------------------------------------------
 
-def check_contract(robot, datagrams, rate):
-    """Decode every datagram and check the contract; returns the decoded fields as arrays."""
+def check_contract(robot, datagrams, rate, seq0=0):
+    """Decode every datagram and check the contract; returns the decoded fields as arrays.
+    seq0: the first datagram's seq (a piece of a longer stream: benchmarks/serve_bench.py)."""
     assert datagrams, "no set-point received"
     d = [P.decode_setpoint(x) for x in datagrams]           # magic, version, CRC, size
     seq = np.array([x["seq"] for x in d])
-    assert seq[0] == 0 and np.all(np.diff(seq) == 1), "seq must be +1 per datagram from 0"
+    assert seq[0] == seq0 and np.all(np.diff(seq) == 1), "seq must be +1 per datagram from 0"
     t = np.array([x["t"] for x in d])
     assert np.all(np.diff(t) > 0)
     # ticks are on the grid k / rate (skipped ones leave a multiple of the period)
@@ -759,3 +760,24 @@ def test_text_destinations_are_parsed_or_named():
     for bad in ("serial:/dev/ttyUSB0", "tcp:1:2", "udp:127.0.0.1:0", "serial::9600"):
         with pytest.raises(Pp3rssError, match="--text"):
             parse_destination(bad)
+
+
+def test_a_late_tick_carries_the_state_at_its_velocity(example):
+    """Ticks skipped by a stall (gap): the state is carried on over the gap at the velocity the
+    last set-point reached, not under its acceleration, which over a gap of 50 ms at 8 m/s^2
+    ran q_x from 0.9 to 1.3 m/s, past its 1 m/s limit: a contract violation and an e-stop
+    (seen under load; the test failed before the fix)."""
+    b = Bench(example, rate=500.0)
+    srv = b.srv
+    srv.vel = np.array([0.9, 0.0, 0.0, 0.0, 0.0, 0.0])
+    srv.acc = np.array([8.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    T = 1.0 / b.rate
+    srv.tick(0.05, T, 0.05 - T, gap=0.05 - T)
+    for k in range(1, 200):
+        srv.tick(0.05 + k * T, T, 0.0)
+    drain(b.rx, b.got)
+    d = [P.decode_setpoint(x) for x in b.got]
+    speed = example.limits.actuator(0)["speed"]
+    assert len(d) == 200 and max(abs(x["q_dot"][0]) for x in d) <= speed
+    assert srv.stats()["safety"]["violations"] == 0 and abs(d[-1]["q_dot"][0]) < 1e-6
+    b.close()

@@ -35,7 +35,7 @@ def live(tmp_path):
     v = tmp_path / "v.csv"
     t = np.arange(12001) / 100.0           # a weave for 120 s: a sway cue whenever it starts
     f = np.zeros((t.size, 3))
-    f[:, 1], f[:, 2] = 2.5 * np.sin(2 * np.pi * 0.4 * t), 9.81
+    f[:, 1], f[:, 2] = 0.8 * np.sin(2 * np.pi * 0.5 * t), 9.81
     write_vehicle(v, VehicleMotion(t, f, np.zeros((t.size, 3)), name="weave"))
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
@@ -94,7 +94,8 @@ def test_live_page_follows_the_stream_and_its_buttons_drive_serve(browser, live)
     # it moves with the stream: frames keep coming, the platform's y (the lane change's sway
     # cue) changes, and each drawn frame is what the page shows (points, readout, state)
     poses, t0 = [], time.monotonic()
-    while not (len({s for s, _ in poses}) >= 6 and time.monotonic() - t0 > 3.0):
+    while not (len({s for s, _ in poses}) >= 6 and time.monotonic() - t0 > 3.0
+               and np.ptp([p[1] for _, p in poses]) > 5e-3):
         assert time.monotonic() - t0 < 60, poses
         got = js("var l = window.pp3rss.live; return [l.last.seq, l.last.pose, "
                  "window.pp3rss.points().M, document.getElementById('readout').textContent,"

@@ -33,8 +33,9 @@ The platform's state (pose, Euler-angle rates) is the loop's own: each tick's ac
 is constant until the next tick, pose_{k+1} = pose_k + v_k dt + a_k dt^2 / 2, v_{k+1} = v_k +
 a_k dt, so q_dot and q_ddot of consecutive set-points are the derivatives of q.  A tick that
 starts more than one period late is sent with its own time and flag bit 3, and the ticks
-missed meanwhile are skipped (the state is carried on over them under the acceleration the
-last set-point held): late work is never queued.
+missed meanwhile are skipped (the state is carried on over them at the velocity the last
+set-point reached: its acceleration is not extrapolated past its period, which over a stall would
+run the speeds past their limits): late work is never queued.
 
 Ramps and fades go through the limiter too.  Unlimited yaw: the home and park poses are reached
 at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; theta_i continue).
@@ -647,14 +648,15 @@ class Server:
     def tick(self, t, dt, late, gap=0.0, now=None):
         """One tick at time t [s]; dt [s] the step to the next tick; late [s] how late it is
         (0: on time); gap [s] the time of the ticks skipped since the previous one (the state
-        planned for the tick after that one is carried on over the gap under its constant
-        acceleration); now [s] the loop's clock at the tick's start, on the time base of t
+        planned for the tick after that one is carried on over the gap at its velocity:
+        a set-point's acceleration holds for its own period, and carried on over a stall it
+        would run the speeds past their limits); now [s] the loop's clock at the tick's start, on the time base of t
         (default t: a virtual clock).  Returns the datagram."""
         c0 = self.clock()
         now = t if now is None else now
         if gap > 0:
-            self.pos = self.pos + self.vel * gap + 0.5 * gap * gap * self.acc
-            self.vel = self.vel + self.acc * gap
+            self.pos = self.pos + self.vel * gap
+            self.acc = np.zeros(6)
         self._h = dt + gap                   # the cue's step: since its previous sample
         # read
         if self.ctl is not None:
