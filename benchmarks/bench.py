@@ -830,7 +830,14 @@ def main(argv=None):
     ap.add_argument("--long-drive", type=float, default=None, metavar="S",
                     help="only the long-drive cueing rows, for a drive of S s")
     ap.add_argument("--rig-only", action="store_true", help="only the rig and sweep rows")
+    ap.add_argument("--serve-soak", type=float, default=None, metavar="S",
+                    help="only serve's soak (benchmarks/serve_bench.py --soak S)")
     args = ap.parse_args(argv)
+    if args.serve_soak:
+        subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__),
+                                                     "serve_bench.py"), "--soak",
+                        str(args.serve_soak)], check=True)
+        return
     if args.cueing_only:
         cueing_side_by_side()
         cueing_long_drive()

@@ -781,3 +781,20 @@ def test_a_late_tick_carries_the_state_at_its_velocity(example):
     assert len(d) == 200 and max(abs(x["q_dot"][0]) for x in d) <= speed
     assert srv.stats()["safety"]["violations"] == 0 and abs(d[-1]["q_dot"][0]) < 1e-6
     b.close()
+
+
+def test_the_serve_extra_missing_is_one_clear_line(monkeypatch, capsys, tmp_path):
+    """--view without websockets, --text serial: without pyserial: one line naming the extra
+    (the loop itself imports neither)."""
+    from pp3rss.cueing.vehicle import write_vehicle
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("rest", duration=1.0))
+    cue = tmp_path / "c.toml"
+    cue.write_text('[serve]\ntext = "A<q_x:0..4095>\\n"\n')
+    base = ["serve", "--robot", EXAMPLE, "--replay", str(v), "--setpoints",
+            "udp:127.0.0.1:5599", "--cue", str(cue), "--duration", "0.1"]
+    monkeypatch.setitem(sys.modules, "websockets", None)
+    monkeypatch.setitem(sys.modules, "serial", None)
+    for extra in (["--view", "0"], ["--text", "serial:loop://:115200"]):
+        rc, err = _cli(base + extra, capsys)
+        assert rc == 1 and "pip install 'pp3rss[serve]'" in err and err.count("\n") == 1, err

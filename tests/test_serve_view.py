@@ -131,8 +131,10 @@ def test_live_page_follows_the_stream_and_its_buttons_drive_serve(browser, live)
     assert _errors(browser) == []
     # serve's side: the transitions the buttons asked for, the page's commands counted
     proc.send_signal(signal.SIGINT)
-    assert proc.wait(60) == 0
+    rc = proc.wait(60)
+    time.sleep(0.5)                           # the reader thread takes the last lines
     text = "".join(lines)
+    assert rc == 0, text
     for arrow in ("parked -> starting (start)", "-> e-stop (e-stop)",
                   "e-stop -> starting (start)", "-> stopping (stop)", "stopping -> parked"):
         assert arrow in text, text

@@ -43,7 +43,7 @@ SCHEMA = {
     "text": (None, "str", "the template of --text (the DIY controllers' output): literal text "
                           "and fields <NAME:LO..HI> or <NAME:LO..HI:MIN..MAX>, e.g. "
                           "\"A<q_x:0..4095>B<q_y:0..4095>C<q_z:0..4095>\\n\" (README, "
-                          "'Text output')"),
+                          "'Driving a rig live')"),
     "text_rate": (100.0, "pos", "Hz, lines of --text per second (every round(rate / text_rate)-th "
                                 "set-point)"),
     "resync": (1.0, "pos", "s, a sender whose packet times run behind the newest accepted "
