@@ -783,6 +783,34 @@ def test_a_late_tick_carries_the_state_at_its_velocity(example):
     b.close()
 
 
+def test_a_late_tick_carries_a_braking_axis_to_rest(example):
+    """A stall while braking towards the q_x stroke's end: the braking is carried on over the
+    gap (to rest), not the velocity, which ran the axis out of its stroke (the 600 s soak under
+    load: e-stop outside the stroke from then on)."""
+    b = Bench(example, rate=500.0)
+    srv = b.srv
+    hi = example.limits.actuator(0)["stroke"][1]
+    v0, a0 = 0.6, -3.0                       # stops in 0.06 m, at 0.295 m
+    srv.pos = example.home.copy()
+    srv.pos[0] = hi - 0.005 - v0 ** 2 / (2 * -a0)
+    srv.vel = np.array([v0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    srv.acc = np.array([a0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    T = 1.0 / b.rate
+    srv._carry(0.1)                          # shorter than the braking (0.2 s)
+    assert srv.pos[0] == pytest.approx(hi - 0.005 - v0 ** 2 / (2 * -a0) + v0 * 0.1
+                                       + 0.5 * a0 * 0.01)
+    assert srv.vel[0] == pytest.approx(v0 + a0 * 0.1) and srv.acc[0] == a0
+    srv._carry(0.5)                          # past the stop: at rest where braking ends
+    assert srv.pos[0] == pytest.approx(hi - 0.005) and srv.vel[0] == 0 and srv.acc[0] == 0
+    srv.tick(0.7, T, 0.5, gap=0.0)
+    for k in range(1, 50):
+        srv.tick(0.7 + k * T, T, 0.0)
+    drain(b.rx, b.got)
+    d = [P.decode_setpoint(x) for x in b.got]
+    assert max(x["q"][0] for x in d) <= hi and srv.stats()["safety"]["violations"] == 0
+    b.close()
+
+
 def test_the_serve_extra_missing_is_one_clear_line(monkeypatch, capsys, tmp_path):
     """--view without websockets, --text serial: without pyserial: one line naming the extra
     (the loop itself imports neither)."""

@@ -33,9 +33,9 @@ The platform's state (pose, Euler-angle rates) is the loop's own: each tick's ac
 is constant until the next tick, pose_{k+1} = pose_k + v_k dt + a_k dt^2 / 2, v_{k+1} = v_k +
 a_k dt, so q_dot and q_ddot of consecutive set-points are the derivatives of q.  A tick that
 starts more than one period late is sent with its own time and flag bit 3, and the ticks
-missed meanwhile are skipped (the state is carried on over them at the velocity the last
-set-point reached: its acceleration is not extrapolated past its period, which over a stall would
-run the speeds past their limits): late work is never queued.
+missed meanwhile are skipped (the state is carried on over them: per DOF the last set-point's
+acceleration while it brakes that DOF to rest, its velocity otherwise, :meth:`Server._carry`):
+late work is never queued.
 
 Ramps and fades go through the limiter too.  Unlimited yaw: the home and park poses are reached
 at the 2 pi-equivalent yaw nearest to the platform's (the same physical pose; theta_i continue).
@@ -648,15 +648,13 @@ class Server:
     def tick(self, t, dt, late, gap=0.0, now=None):
         """One tick at time t [s]; dt [s] the step to the next tick; late [s] how late it is
         (0: on time); gap [s] the time of the ticks skipped since the previous one (the state
-        planned for the tick after that one is carried on over the gap at its velocity:
-        a set-point's acceleration holds for its own period, and carried on over a stall it
-        would run the speeds past their limits); now [s] the loop's clock at the tick's start, on the time base of t
+        planned for the tick after that one is carried on over the gap: :meth:`_carry`);
+        now [s] the loop's clock at the tick's start, on the time base of t
         (default t: a virtual clock).  Returns the datagram."""
         c0 = self.clock()
         now = t if now is None else now
         if gap > 0:
-            self.pos = self.pos + self.vel * gap
-            self.acc = np.zeros(6)
+            self._carry(gap)
         self._h = dt + gap                   # the cue's step: since its previous sample
         # read
         if self.ctl is not None:
@@ -799,6 +797,21 @@ class Server:
                 np.abs(p1 - self.target).max() < 1e-6 and np.abs(v1).max() < 1e-6:
             self._event("arrived", t + dt)
         return self.buf
+
+    def _carry(self, gap):
+        """The state carried on over ``gap`` [s] of skipped ticks: per DOF, an acceleration
+        that brakes (against the velocity) is carried on until that DOF is at rest, one that
+        speeds up is not (the DOF keeps its velocity).  So no speed grows over a stall, and no
+        DOF goes further than braking as planned takes it (which the limiter's viability
+        keeps admissible); extrapolating every acceleration ran speeds past their limits,
+        keeping every velocity ran a braking axis out of its stroke."""
+        v, a = self.vel, self.acc
+        brake = a * v < 0.0
+        t_stop = np.where(brake, -v / np.where(brake, a, 1.0), 0.0)
+        h = np.where(brake, np.minimum(gap, t_stop), 0.0)
+        self.pos = self.pos + v * np.where(brake, h, gap) + 0.5 * a * h * h
+        self.vel = np.where(brake, np.where(gap < t_stop, v + a * gap, 0.0), v)
+        self.acc = np.where(brake & (gap < t_stop), a, 0.0)
 
     def _plant_step(self, t, q, qd, qdd):
         """The simulated rig at tick time t: the plant to t under the force held since the
