@@ -17,7 +17,9 @@ replayed in a loop (the generated drive of bench.py's long rows, 120 s, which st
 rest, repeated), every datagram kept and checked afterwards by the tests' independent check of
 the contract (tests/test_serve.py check_contract: decoded, admissible, inverse kinematics,
 limits, inverse dynamics, derivatives between ticks), in pieces of 20 s overlapping by one
-datagram; prints the receiver's and serve's numbers and the contract's verdict.
+datagram; an operator in the bench starts serve again 1 s after an e-stop (serve e-stops when
+its own check finds no admissible stop, counted as a violation); prints the receiver's and
+serve's numbers, the restarts and the contract's verdict.
 
 --view-pairs N: the loop's timing with the live page (--view) and a WebSocket client taking
 every frame, against serve without it, run alternately N times each for --seconds (the peer
@@ -31,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -121,6 +124,17 @@ def run(args, v, tmp, seconds, keep=False, view=False):
         threading.Thread(target=_outsim, args=(v, tel_port, args.outsim, stop),
                          daemon=True).start()
     extra = ["--view", "0"] if view else []
+    ctl = None
+    if keep:
+        # the soak: an operator who starts again 1 s after an e-stop (serve e-stops when its
+        # own check finds no admissible stop), so that the soak keeps running the cue
+        from pp3rss.serve.protocol import encode_control
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s0:
+            s0.bind(("127.0.0.1", 0))
+            ctl = ("127.0.0.1", s0.getsockname()[1])
+        extra += ["--control", f"{ctl[0]}:{ctl[1]}"]
+        tx, start_msg, last_start, restarts = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM),
+                                               encode_control("start"), time.perf_counter(), 0)
     proc = subprocess.Popen(
         [sys.executable, "-m", "pp3rss", "serve", "--robot", rig] + source + ["--setpoints",
          f"udp:127.0.0.1:{rx.getsockname()[1]}", "--rate", str(args.rate), "--start",
@@ -133,7 +147,7 @@ def run(args, v, tmp, seconds, keep=False, view=False):
         for line in proc.stderr:
             lines.append(line)
             if "live page on" in line:
-                url = line.split("live page on ")[1].split("/;")[0].split()[0].rstrip(";")
+                url = re.search(r"live page on (http://\S+?/)[;\s]", line).group(1)
                 client = threading.Thread(target=_client, args=(url, stop), daemon=True)
                 client.start()
                 break
@@ -155,6 +169,10 @@ def run(args, v, tmp, seconds, keep=False, view=False):
                 states[n] = buf[6]
                 if keep:
                     raw[268 * n:268 * (n + 1)] = buf[:268]
+                    if buf[6] == 5 and arrivals[n] - last_start > 1.0:
+                        tx.sendto(start_msg, ctl)
+                        last_start = arrivals[n]
+                        restarts += 1
             n += 1
             rx.settimeout(5.0)
             if proc.poll() is not None:
@@ -167,6 +185,9 @@ def run(args, v, tmp, seconds, keep=False, view=False):
             load.wait()
         rx.close()
     s = json.load(open(stats))
+    if keep:
+        tx.close()
+        print(f"soak: started again {restarts} times after an e-stop")
     return {"stats": s, "arrivals": arrivals[:n], "states": states[:n], "raw": raw, "n": n,
             "stderr": "".join(lines), "seconds": seconds}
 
