@@ -10,7 +10,7 @@ DOCS_STAMP := $(VENV)/.installed-docs
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,validate,viewer,cueing,dask,optimize]"
+	$(PY) -m pip install --quiet -e ".[test,validate,viewer,cueing,dask,optimize,serve]"
 	touch $(STAMP)
 
 setup: $(STAMP)

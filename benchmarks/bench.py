@@ -841,6 +841,8 @@ def main(argv=None):
                     help="only benchmarks/bench_cue.py (cueing speed against a peer commit)")
     ap.add_argument("--ws", action="store_true",
                     help="only the admissibility verdict and workspace rows (bench_ws.py)")
+    ap.add_argument("--serve-soak", type=float, default=None, metavar="S",
+                    help="only serve's soak (benchmarks/serve_bench.py --soak S)")
     args = ap.parse_args(argv)
     if args.codegen:
         import bench_codegen  # (benchmarks/ is the script's folder: on sys.path)
@@ -853,6 +855,11 @@ def main(argv=None):
     if args.ws:
         import bench_ws
         bench_ws.main(args.quick)
+        return
+    if args.serve_soak:
+        subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__),
+                                                     "serve_bench.py"), "--soak",
+                        str(args.serve_soak)], check=True)
         return
     if args.cueing_only:
         cueing_side_by_side()

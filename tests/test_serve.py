@@ -64,12 +64,13 @@ def outsim_of(f, w, time_ms):
 
 # --- the independent check ----------------------------------------------------------------------
 
-def check_contract(robot, datagrams, rate):
-    """Decode every datagram and check the contract; returns the decoded fields as arrays."""
+def check_contract(robot, datagrams, rate, seq0=0):
+    """Decode every datagram and check the contract; returns the decoded fields as arrays.
+    seq0: the first datagram's seq (a piece of a longer stream: benchmarks/serve_bench.py)."""
     assert datagrams, "no set-point received"
     d = [P.decode_setpoint(x) for x in datagrams]           # magic, version, CRC, size
     seq = np.array([x["seq"] for x in d])
-    assert seq[0] == 0 and np.all(np.diff(seq) == 1), "seq must be +1 per datagram from 0"
+    assert seq[0] == seq0 and np.all(np.diff(seq) == 1), "seq must be +1 per datagram from 0"
     t = np.array([x["t"] for x in d])
     assert np.all(np.diff(t) > 0)
     # ticks are on the grid k / rate (skipped ones leave a multiple of the period)
@@ -132,14 +133,14 @@ def check_contract(robot, datagrams, rate):
 class Bench:
     """A Server with real sockets, ticked at t = k / rate by the test."""
 
-    def __init__(self, robot, rate=500.0, clock=time.perf_counter, **serve_keys):
+    def __init__(self, robot, rate=500.0, clock=time.perf_counter, text_to=None, **serve_keys):
         cue_cfg, serve_cfg = scfg.load(None)
         serve_cfg.update(rate=rate, **serve_keys)
         self.rate = rate
         self.rx = receiver()
         tel = OutSimInput("127.0.0.1", 0, serve_cfg)
         self.srv = Server(robot, cue_cfg, serve_cfg, tel, self.rx.getsockname(),
-                          control=("127.0.0.1", 0), clock=clock)
+                          control=("127.0.0.1", 0), clock=clock, text=text_to)
         self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.tel_addr = tel.address
         self.ctl_addr = self.srv.control_address
@@ -600,3 +601,228 @@ def test_a_port_that_is_not_ascii_digits_is_named():
     from pp3rss.serve.telemetry import parse_address
     with pytest.raises(Pp3rssError, match="--setpoints .*port number"):
         parse_address("udp:127.0.0.1:\u00b2", "--setpoints", scheme="udp")
+
+
+def _open_fds():
+    return len(os.listdir("/proc/self/fd"))
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="counts /proc/self/fd")
+def test_a_server_that_fails_to_start_closes_its_sockets(example, tmp_path):
+    """Server.__init__ failing after its sockets are open (here the log's folder is missing)
+    closes them: before, the set-point and control sockets stayed open while the error (and
+    its traceback) lived, and the control port stayed taken."""
+    from pp3rss.errors import Pp3rssError
+    cue_cfg, serve_cfg = scfg.load(None)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s0:
+        s0.bind(("127.0.0.1", 0))
+        port = s0.getsockname()[1]
+    tel = OutSimInput("127.0.0.1", 0, serve_cfg)
+    n0 = _open_fds()
+    with pytest.raises(Pp3rssError, match="--log") as info:
+        Server(example, cue_cfg, serve_cfg, tel, ("127.0.0.1", 9), control=("127.0.0.1", port),
+               log=str(tmp_path / "no" / "such" / "log.csv"))
+    assert info.value is not None and _open_fds() == n0        # the traceback still held
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s1:
+        s1.bind(("127.0.0.1", port))                             # the control port is free
+    tel.close()
+
+
+@pytest.mark.parametrize("name", ["log.csv", "log.parquet"])
+def test_a_killed_serve_loses_at_most_a_second_of_log(tmp_path, name):
+    """SIGKILL (no clean-up at all) after 2.5 s of set-points: the log holds every tick up to
+    at most about a second before the kill, each row the datagram of its seq (the Parquet
+    log's rows are in its partial stream, FILE.partial, until serve closes it; before, the
+    Parquet file had no footer and could not be read at all)."""
+    from pp3rss.cueing.vehicle import write_vehicle
+    from pp3rss.serve.loop import read_log
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("lane-change", rate=100, duration=30.0))
+    rx = receiver()
+    log = tmp_path / name
+    env = dict(os.environ)
+    src = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    rate = 200
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pp3rss", "serve", "--robot", EXAMPLE, "--replay", str(v),
+         "--setpoints", f"udp:127.0.0.1:{rx.getsockname()[1]}", "--rate", str(rate), "--start",
+         "--log", str(log)], env=env, stderr=subprocess.DEVNULL)
+    got = []
+    t0 = time.monotonic()
+    try:
+        while len(got) < 2.5 * rate and time.monotonic() - t0 < 120 and proc.poll() is None:
+            drain(rx, got)
+            time.sleep(0.005)
+    finally:
+        proc.kill()
+        proc.wait()
+    drain(rx, got)
+    rx.close()
+    assert len(got) >= 2.5 * rate
+    path = log if name.endswith(".csv") else tmp_path / (name + ".partial")
+    assert not (name.endswith(".parquet") and log.exists())     # never a half-written file
+    rows = read_log(path)
+    from pp3rss.serve.loop import LOG_COLUMNS
+    assert list(rows) == LOG_COLUMNS
+    n = rows["seq"].size
+    # at most the block in hand (< 1 s of ticks) is lost (and a quarter of a second for the
+    # writer thread to write the block before it on a loaded machine)
+    assert n >= len(got) - 1.25 * rate, (n, len(got))
+    d = [P.decode_setpoint(x) for x in got[:n]]
+    assert np.array_equal(rows["seq"], np.arange(n))
+    assert np.array_equal(np.column_stack([rows[c] for c in ("q_x", "q_y", "theta1")]),
+                          np.array([x["q"][[0, 1, 3]] for x in d]))
+
+
+def _expected_int(v, lo, hi, vmin, vmax):
+    """The test's own mapping: v in [vmin, vmax] onto the integers lo..hi, nearest, clamped."""
+    x = lo + (v - vmin) / (vmax - vmin) * (hi - lo)
+    return int(np.clip(np.floor(x + 0.5), min(lo, hi), max(lo, hi)))
+
+
+def test_text_output_for_diy_controllers_over_a_serial_loop(random_rig):
+    """--text serial:loop://:115200: every line decoded (the template's fields by a regular
+    expression of the test) is its set-point's q, q_dot and pose scaled as the template says
+    (strokes and speed limits of the random rig, given ranges, padding, hexadecimal, an
+    inverted axis, clamping), one line per text_rate; a bad template is one clear error."""
+    import re
+    from pp3rss.errors import Pp3rssError
+    rig = random_rig
+    L = rig.limits
+    template = ("S<seq>,<state>:X<q_x:0..4095>Y<q_y:0000..4095>Z<q_z:4095..0>"
+                "T<theta1:0x000..0xFFF:-3.2..3.2>V<q_x_dot:0..255>R<roll:0..999:-0.01..0.01>"
+                "<<\r\n")
+    v = test_drive("lane-change", rate=100, duration=3.0, start=0.2, period=1.0)
+    b = Bench(rig, rate=500.0, text_to=("serial", "loop://", 115200), ramp_time=0.3,
+              text=template, text_rate=100.0)
+    port, out = b.srv.text.port, []
+    b.control("start")
+    ms = [1000]
+
+    def before(k):
+        j = k // 5 - 40
+        if 0 <= j < v.t.size and k % 5 == 0:
+            ms[0] += 10
+            b.send(outsim_of(v.f[j], v.omega[j], ms[0]))
+        if k % 5 == 1:                       # the thread writes each line (newest wins)
+            b.srv.text.wait_idle()
+            if port.in_waiting:
+                out.append(port.read(port.in_waiting))
+    b.run(int(3.0 * 500), before)
+    b.srv.text.wait_idle()
+    out.append(port.read(port.in_waiting))
+    d = {x["seq"]: x for x in (P.decode_setpoint(g) for g in b.got)}
+    lines = b"".join(out).decode("ascii").split("\r\n")
+    assert lines[-1] == ""
+    pat = re.compile(r"^S(\d+),(\d):X(\d+)Y(\d{4})Z(\d+)T([0-9A-F]{3})V(\d+)R(\d+)<$")
+    stroke = [L.actuator(j)["stroke"] for j in range(3)]
+    speed = L.actuator(0)["speed"]
+    clipped_roll = 0
+    seqs = []
+    for line in lines[:-1]:
+        m = pat.match(line)
+        assert m, line
+        seq = int(m.group(1))
+        seqs.append(seq)
+        x = d[seq]
+        q, qd, pose = x["q"], x["q_dot"], x["pose"]
+        assert int(m.group(2)) == x["state"]
+        assert int(m.group(3)) == _expected_int(q[0], 0, 4095, *stroke[0])
+        assert int(m.group(4)) == _expected_int(q[1], 0, 4095, *stroke[1])
+        assert int(m.group(5)) == _expected_int(q[2], 4095, 0, *stroke[2])
+        assert int(m.group(6), 16) == _expected_int(q[3], 0, 4095, -3.2, 3.2)
+        assert int(m.group(7)) == _expected_int(qd[0], 0, 255, -speed, speed)
+        assert int(m.group(8)) == _expected_int(pose[3], 0, 999, -0.01, 0.01)
+        clipped_roll += not -0.01 <= pose[3] <= 0.01
+    # one line every 5th set-point (500 Hz / 100 Hz), each written (the test waits for it)
+    assert seqs == list(range(0, 5 * len(seqs), 5)) and len(seqs) == 300
+    s = b.srv.stats()["text"]
+    assert s["lines"] == 300 and s["dropped"] == 0 and s["errors"] == 0
+    assert s["clipped"] == clipped_roll and clipped_roll > 0      # the lane change's roll
+    assert {int(x) for x in re.findall(r"S\d+,(\d)", "".join(lines))} >= {1, 2}
+    b.close()
+    for bad, words in (("A<q_x:0..4095", "no field"), ("<q_w:0..9>", "unknown name 'q_w'"),
+                       ("<theta1:0..4095>", "give its range"), ("<q_x>", "integer range"),
+                       ("<q_x:0..0>", "differ"), ("<seq:0..9>", "as it is"),
+                       ("<q_x:0x0..99>", "hexadecimal")):
+        with pytest.raises(Pp3rssError, match=re.escape(words)):
+            from pp3rss.serve.text import parse_template
+            parse_template(bad, rig)
+
+
+def test_text_destinations_are_parsed_or_named():
+    from pp3rss.errors import Pp3rssError
+    from pp3rss.serve.text import parse_destination
+    assert parse_destination("serial:/dev/ttyUSB0:115200") == ("serial", "/dev/ttyUSB0", 115200)
+    assert parse_destination("serial:loop://:9600") == ("serial", "loop://", 9600)
+    assert parse_destination("udp:127.0.0.1:4444") == ("udp", "127.0.0.1", 4444)
+    for bad in ("serial:/dev/ttyUSB0", "tcp:1:2", "udp:127.0.0.1:0", "serial::9600"):
+        with pytest.raises(Pp3rssError, match="--text"):
+            parse_destination(bad)
+
+
+def test_a_late_tick_carries_the_state_at_its_velocity(example):
+    """Ticks skipped by a stall (gap): the state is carried on over the gap at the velocity the
+    last set-point reached, not under its acceleration, which over a gap of 50 ms at 8 m/s^2
+    ran q_x from 0.9 to 1.3 m/s, past its 1 m/s limit: a contract violation and an e-stop
+    (seen under load; the test failed before the fix)."""
+    b = Bench(example, rate=500.0)
+    srv = b.srv
+    srv.vel = np.array([0.9, 0.0, 0.0, 0.0, 0.0, 0.0])
+    srv.acc = np.array([8.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    T = 1.0 / b.rate
+    srv.tick(0.05, T, 0.05 - T, gap=0.05 - T)
+    for k in range(1, 200):
+        srv.tick(0.05 + k * T, T, 0.0)
+    drain(b.rx, b.got)
+    d = [P.decode_setpoint(x) for x in b.got]
+    speed = example.limits.actuator(0)["speed"]
+    assert len(d) == 200 and max(abs(x["q_dot"][0]) for x in d) <= speed
+    assert srv.stats()["safety"]["violations"] == 0 and abs(d[-1]["q_dot"][0]) < 1e-6
+    b.close()
+
+
+def test_a_late_tick_carries_a_braking_axis_to_rest(example):
+    """A stall while braking towards the q_x stroke's end: the braking is carried on over the
+    gap (to rest), not the velocity, which ran the axis out of its stroke (the 600 s soak under
+    load: e-stop outside the stroke from then on)."""
+    b = Bench(example, rate=500.0)
+    srv = b.srv
+    hi = example.limits.actuator(0)["stroke"][1]
+    v0, a0 = 0.6, -3.0                       # stops in 0.06 m, at 0.295 m
+    srv.pos = example.home.copy()
+    srv.pos[0] = hi - 0.005 - v0 ** 2 / (2 * -a0)
+    srv.vel = np.array([v0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    srv.acc = np.array([a0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    T = 1.0 / b.rate
+    srv._carry(0.1)                          # shorter than the braking (0.2 s)
+    assert srv.pos[0] == pytest.approx(hi - 0.005 - v0 ** 2 / (2 * -a0) + v0 * 0.1
+                                       + 0.5 * a0 * 0.01)
+    assert srv.vel[0] == pytest.approx(v0 + a0 * 0.1) and srv.acc[0] == a0
+    srv._carry(0.5)                          # past the stop: at rest where braking ends
+    assert srv.pos[0] == pytest.approx(hi - 0.005) and srv.vel[0] == 0 and srv.acc[0] == 0
+    srv.tick(0.7, T, 0.5, gap=0.0)
+    for k in range(1, 50):
+        srv.tick(0.7 + k * T, T, 0.0)
+    drain(b.rx, b.got)
+    d = [P.decode_setpoint(x) for x in b.got]
+    assert max(x["q"][0] for x in d) <= hi and srv.stats()["safety"]["violations"] == 0
+    b.close()
+
+
+def test_the_serve_extra_missing_is_one_clear_line(monkeypatch, capsys, tmp_path):
+    """--view without websockets, --text serial: without pyserial: one line naming the extra
+    (the loop itself imports neither)."""
+    from pp3rss.cueing.vehicle import write_vehicle
+    v = tmp_path / "v.csv"
+    write_vehicle(v, test_drive("rest", duration=1.0))
+    cue = tmp_path / "c.toml"
+    cue.write_text('[serve]\ntext = "A<q_x:0..4095>\\n"\n')
+    base = ["serve", "--robot", EXAMPLE, "--replay", str(v), "--setpoints",
+            "udp:127.0.0.1:5599", "--cue", str(cue), "--duration", "0.1"]
+    monkeypatch.setitem(sys.modules, "websockets", None)
+    monkeypatch.setitem(sys.modules, "serial", None)
+    for extra in (["--view", "0"], ["--text", "serial:loop://:115200"]):
+        rc, err = _cli(base + extra, capsys)
+        assert rc == 1 and "pip install 'pp3rss[serve]'" in err and err.count("\n") == 1, err
