@@ -1,5 +1,10 @@
 """Shared pieces of the independent test-side formulations."""
+import dataclasses
+
 import numpy as np
+
+from pp3rss.params import Record, verify
+from pp3rss.testing import random_inertia, random_params
 
 
 def explicit_R(eta):
@@ -75,3 +80,17 @@ def rig_with(**tables):
     for table, keys in tables.items():
         data["limits"][table].update(keys)
     return Robot(from_mapping(data, source="example rig, modified"))
+
+
+def with_payload(seed, offset=100):
+    """Random robot ``seed`` of :func:`pp3rss.testing.random_params` carrying a seat-like
+    payload of 20-80 kg (anisotropic inertia, centre of mass off the axis), drawn from the
+    generator seeded ``offset + seed``: the robots the joint-load and MuJoCo tests share."""
+    rng = np.random.default_rng(offset + seed)
+    p = random_params(seed)
+    com = np.array([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.2, 0.5)])
+    pay = Record("payload", {"mass": float(rng.uniform(20, 80)), "com": com,
+                             "inertia": random_inertia(rng, 1.0, 8.0)})
+    p = verify(dataclasses.replace(p, payload=pay))
+    assert np.linalg.norm(p.c_p) > 0 and abs(p.I_p[0, 1]) > 0
+    return p

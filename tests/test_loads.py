@@ -11,7 +11,6 @@ Independent routes:
 - Pinocchio's loop-closure multipliers at B_i (exact: round-off);
 - the compiled kernel against the numpy reference (round-off).
 """
-import dataclasses
 import json
 
 import numpy as np
@@ -19,26 +18,13 @@ import pytest
 
 from pp3rss import Robot, dynamics, kinematics, loads
 from pp3rss.fast import loads as kernel
-from pp3rss.params import Record, verify
-from pp3rss.testing import random_inertia, random_params, random_states, smooth_motion
+from pp3rss.testing import random_states, smooth_motion
 from pp3rss.trajectory import Motion
 
-from helpers import explicit_R
+from helpers import explicit_R, with_payload
 
 SEEDS = (2, 5, 9)
 EPS = np.finfo(float).eps
-
-
-def with_payload(seed):
-    """A random robot carrying a seat-like payload (anisotropic, off-centre)."""
-    rng = np.random.default_rng(100 + seed)
-    p = random_params(seed)
-    com = np.array([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.2, 0.5)])
-    pay = Record("payload", {"mass": float(rng.uniform(20, 80)), "com": com,
-                             "inertia": random_inertia(rng, 1.0, 8.0)})
-    p = verify(dataclasses.replace(p, payload=pay))
-    assert np.linalg.norm(p.c_p) > 0 and abs(p.I_p[0, 1]) > 0
-    return p
 
 
 def test_columns_are_the_contract():

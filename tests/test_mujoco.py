@@ -6,7 +6,6 @@ forward kinematics of the exported joints), the total mass against the robot fil
 hold against MuJoCo's own free fall, MuJoCo's inverse dynamics against ours, and the forward
 run under our forces against the motion within MuJoCo's own step/stiffness refinement.
 """
-import dataclasses
 import os
 from importlib import resources
 
@@ -17,26 +16,15 @@ from pp3rss import Robot
 from pp3rss.cli import main
 from pp3rss.io import write_motion
 from pp3rss.motions import Motion
-from pp3rss.params import Record, verify
 from pp3rss.rotation import rotation_matrix
-from pp3rss.testing import random_inertia, random_params, random_states, smooth_motion
+from pp3rss.testing import random_states, smooth_motion
+
+from helpers import with_payload
 
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo is not installed (the validate extra)")
 from pp3rss.engines import mujoco_engine as me  # noqa: E402
 
 SEEDS = (1, 2, 6)
-
-
-def with_payload(seed):
-    """A random robot carrying a seat-like payload (anisotropic, off-centre)."""
-    rng = np.random.default_rng(200 + seed)
-    p = random_params(seed)
-    com = np.array([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.2, 0.5)])
-    pay = Record("payload", {"mass": float(rng.uniform(20, 80)), "com": com,
-                             "inertia": random_inertia(rng, 1.0, 8.0)})
-    p = verify(dataclasses.replace(p, payload=pay))
-    assert np.linalg.norm(p.c_p) > 0 and abs(p.I_p[0, 1]) > 0
-    return p
 
 
 def robot_file(tmp_path, p, name="r.toml"):
@@ -47,7 +35,7 @@ def robot_file(tmp_path, p, name="r.toml"):
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_export_loads_with_mass_keyframes_and_closed_loops(tmp_path, seed):
-    p = with_payload(seed)
+    p = with_payload(seed, 200)
     poses = random_states(p, 3, seed, tilt=0.15)[0]
     out = tmp_path / "rig.xml"
     argv = ["export", "--robot", str(robot_file(tmp_path, p)), "--format", "mjcf",
@@ -86,7 +74,7 @@ def test_inertias_ranges_and_capsules_from_the_robot_file(tmp_path):
     cl = p.limits.clearance
     assert m.geom("middle_link_2").size[0] == cl.middle_link_radius
     assert m.geom("piston").size[0] == cl.piston_radius
-    q = with_payload(2)
+    q = with_payload(2, 200)
     m = mujoco.MjModel.from_xml_string(me.mjcf(q))
     b = m.body("platform")
     R = np.zeros(9)
@@ -102,7 +90,7 @@ def test_static_hold_at_the_keyframes(seed):
     """At rest under gravity with the controls at our inverse dynamics, MuJoCo's |qacc| is at
     most 1e-3 of its free-fall value (the same state, controls off); the loop forces carry the
     load (without them the held robot falls as fast as the unheld one)."""
-    p = with_payload(seed)
+    p = with_payload(seed, 200)
     poses = random_states(p, 2, seed, tilt=0.15)[0]
     model, data = me.load(p, poses)
     for pose in [p.home, *poses]:
@@ -116,7 +104,7 @@ def test_static_hold_at_the_keyframes(seed):
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_inverse_dynamics_through_the_loops_equals_ours(seed):
-    p = with_payload(seed)
+    p = with_payload(seed, 200)
     pose, pd, pdd = random_states(p, 4, seed)
     Q, info = me.actuator_forces(p, pose, pd, pdd, return_info=True)
     ours = Robot(p).inverse_dynamics(pose, pd, pdd)
@@ -144,7 +132,7 @@ def _short_motion(p, seed, T=0.2):
 
 
 def test_forward_run_follows_the_motion_within_mujocos_own_error():
-    p = with_payload(2)
+    p = with_payload(2, 200)
     t, pose, pd, pdd = _short_motion(p, 2)
     r = me.forward_check(p, t, pose, pd, pdd)
     assert r["ok"]
