@@ -82,8 +82,8 @@ def test_tutorial_executes(executed, name):
 
 def test_cli_reference_has_every_command():
     """The CLI reference is generated from the parsers: every command's section, with its
-    options as --help prints them (a command added to the CLI appears without an edit)."""
-    pytest.importorskip("mkdocs", reason="mkdocs is missing: pip install -e '.[docs]'")
+    options as --help prints them (a command added to the CLI appears without an edit).
+    The generator needs no mkdocs, so this runs in ``make test``."""
     import argparse
 
     from pp3rss.cli import build_parser
