@@ -276,8 +276,8 @@ def _foh1(A, B, i0, m, col, h, Phi, G0, G1, W, V):
     """The FOH matrices (:func:`pp3rss.cueing.lti.foh_matrices`) of one block of a stacked
     system for the step h: rows and columns i0:i0+m of A, its input column ``col`` of B, into
     the same block of Phi and column ``col`` of G0, G1 (every other entry untouched: the zeros of
-    the block-diagonal form).  The arithmetic of :func:`pp3rss.cueing._loops.foh_steps` for one
-    step and one input, without allocating: W (4, 3, 3) and V (3, 4) scratch (m <= 3)."""
+    the block-diagonal form), by the block exponential of :func:`foh_steps`, without
+    allocating: W (4, >= m, >= m) and V (>= m, 4) scratch."""
     X, P, Q, R = W[0], W[1], W[2], W[3]
     norm = 0.0
     for j in range(m):
@@ -354,6 +354,29 @@ def _foh1(A, B, i0, m, col, h, Phi, G0, G1, W, V):
             Phi[i0 + i, i0 + j] = P[i, j]
         G1[i0 + i, col] = V[i, 1]
         G0[i0 + i, col] = V[i, 0] - V[i, 1]
+
+
+@jit()
+def foh_steps(A, B, steps, Phi, G0, G1):
+    """The FOH matrices of :func:`pp3rss.cueing.lti.foh_matrices` for every step h of ``steps``
+    (K,), into Phi (K, n, n), G0, G1 (K, n, m): a jittered drive needs one per sample
+    (:func:`pp3rss.cueing._loops.run_foh_steps`), :func:`_foh1` per step and input column.
+
+    The same exponential of the augmented matrix M = [[A h, B h, 0], [0, 0, I], [0, 0, 0]], by
+    its blocks: with h' = h / 2^s (s the least with ||A h'||_1 <= 1/4) and c = 2^-s,
+    exp(M / 2^s) = [[P, a, b], [0, I, c I], [0, 0, I]] with P = sum (A h')^q / q!,
+    a = sum (A h')^q B h' / (q + 1)!, b = c sum (A h')^q B h' / (q + 2)! (the Taylor series to
+    below 2^-56 of the leading term's norm, at most 20 terms), then s squarings of that block
+    form: [[P^2, P a + a, P b + c a + b], [0, I, 2 c I], [0, 0, I]].  n x n products only (the
+    identity block of M would make its norm >= 1, and each squaring of the whole
+    (n + 2m)-square matrix cost more); equal to expm of M to round-off (tested)."""
+    n = A.shape[0]
+    W = np.zeros((4, n, n))
+    V = np.zeros((n, 4))
+    for k in range(steps.shape[0]):
+        for col in range(B.shape[1]):
+            _foh1(A, B, 0, n, col, steps[k], Phi[k], G0[k], G1[k], W, V)
+    return Phi
 
 
 @jit()
